@@ -1,0 +1,216 @@
+//! Boundaries: the container box and static obstacles, sampled with one layer of boundary
+//! particles whose volumes follow Akinci et al. 2012, plus the geometric description used
+//! to detect (and count) any particle that still gets through.
+
+use crate::grid::NeighbourGrid;
+use crate::kernel::SphKernel;
+use crate::scene::ObstacleSpec;
+use crate::scene::validate_helpers::{box_surface_count, surface_intervals};
+use glam::Vec3;
+
+/// Points on the surface of the box `[min, max]`, on a lattice of at most `d` spacing
+/// (edges and corners once each).
+pub fn sample_box_surface(min: Vec3, max: Vec3, d: f32, out: &mut Vec<Vec3>) {
+    let e = max - min;
+    let n = [
+        surface_intervals(e.x, d),
+        surface_intervals(e.y, d),
+        surface_intervals(e.z, d),
+    ];
+    out.reserve(box_surface_count(n) as usize);
+    let step = e / Vec3::new(n[0] as f32, n[1] as f32, n[2] as f32);
+    for k in 0..=n[2] {
+        for j in 0..=n[1] {
+            for i in 0..=n[0] {
+                let on = i == 0 || i == n[0] || j == 0 || j == n[1] || k == 0 || k == n[2];
+                if on {
+                    out.push(min + step * Vec3::new(i as f32, j as f32, k as f32));
+                }
+            }
+        }
+    }
+}
+
+/// Points on a sphere by the Fibonacci lattice, about `d` apart.
+pub fn sample_sphere_surface(center: Vec3, radius: f32, d: f32, out: &mut Vec<Vec3>) {
+    let n = crate::scene::validate_helpers::sphere_surface_count(radius, d) as usize;
+    let golden = std::f32::consts::PI * (3.0 - 5.0f32.sqrt());
+    for i in 0..n {
+        let y = 1.0 - 2.0 * (i as f32 + 0.5) / n as f32;
+        let r = (1.0 - y * y).max(0.0).sqrt();
+        let t = golden * i as f32;
+        out.push(center + radius * Vec3::new(r * t.cos(), y, r * t.sin()));
+    }
+}
+
+/// Akinci volumes `V_b = 1 / sum_k W(x_b - x_k)` over the boundary particles (self
+/// included), using a grid built over `positions`.
+pub fn akinci_volumes<K: SphKernel>(kernel: &K, positions: &[Vec3], grid: &NeighbourGrid) -> Vec<f32> {
+    let mut out = vec![0.0; positions.len()];
+    let h = kernel.support();
+    crate::parallel::for_each_mut(&mut out, |b, v| {
+        let mut s = 0.0;
+        grid.for_each_within(positions, positions[b], h, |_, x, _| {
+            s += kernel.w(x.length());
+        });
+        *v = 1.0 / s;
+    });
+    out
+}
+
+/// A solid the fluid must stay out of.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Solid {
+    /// Axis-aligned box.
+    Box {
+        /// Centre (m).
+        center: Vec3,
+        /// Half edge lengths (m).
+        half_extents: Vec3,
+    },
+    /// Sphere.
+    Sphere {
+        /// Centre (m).
+        center: Vec3,
+        /// Radius (m).
+        radius: f32,
+    },
+}
+
+impl From<&ObstacleSpec> for Solid {
+    fn from(o: &ObstacleSpec) -> Self {
+        match *o {
+            ObstacleSpec::Box {
+                center,
+                half_extents,
+            } => Solid::Box {
+                center,
+                half_extents,
+            },
+            ObstacleSpec::Sphere { center, radius } => Solid::Sphere { center, radius },
+        }
+    }
+}
+
+impl Solid {
+    /// Signed distance from `p` to the surface (negative inside).
+    pub fn signed_distance(&self, p: Vec3) -> f32 {
+        match *self {
+            Solid::Box {
+                center,
+                half_extents,
+            } => {
+                let q = (p - center).abs() - half_extents;
+                q.max(Vec3::ZERO).length() + q.max_element().min(0.0)
+            }
+            Solid::Sphere { center, radius } => (p - center).length() - radius,
+        }
+    }
+
+    /// If `p` is inside, the nearest surface point and the outward normal there.
+    pub fn push_out(&self, p: Vec3) -> Option<(Vec3, Vec3)> {
+        match *self {
+            Solid::Box {
+                center,
+                half_extents,
+            } => {
+                let l = p - center;
+                let q = l.abs() - half_extents;
+                if q.max_element() >= 0.0 {
+                    return None;
+                }
+                // Leave through the nearest face.
+                let axis = if q.x >= q.y && q.x >= q.z {
+                    0
+                } else if q.y >= q.z {
+                    1
+                } else {
+                    2
+                };
+                let mut n = Vec3::ZERO;
+                n[axis] = if l[axis] >= 0.0 { 1.0 } else { -1.0 };
+                let mut s = p;
+                s[axis] = center[axis] + n[axis] * half_extents[axis];
+                Some((s, n))
+            }
+            Solid::Sphere { center, radius } => {
+                let l = p - center;
+                let r = l.length();
+                if r >= radius {
+                    return None;
+                }
+                let n = if r > 1e-12 { l / r } else { Vec3::Y };
+                Some((center + n * radius, n))
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::CubicSpline;
+
+    #[test]
+    fn box_surface_sampling_is_complete_and_unique() {
+        let mut pts = Vec::new();
+        sample_box_surface(Vec3::ZERO, Vec3::new(1.0, 0.5, 0.25), 0.05, &mut pts);
+        let n = [20u64, 10, 5];
+        assert_eq!(pts.len() as u64, box_surface_count(n));
+        for p in &pts {
+            let on = [p.x, p.y, p.z]
+                .iter()
+                .zip([1.0, 0.5, 0.25])
+                .any(|(c, m)| c.abs() < 1e-5 || (c - m).abs() < 1e-5);
+            assert!(on, "{p} not on the surface");
+        }
+        let mut keys: Vec<[i64; 3]> = pts
+            .iter()
+            .map(|p| [(p.x * 1e4) as i64, (p.y * 1e4) as i64, (p.z * 1e4) as i64])
+            .collect();
+        keys.sort();
+        keys.dedup();
+        assert_eq!(keys.len(), pts.len(), "duplicate boundary samples");
+    }
+
+    #[test]
+    fn akinci_volume_of_a_flat_wall_is_near_d_cubed() {
+        // A dense plane sampled at spacing d has volume ~ d^3 / (sum W d^3) per particle:
+        // between d^3 / 2 and 2 d^3, and the same for every interior sample.
+        let d = 0.01;
+        let mut pts = Vec::new();
+        sample_box_surface(Vec3::ZERO, Vec3::new(0.4, 0.4, 0.4), d, &mut pts);
+        let k = CubicSpline::new(2.0 * d);
+        let mut grid = NeighbourGrid::new(Vec3::splat(-0.05), Vec3::splat(0.45), 2.0 * d);
+        grid.build(&pts);
+        let v = akinci_volumes(&k, &pts, &grid);
+        let centre = pts
+            .iter()
+            .position(|p| (p.x - 0.2).abs() < 1e-4 && (p.y - 0.2).abs() < 1e-4 && p.z == 0.0)
+            .unwrap();
+        let vc = v[centre];
+        assert!(vc > 0.5 * d * d * d && vc < 2.0 * d * d * d, "V_b = {vc}");
+        // Corners see fewer neighbours, so their volume is larger.
+        assert!(v[0] > vc);
+    }
+
+    #[test]
+    fn solids_push_out_to_their_surface() {
+        let s = Solid::Sphere {
+            center: Vec3::ZERO,
+            radius: 1.0,
+        };
+        let (p, n) = s.push_out(Vec3::new(0.5, 0.0, 0.0)).unwrap();
+        assert!((p - Vec3::X).length() < 1e-6 && (n - Vec3::X).length() < 1e-6);
+        assert!(s.push_out(Vec3::new(1.5, 0.0, 0.0)).is_none());
+        assert!((s.signed_distance(Vec3::new(0.0, 2.0, 0.0)) - 1.0).abs() < 1e-6);
+        let b = Solid::Box {
+            center: Vec3::ZERO,
+            half_extents: Vec3::new(1.0, 2.0, 3.0),
+        };
+        let (p, n) = b.push_out(Vec3::new(0.9, 0.0, 0.0)).unwrap();
+        assert!((p.x - 1.0).abs() < 1e-6 && n == Vec3::X);
+        assert!(b.signed_distance(Vec3::ZERO) < 0.0);
+        assert!(b.push_out(Vec3::new(0.0, 2.5, 0.0)).is_none());
+    }
+}

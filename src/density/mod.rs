@@ -1,0 +1,101 @@
+//! Stage 2, density: `rho_i = m W(0) + sum_j m W_ij + sum_b rho_0 V_b W_ib` (fluid and
+//! Akinci boundary neighbours, SPH interpolation eq. 3 with `A = rho`).
+
+use crate::kernel::SphKernel;
+use crate::sph::SphContext;
+
+/// Density of every fluid particle (kg/m^3) into `out`.
+pub fn compute_density<K: SphKernel>(ctx: &SphContext<K>, out: &mut [f32]) {
+    let k = ctx.kernel;
+    crate::parallel::for_each_mut(out, |i, rho| {
+        let mut s = k.w_zero();
+        ctx.for_fluid(i, |_, _, r| s += k.w(r));
+        let mut b = 0.0;
+        ctx.for_boundary(i, |_, _, r, v| b += v * k.w(r));
+        *rho = ctx.mass * s + ctx.rest_density * b;
+    });
+}
+
+/// Density error statistics in percent of the rest density, over compression only
+/// (a particle at a free surface is under-dense by construction, which is not an error).
+/// Returns `(average, maximum)`; `(0, 0)` for no particles.
+pub fn density_error_percent(density: &[f32], rest_density: f32) -> (f32, f32) {
+    if density.is_empty() {
+        return (0.0, 0.0);
+    }
+    let mut sum = 0.0f64;
+    let mut max = 0.0f32;
+    for &rho in density {
+        let e = (rho / rest_density - 1.0).max(0.0);
+        sum += e as f64;
+        max = max.max(e);
+    }
+    ((sum / density.len() as f64) as f32 * 100.0, max * 100.0)
+}
+
+/// The particle mass for which a particle inside a full cubic lattice of spacing `d` has
+/// exactly the rest density: `m = rho_0 / sum_lattice W`. Starting fluid on that lattice
+/// is then at rest density, with no start-up pressure shock.
+pub fn lattice_mass<K: SphKernel>(kernel: &K, spacing: f32, rest_density: f32) -> f32 {
+    let h = kernel.support();
+    let n = (h / spacing).ceil() as i32;
+    let mut s = 0.0f64;
+    for i in -n..=n {
+        for j in -n..=n {
+            for l in -n..=n {
+                let r = glam::Vec3::new(i as f32, j as f32, l as f32).length() * spacing;
+                s += kernel.w(r) as f64;
+            }
+        }
+    }
+    (rest_density as f64 / s) as f32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::{NeighbourGrid, NeighbourLists};
+    use crate::kernel::CubicSpline;
+    use glam::Vec3;
+
+    #[test]
+    fn lattice_interior_has_rest_density() {
+        let d = 0.1;
+        let k = CubicSpline::new(2.0 * d);
+        let m = lattice_mass(&k, d, 1000.0);
+        let mut pos = Vec::new();
+        for i in 0..9 {
+            for j in 0..9 {
+                for l in 0..9 {
+                    pos.push(Vec3::new(i as f32, j as f32, l as f32) * d);
+                }
+            }
+        }
+        let mut grid = NeighbourGrid::new(Vec3::ZERO, Vec3::splat(0.9), 2.0 * d);
+        grid.build(&pos);
+        let mut nb = NeighbourLists::default();
+        nb.build(&grid, &pos, &pos, 2.0 * d, true);
+        let mut bnb = NeighbourLists::default();
+        bnb.set_empty(pos.len());
+        let ctx = SphContext {
+            kernel: k,
+            position: &pos,
+            fluid_nb: &nb,
+            boundary_nb: &bnb,
+            boundary_position: &[],
+            boundary_volume: &[],
+            mass: m,
+            rest_density: 1000.0,
+        };
+        let mut rho = vec![0.0; pos.len()];
+        compute_density(&ctx, &mut rho);
+        let centre = 4 * 81 + 4 * 9 + 4;
+        assert!((rho[centre] - 1000.0).abs() < 1e-2, "rho = {}", rho[centre]);
+        // A corner particle sees an eighth of the lattice: clearly under-dense.
+        assert!(rho[0] < 500.0);
+        let (avg, max) = density_error_percent(&rho, 1000.0);
+        assert!(avg < 1e-3 && max < 1e-3, "avg {avg} max {max}");
+        let (avg, max) = density_error_percent(&[1010.0, 1000.0, 990.0], 1000.0);
+        assert!((avg - 1.0 / 3.0).abs() < 1e-4 && (max - 1.0).abs() < 1e-4);
+    }
+}

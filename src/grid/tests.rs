@@ -1,0 +1,144 @@
+use super::*;
+
+fn brute(points: &[Vec3], queries: &[Vec3], r: f32, exclude_self: bool) -> Vec<Vec<u32>> {
+    queries
+        .iter()
+        .enumerate()
+        .map(|(i, q)| {
+            let mut v: Vec<u32> = points
+                .iter()
+                .enumerate()
+                .filter(|(j, p)| !(exclude_self && *j == i) && (*q - **p).length_squared() < r * r)
+                .map(|(j, _)| j as u32)
+                .collect();
+            v.sort();
+            v
+        })
+        .collect()
+}
+
+fn check(points: &[Vec3], min: Vec3, max: Vec3, r: f32) {
+    let mut grid = NeighbourGrid::new(min, max, r);
+    grid.build(points);
+    let mut lists = NeighbourLists::default();
+    lists.build(&grid, points, points, r, true);
+    let expected = brute(points, points, r, true);
+    for (i, e) in expected.iter().enumerate() {
+        let mut got = lists.of(i).to_vec();
+        got.sort();
+        assert_eq!(&got, e, "neighbours of {i} at {}", points[i]);
+    }
+    // Sorted indices are a permutation in cell order.
+    let mut s = grid.sorted_indices().to_vec();
+    s.sort();
+    assert_eq!(s, (0..points.len() as u32).collect::<Vec<_>>());
+}
+
+/// Deterministic pseudo-random numbers in [0, 1) (splitmix64).
+fn rand_iter(seed: u64) -> impl FnMut() -> f32 {
+    let mut s = seed;
+    move || {
+        s = s.wrapping_add(0x9E3779B97F4A7C15);
+        let mut z = s;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
+        z ^= z >> 31;
+        (z >> 40) as f32 / (1u64 << 24) as f32
+    }
+}
+
+#[test]
+fn random_points_match_brute_force() {
+    let mut r = rand_iter(1);
+    let pts: Vec<Vec3> = (0..2000)
+        .map(|_| Vec3::new(r(), r(), r()) * Vec3::new(1.0, 0.5, 0.7))
+        .collect();
+    check(&pts, Vec3::ZERO, Vec3::new(1.0, 0.5, 0.7), 0.07);
+}
+
+#[test]
+fn all_points_in_one_cell() {
+    let mut r = rand_iter(2);
+    let pts: Vec<Vec3> = (0..300)
+        .map(|_| Vec3::new(0.5, 0.5, 0.5) + Vec3::new(r(), r(), r()) * 0.01)
+        .collect();
+    check(&pts, Vec3::ZERO, Vec3::ONE, 0.1);
+}
+
+#[test]
+fn points_on_cell_borders() {
+    let h = 0.1;
+    let mut pts = Vec::new();
+    for i in 0..=10 {
+        for j in 0..=10 {
+            for k in 0..=3 {
+                pts.push(Vec3::new(i as f32, j as f32, k as f32) * h);
+            }
+        }
+    }
+    // Radius equal to the lattice spacing: pairs at exactly h are excluded (strict <).
+    check(&pts, Vec3::ZERO, Vec3::ONE, h);
+    check(&pts, Vec3::ZERO, Vec3::ONE, h * 1.0001);
+}
+
+#[test]
+fn points_outside_the_domain() {
+    let mut r = rand_iter(3);
+    let pts: Vec<Vec3> = (0..1500)
+        .map(|_| Vec3::new(r(), r(), r()) * 3.0 - Vec3::splat(1.0))
+        .collect();
+    // Domain is only [0, 1]^3: most points are outside and clamp to border cells.
+    check(&pts, Vec3::ZERO, Vec3::ONE, 0.15);
+}
+
+#[test]
+fn coincident_points_are_neighbours() {
+    let pts = vec![Vec3::splat(0.3); 5];
+    check(&pts, Vec3::ZERO, Vec3::ONE, 0.1);
+}
+
+#[test]
+fn cross_lists_between_two_sets() {
+    let mut r = rand_iter(4);
+    let a: Vec<Vec3> = (0..500).map(|_| Vec3::new(r(), r(), r())).collect();
+    let b: Vec<Vec3> = (0..700).map(|_| Vec3::new(r(), r(), r())).collect();
+    let mut grid = NeighbourGrid::new(Vec3::ZERO, Vec3::ONE, 0.1);
+    grid.build(&b);
+    let mut lists = NeighbourLists::default();
+    lists.build(&grid, &b, &a, 0.1, false);
+    let expected = brute(&b, &a, 0.1, false);
+    for (i, e) in expected.iter().enumerate() {
+        let mut got = lists.of(i).to_vec();
+        got.sort();
+        assert_eq!(&got, e);
+    }
+}
+
+#[test]
+fn reordering_keeps_neighbourhoods() {
+    let mut r = rand_iter(5);
+    let mut pts: Vec<Vec3> = (0..1000).map(|_| Vec3::new(r(), r(), r())).collect();
+    let ids: Vec<u32> = (0..1000).collect();
+    let mut grid = NeighbourGrid::new(Vec3::ZERO, Vec3::ONE, 0.1);
+    grid.build(&pts);
+    let before = brute(&pts, &pts, 0.1, true);
+    let perm = grid.sorted_indices().to_vec();
+    let mut scratch = Vec::new();
+    let mut ids_p = ids.clone();
+    let mut scratch_u = Vec::new();
+    permute(&mut pts, &perm, &mut scratch);
+    permute(&mut ids_p, &perm, &mut scratch_u);
+    grid.mark_reordered();
+    let mut lists = NeighbourLists::default();
+    lists.build(&grid, &pts, &pts, 0.1, true);
+    // Consecutive slots are in non-decreasing cell order.
+    let cells: Vec<[u32; 3]> = pts.iter().map(|p| grid.cell_coords(*p)).collect();
+    let lin = |c: [u32; 3]| c[0] + 10 * (c[1] + 10 * c[2]);
+    assert!(cells.windows(2).all(|w| lin(w[0]) <= lin(w[1])));
+    for k in 0..pts.len() {
+        let orig = ids_p[k] as usize;
+        let mut got: Vec<u32> = lists.of(k).iter().map(|&j| ids_p[j as usize]).collect();
+        got.sort();
+        assert_eq!(got, before[orig]);
+    }
+}

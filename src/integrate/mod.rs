@@ -1,0 +1,215 @@
+//! Stage 5, integrate: viscosity, the CFL-adaptive time step, symplectic Euler, and the
+//! container/obstacle guard.
+
+use crate::boundary::Solid;
+use crate::kernel::SphKernel;
+use crate::sph::SphContext;
+use glam::Vec3;
+
+/// Bounds and factor of the adaptive step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CflSettings {
+    /// CFL factor `lambda`.
+    pub cfl: f32,
+    /// Smallest step (s).
+    pub dt_min: f32,
+    /// Largest step (s).
+    pub dt_max: f32,
+    /// Particle spacing `d` (m).
+    pub spacing: f32,
+    /// Support radius `h` (m).
+    pub support: f32,
+    /// Speed of sound for weakly compressible solvers (m/s), 0 for incompressible ones.
+    pub sound_speed: f32,
+}
+
+/// The chosen step and whether the CFL condition wanted less than `dt_min`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepSize {
+    /// The step to take (s).
+    pub dt: f32,
+    /// The CFL condition asked for a step below `dt_min`.
+    pub violated: bool,
+}
+
+/// CFL step: `lambda d / (c + v_max)` with `v_max = max |v_i + dt_prev a_i|`, and for
+/// weakly compressible solvers also `0.25 sqrt(h / a_max)`; bounded to `[dt_min, dt_max]`.
+pub fn cfl_time_step(
+    s: &CflSettings,
+    velocity: &[Vec3],
+    acceleration: &[Vec3],
+    dt_prev: f32,
+) -> StepSize {
+    let mut v2 = 0.0f32;
+    let mut a2 = 0.0f32;
+    for (v, a) in velocity.iter().zip(acceleration) {
+        v2 = v2.max((*v + *a * dt_prev).length_squared());
+        a2 = a2.max(a.length_squared());
+    }
+    let mut dt = s.dt_max;
+    let speed = v2.sqrt() + s.sound_speed;
+    if speed > 0.0 {
+        dt = dt.min(s.cfl * s.spacing / speed);
+    }
+    if s.sound_speed > 0.0 && a2 > 0.0 {
+        dt = dt.min(0.25 * (s.support / a2.sqrt()).sqrt());
+    }
+    if dt.is_nan() || dt < s.dt_min {
+        StepSize {
+            dt: s.dt_min,
+            violated: true,
+        }
+    } else {
+        StepSize { dt, violated: false }
+    }
+}
+
+/// XSPH: `a_i += (c / dt) sum_j (m / rho_j) (v_j - v_i) W_ij`.
+pub fn add_xsph<K: SphKernel>(
+    ctx: &SphContext<K>,
+    velocity: &[Vec3],
+    density: &[f32],
+    strength: f32,
+    dt: f32,
+    acceleration: &mut [Vec3],
+) {
+    let k = ctx.kernel;
+    let c = strength / dt;
+    crate::parallel::for_each_mut(acceleration, |i, a| {
+        let vi = velocity[i];
+        let mut s = Vec3::ZERO;
+        ctx.for_fluid(i, |j, _, r| s += (velocity[j] - vi) * (k.w(r) / density[j]));
+        *a += (c * ctx.mass) * s;
+    });
+}
+
+/// Laminar viscosity (Morris et al. 1997):
+/// `a_i += 10 nu sum_j (m / rho_j) (v_ij . x_ij) / (|x_ij|^2 + 0.01 h^2) grad W_ij`.
+pub fn add_laminar<K: SphKernel>(
+    ctx: &SphContext<K>,
+    velocity: &[Vec3],
+    density: &[f32],
+    nu: f32,
+    acceleration: &mut [Vec3],
+) {
+    let k = ctx.kernel;
+    let h2 = 0.01 * k.support() * k.support();
+    crate::parallel::for_each_mut(acceleration, |i, a| {
+        let vi = velocity[i];
+        let mut s = Vec3::ZERO;
+        ctx.for_fluid(i, |j, x, r| {
+            let vij = vi - velocity[j];
+            s += (vij.dot(x) / ((r * r + h2) * density[j])) * k.grad_w(x, r);
+        });
+        *a += (10.0 * nu * ctx.mass) * s;
+    });
+}
+
+/// `v += dt a`.
+pub fn advance_velocity(velocity: &mut [Vec3], acceleration: &[Vec3], dt: f32) {
+    crate::parallel::for_each_mut(velocity, |i, v| *v += dt * acceleration[i]);
+}
+
+/// `x += dt v`, then keeps particles inside `[min, max]` and outside the solids. Returns
+/// how many particles had to be put back: with working particle boundaries this is zero,
+/// and it is reported in the step statistics rather than hidden.
+pub fn advance_position(
+    position: &mut [Vec3],
+    velocity: &mut [Vec3],
+    dt: f32,
+    min: Vec3,
+    max: Vec3,
+    solids: &[Solid],
+) -> u32 {
+    crate::parallel::for_each_mut2(position, velocity, |_, x, v| {
+        *x += dt * *v;
+    });
+    let mut corrected = 0;
+    for (x, v) in position.iter_mut().zip(velocity.iter_mut()) {
+        let inside = x.cmpge(min).all() && x.cmple(max).all();
+        if !inside || !x.is_finite() {
+            for a in 0..3 {
+                if x[a] < min[a] {
+                    x[a] = min[a];
+                    v[a] = v[a].max(0.0);
+                } else if x[a] > max[a] {
+                    x[a] = max[a];
+                    v[a] = v[a].min(0.0);
+                }
+            }
+            corrected += 1;
+        }
+        for s in solids {
+            if let Some((p, n)) = s.push_out(*x) {
+                *x = p;
+                let vn = v.dot(n);
+                if vn < 0.0 {
+                    *v -= vn * n;
+                }
+                corrected += 1;
+            }
+        }
+    }
+    corrected
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn settings() -> CflSettings {
+        CflSettings {
+            cfl: 0.4,
+            dt_min: 1e-5,
+            dt_max: 0.01,
+            spacing: 0.01,
+            support: 0.02,
+            sound_speed: 0.0,
+        }
+    }
+
+    #[test]
+    fn cfl_step_follows_the_fastest_particle() {
+        let s = settings();
+        let v = [Vec3::ZERO, Vec3::new(2.0, 0.0, 0.0)];
+        let a = [Vec3::ZERO; 2];
+        let st = cfl_time_step(&s, &v, &a, 0.0);
+        assert!((st.dt - 0.4 * 0.01 / 2.0).abs() < 1e-7);
+        assert!(!st.violated);
+        // At rest the step is the upper bound.
+        assert_eq!(cfl_time_step(&s, &[Vec3::ZERO], &[Vec3::ZERO], 0.0).dt, 0.01);
+        // Too fast: held at dt_min and reported.
+        let st = cfl_time_step(&s, &[Vec3::splat(1e4)], &[Vec3::ZERO], 0.0);
+        assert!(st.violated && st.dt == 1e-5);
+        // NaN velocities never give a NaN step.
+        let st = cfl_time_step(&s, &[Vec3::NAN], &[Vec3::ZERO], 0.0);
+        assert!(st.dt.is_finite());
+    }
+
+    #[test]
+    fn sound_speed_limits_weakly_compressible_steps() {
+        let s = CflSettings {
+            sound_speed: 20.0,
+            ..settings()
+        };
+        let st = cfl_time_step(&s, &[Vec3::ZERO], &[Vec3::new(0.0, -9.81, 0.0)], 0.0);
+        assert!((st.dt - 0.4 * 0.01 / 20.0).abs() < 1e-7, "{}", st.dt);
+    }
+
+    #[test]
+    fn guard_puts_escaped_particles_back_and_counts_them() {
+        let mut x = vec![Vec3::new(0.5, 0.5, 0.5), Vec3::new(0.5, 0.01, 0.5)];
+        let mut v = vec![Vec3::ZERO, Vec3::new(0.0, -1.0, 0.0)];
+        let n = advance_position(&mut x, &mut v, 0.1, Vec3::ZERO, Vec3::ONE, &[]);
+        assert_eq!(n, 1);
+        assert_eq!(x[1].y, 0.0);
+        assert_eq!(v[1].y, 0.0);
+        let solid = Solid::Sphere {
+            center: Vec3::splat(0.5),
+            radius: 0.1,
+        };
+        let n = advance_position(&mut x, &mut v, 0.0, Vec3::ZERO, Vec3::ONE, &[solid]);
+        assert_eq!(n, 1);
+        assert!((x[0] - Vec3::new(0.5, 0.6, 0.5)).length() < 1e-6);
+    }
+}

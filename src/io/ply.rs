@@ -1,0 +1,96 @@
+//! Binary little-endian PLY point clouds (Blender, ParaView, Houdini, MeshLab read them).
+
+use glam::Vec3;
+use std::io::{self, Write};
+use std::path::Path;
+
+/// Writes points with velocities as a binary PLY: properties `x y z vx vy vz` (float32).
+/// Points are written in the order given.
+pub fn write_points<W: Write>(mut w: W, position: &[Vec3], velocity: &[Vec3], comment: &str) -> io::Result<()> {
+    assert_eq!(position.len(), velocity.len());
+    write!(
+        w,
+        "ply\nformat binary_little_endian 1.0\ncomment {}\nelement vertex {}\n\
+         property float x\nproperty float y\nproperty float z\n\
+         property float vx\nproperty float vy\nproperty float vz\nend_header\n",
+        comment.replace('\n', " "),
+        position.len()
+    )?;
+    let mut buf = Vec::with_capacity(24 * 4096);
+    for (p, v) in position.iter().zip(velocity) {
+        for c in [p.x, p.y, p.z, v.x, v.y, v.z] {
+            buf.extend_from_slice(&c.to_le_bytes());
+        }
+        if buf.len() >= 24 * 4096 {
+            w.write_all(&buf)?;
+            buf.clear();
+        }
+    }
+    w.write_all(&buf)?;
+    w.flush()
+}
+
+/// Writes a PLY file atomically: to `path.tmp`, then renamed, so a reader never sees a
+/// half-written frame.
+pub fn write_points_file(path: &Path, position: &[Vec3], velocity: &[Vec3], comment: &str) -> io::Result<()> {
+    let tmp = path.with_extension("ply.tmp");
+    {
+        let f = std::fs::File::create(&tmp)?;
+        write_points(io::BufWriter::new(f), position, velocity, comment)?;
+    }
+    std::fs::rename(&tmp, path)
+}
+
+/// Reads back a file written by [`write_points`]: positions and velocities.
+pub fn read_points(bytes: &[u8]) -> io::Result<(Vec<Vec3>, Vec<Vec3>)> {
+    let bad = |m: &str| io::Error::new(io::ErrorKind::InvalidData, m.to_string());
+    let end = b"end_header\n";
+    let hdr_end = bytes
+        .windows(end.len())
+        .position(|w| w == end)
+        .ok_or_else(|| bad("no end_header"))?
+        + end.len();
+    let header = std::str::from_utf8(&bytes[..hdr_end]).map_err(|_| bad("header is not UTF-8"))?;
+    if !header.starts_with("ply\nformat binary_little_endian 1.0\n") {
+        return Err(bad("not a binary little-endian PLY"));
+    }
+    let n: usize = header
+        .lines()
+        .find_map(|l| l.strip_prefix("element vertex "))
+        .ok_or_else(|| bad("no vertex element"))?
+        .trim()
+        .parse()
+        .map_err(|_| bad("bad vertex count"))?;
+    let body = &bytes[hdr_end..];
+    if body.len() != n * 24 {
+        return Err(bad("body length does not match the vertex count"));
+    }
+    let f = |k: usize| f32::from_le_bytes(body[k * 4..k * 4 + 4].try_into().unwrap());
+    let mut p = Vec::with_capacity(n);
+    let mut v = Vec::with_capacity(n);
+    for i in 0..n {
+        let b = i * 6;
+        p.push(Vec3::new(f(b), f(b + 1), f(b + 2)));
+        v.push(Vec3::new(f(b + 3), f(b + 4), f(b + 5)));
+    }
+    Ok((p, v))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip() {
+        let p = vec![Vec3::new(1.0, 2.0, 3.0), Vec3::new(-0.5, 0.25, 1e-3)];
+        let v = vec![Vec3::new(0.1, 0.2, 0.3), Vec3::ZERO];
+        let mut buf = Vec::new();
+        write_points(&mut buf, &p, &v, "frame 1").unwrap();
+        let text = String::from_utf8_lossy(&buf[..200.min(buf.len())]).to_string();
+        assert!(text.contains("element vertex 2"));
+        let (p2, v2) = read_points(&buf).unwrap();
+        assert_eq!(p, p2);
+        assert_eq!(v, v2);
+        assert!(read_points(&buf[..buf.len() - 1]).is_err());
+    }
+}

@@ -1,0 +1,58 @@
+//! Wendland C2 kernel (Wendland 1995) for three dimensions.
+
+use super::SphKernel;
+use glam::Vec3;
+use std::f32::consts::PI;
+
+/// Wendland C2 with support radius `h`, `q = r / h`:
+/// `W = k (1 - q)^4 (1 + 4 q)` for `q < 1`, `k = 21 / (2 pi h^3)`.
+#[derive(Debug, Clone, Copy)]
+pub struct WendlandC2 {
+    h: f32,
+    inv_h: f32,
+    k: f32,
+}
+
+impl SphKernel for WendlandC2 {
+    fn new(h: f32) -> Self {
+        Self {
+            h,
+            inv_h: 1.0 / h,
+            k: 21.0 / (2.0 * PI * h * h * h),
+        }
+    }
+
+    #[inline]
+    fn support(&self) -> f32 {
+        self.h
+    }
+
+    #[inline]
+    fn w(&self, r: f32) -> f32 {
+        let q = r * self.inv_h;
+        if q < 1.0 {
+            let a = 1.0 - q;
+            let a2 = a * a;
+            self.k * a2 * a2 * (1.0 + 4.0 * q)
+        } else {
+            0.0
+        }
+    }
+
+    #[inline]
+    fn w_zero(&self) -> f32 {
+        self.k
+    }
+
+    #[inline]
+    fn grad_w(&self, x: Vec3, r: f32) -> Vec3 {
+        let q = r * self.inv_h;
+        if r <= 1e-9 || q >= 1.0 {
+            return Vec3::ZERO;
+        }
+        // dW/dq = -20 k q (1 - q)^3; dW/dr = dW/dq / h; grad = dW/dr x / r
+        let a = 1.0 - q;
+        let dwdr = -20.0 * self.k * q * a * a * a * self.inv_h;
+        x * (dwdr / r)
+    }
+}

@@ -1,0 +1,44 @@
+//! # bevy_fluid_morph
+//!
+//! SPH fluid on Bevy that flows from one shape into another (Feng & Liu 2018, "Detail-
+//! Preserving Shape Deformation in SPH Fluid Control"). This crate is organised by the
+//! stages of one simulation step, each in its own module:
+//!
+//! | stage ([`FluidSystems`]) | module |
+//! |---|---|
+//! | `NeighbourGrid` | [`grid`] |
+//! | `Density` | [`density`] |
+//! | `ControlEnergy`, `TransferBlend` | (morph control: scheduled only in morph scenes) |
+//! | `Integrate` | [`pressure`], [`integrate`], [`boundary`] |
+//! | `MorphMover` | (morph control: scheduled only in morph scenes) |
+//!
+//! Particle data lives in struct-of-arrays resources ([`particles`]); scenes are RON files
+//! ([`scene`]); [`FluidMorphPlugin`] puts it all in an app.
+
+pub mod boundary;
+pub mod density;
+pub mod grid;
+pub mod integrate;
+pub mod io;
+pub mod kernel;
+pub mod parallel;
+pub mod particles;
+pub mod plugin;
+pub mod pressure;
+pub mod scene;
+pub mod schedule;
+pub mod setup;
+pub mod sph;
+pub mod systems;
+
+pub use plugin::{ActiveFluidScene, FluidMorphPlugin, FluidSceneApplied, FluidSceneFailed, FluidStepConfig};
+pub use schedule::{FluidStep, FluidSystems};
+
+/// The types most users need.
+pub mod prelude {
+    pub use crate::particles::{BoundaryParticles, FluidParticles, SourceControlParticles, TargetControlParticles};
+    pub use crate::plugin::{ActiveFluidScene, FluidMorphPlugin, FluidSceneApplied, FluidSceneFailed};
+    pub use crate::scene::{FluidScene, SceneError, SimulationLimits};
+    pub use crate::schedule::{FluidStep, FluidSystems};
+    pub use crate::setup::{FluidParams, SimulationClock, SimulationResources, StepStats};
+}

@@ -1,0 +1,223 @@
+//! [`FluidMorphPlugin`]: wires the stage sets, the step systems, the scene asset and its
+//! loader into a Bevy app.
+
+use crate::pressure::dfsph::DfsphState;
+use crate::scene::{FluidScene, FluidSceneLoader, SimulationLimits};
+use crate::schedule::{FluidStep, FluidSystems};
+use crate::setup::{FluidParams, SimulationClock, SimulationResources, WcsphParams};
+use crate::systems::*;
+use bevy::app::FixedUpdate;
+use bevy::ecs::schedule::{InternedScheduleLabel, ScheduleLabel, SingleThreadedExecutor};
+use bevy::prelude::*;
+
+/// Adds SPH fluid simulation to an app.
+///
+/// Each tick of the host schedule (default [`FixedUpdate`]) runs the [`FluidStep`]
+/// schedule `substeps` times; every step picks its own CFL-adaptive `dt`, so simulated time
+/// is in [`SimulationClock`], not in the host's clock.
+///
+/// ```
+/// use bevy::prelude::*;
+/// use bevy_fluid_morph::prelude::*;
+///
+/// let mut app = App::new();
+/// app.add_plugins((MinimalPlugins, FluidMorphPlugin::new().in_schedule(Update).with_substeps(2)));
+/// // Build a simulation directly (a game would usually load a `*.fluid.ron` asset and
+/// // insert `ActiveFluidScene(handle)` instead).
+/// let scene = FluidScene::from_ron_str(
+///     "(fluid: (spacing: 0.05, blocks: [(min: (0, 0, 0), max: (0.2, 0.2, 0.2))]),
+///       container: (min: (0, 0, 0), max: (0.4, 0.4, 0.4)))",
+///     "inline.fluid.ron",
+///     &SimulationLimits::default(),
+/// )
+/// .unwrap();
+/// SimulationResources::from_scene(&scene, &SimulationLimits::default())
+///     .unwrap()
+///     .insert_into(app.world_mut());
+/// app.update();
+/// assert_eq!(app.world().resource::<SimulationClock>().steps, 2);
+/// assert_eq!(app.world().resource::<FluidParticles>().len(), 64);
+/// ```
+#[derive(Debug, Clone)]
+pub struct FluidMorphPlugin {
+    schedule: InternedScheduleLabel,
+    substeps: u32,
+    limits: SimulationLimits,
+}
+
+impl Default for FluidMorphPlugin {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// How many fluid steps one host tick runs.
+#[derive(Resource, Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FluidStepConfig {
+    /// Steps per tick.
+    pub substeps: u32,
+}
+
+/// The scene asset a running app simulates. Insert or change it to (re)build the
+/// simulation once the asset has loaded; editing the file on disk rebuilds it too when
+/// asset hot reloading is enabled.
+#[derive(Resource, Debug, Clone, PartialEq)]
+pub struct ActiveFluidScene(pub Handle<FluidScene>);
+
+/// Sent when a simulation was built from [`ActiveFluidScene`].
+#[derive(Message, Debug, Clone, PartialEq)]
+pub struct FluidSceneApplied {
+    /// The scene asset.
+    pub scene: AssetId<FluidScene>,
+    /// Fluid particles in the new simulation.
+    pub particles: usize,
+}
+
+/// Sent when [`ActiveFluidScene`] could not be turned into a simulation; the previous
+/// simulation, if any, keeps running.
+#[derive(Message, Debug, Clone, PartialEq)]
+pub struct FluidSceneFailed {
+    /// The scene asset.
+    pub scene: AssetId<FluidScene>,
+    /// Why, naming the file and field.
+    pub error: String,
+}
+
+impl FluidMorphPlugin {
+    /// Runs in [`FixedUpdate`], one step per tick, default [`SimulationLimits`].
+    pub fn new() -> Self {
+        Self {
+            schedule: FixedUpdate.intern(),
+            substeps: 1,
+            limits: SimulationLimits::default(),
+        }
+    }
+
+    /// Runs the fluid steps in `schedule` instead of [`FixedUpdate`].
+    pub fn in_schedule(mut self, schedule: impl ScheduleLabel) -> Self {
+        self.schedule = schedule.intern();
+        self
+    }
+
+    /// Runs `substeps` fluid steps per tick (at least 1).
+    pub fn with_substeps(mut self, substeps: u32) -> Self {
+        self.substeps = substeps.max(1);
+        self
+    }
+
+    /// Budgets every scene must fit in.
+    pub fn with_limits(mut self, limits: SimulationLimits) -> Self {
+        self.limits = limits;
+        self
+    }
+}
+
+impl Plugin for FluidMorphPlugin {
+    fn build(&self, app: &mut App) {
+        app.insert_resource(self.limits)
+            .insert_resource(FluidStepConfig {
+                substeps: self.substeps,
+            })
+            .add_message::<FluidSceneApplied>()
+            .add_message::<FluidSceneFailed>();
+
+        let mut step = Schedule::new(FluidStep);
+        // The stages are a chain; parallelism lives inside each system (rayon).
+        step.set_executor(SingleThreadedExecutor::default());
+        step.configure_sets(
+            (
+                FluidSystems::NeighbourGrid,
+                FluidSystems::Density,
+                FluidSystems::ControlEnergy,
+                FluidSystems::TransferBlend,
+                FluidSystems::Integrate,
+                FluidSystems::MorphMover,
+            )
+                .chain(),
+        );
+        step.add_systems(update_neighbours.in_set(FluidSystems::NeighbourGrid));
+        step.add_systems(
+            (
+                compute_densities,
+                compute_dfsph_factors.run_if(resource_exists::<DfsphState>),
+            )
+                .chain()
+                .in_set(FluidSystems::Density),
+        );
+        step.add_systems(
+            (
+                choose_time_step,
+                dfsph_divergence.run_if(resource_exists::<DfsphState>.and_then(divergence_enabled)),
+                apply_viscosity.run_if(viscosity_enabled),
+                wcsph_pressure.run_if(resource_exists::<WcsphParams>),
+                advance_velocities,
+                dfsph_pressure.run_if(resource_exists::<DfsphState>),
+                advance_positions,
+            )
+                .chain()
+                .in_set(FluidSystems::Integrate),
+        );
+        app.add_schedule(step);
+        app.add_systems(self.schedule, run_fluid_steps);
+
+        if app.is_plugin_added::<bevy::asset::AssetPlugin>() {
+            app.init_asset::<FluidScene>()
+                .register_asset_loader(FluidSceneLoader {
+                    limits: self.limits,
+                })
+                .add_systems(PreUpdate, apply_active_scene);
+        }
+    }
+}
+
+/// Runs [`FluidStep`] `substeps` times, if a simulation exists and is not paused.
+pub fn run_fluid_steps(world: &mut World) {
+    if !world.contains_resource::<FluidParams>() {
+        return;
+    }
+    if world.get_resource::<SimulationClock>().is_none_or(|c| c.paused) {
+        return;
+    }
+    let n = world.resource::<FluidStepConfig>().substeps;
+    for _ in 0..n {
+        world.run_schedule(FluidStep);
+    }
+}
+
+/// Builds the simulation when the active scene asset (re)loads or the handle changes.
+fn apply_active_scene(world: &mut World) {
+    let Some(active) = world.get_resource_ref::<ActiveFluidScene>() else {
+        return;
+    };
+    let id = active.0.id();
+    let mut rebuild = active.is_changed();
+    let events: Vec<AssetEvent<FluidScene>> = world
+        .resource_mut::<Messages<AssetEvent<FluidScene>>>()
+        .drain()
+        .collect();
+    for e in events {
+        if e.is_loaded_with_dependencies(id) || e.is_modified(id) {
+            rebuild = true;
+        }
+    }
+    if !rebuild {
+        return;
+    }
+    let Some(scene) = world.resource::<Assets<FluidScene>>().get(id).cloned() else {
+        return; // not loaded yet: the load event will trigger the build
+    };
+    let limits = *world.resource::<SimulationLimits>();
+    match SimulationResources::from_scene(&scene, &limits) {
+        Ok(res) => {
+            let particles = res.fluid.len();
+            res.insert_into(world);
+            tracing::info!("fluid scene `{}`: {particles} particles", scene.name);
+            world.write_message(FluidSceneApplied { scene: id, particles });
+        }
+        Err(e) => {
+            let error = format!("scene `{}`: field `{}`: {}", scene.name, e.field, e.reason);
+            tracing::error!("{error}");
+            world.write_message(FluidSceneFailed { scene: id, error });
+        }
+    }
+}

@@ -1,0 +1,353 @@
+//! Scenes: the RON file format (`*.fluid.ron`), its validation, and its Bevy asset loader.
+//!
+//! All quantities are SI: metres, seconds, kilograms, pascals. The vertical axis is `+y`
+//! (Bevy's convention); gravity is a scene field, so any axis works. Every optional field
+//! has a default, unknown fields are rejected, and enums use named variants.
+//!
+//! ```
+//! use bevy_fluid_morph::scene::{FluidScene, SimulationLimits};
+//! let scene = FluidScene::from_ron_str(
+//!     r#"(
+//!         fluid: (spacing: 0.02, blocks: [(min: (0.0, 0.0, 0.0), max: (0.2, 0.2, 0.2))]),
+//!         container: (min: (0.0, 0.0, 0.0), max: (0.4, 0.4, 0.4)),
+//!         solver: Dfsph(max_density_error: 0.05),
+//!     )"#,
+//!     "inline.fluid.ron",
+//!     &SimulationLimits::default(),
+//! )
+//! .unwrap();
+//! assert_eq!(scene.fluid.rest_density, 1000.0);
+//! ```
+
+mod error;
+mod loader;
+mod validate;
+pub(crate) mod validate_helpers {
+    //! Counting helpers shared by validation and sampling.
+    pub(crate) use super::validate::{box_surface_count, lattice_count, sphere_surface_count, surface_intervals};
+}
+
+pub use error::{FieldError, SceneError};
+pub use loader::FluidSceneLoader;
+pub use validate::{SceneCounts, SimulationLimits};
+
+use crate::kernel::KernelKind;
+use bevy::asset::Asset;
+use bevy::reflect::TypePath;
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// A fluid scene, as stored in a `*.fluid.ron` file.
+#[derive(Asset, TypePath, Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FluidScene {
+    /// Human-readable name (default: empty).
+    #[serde(default)]
+    pub name: String,
+    /// The fluid: material, resolution and initial blocks.
+    pub fluid: FluidSpec,
+    /// The axis-aligned box that contains everything (m). Its walls are sampled with
+    /// boundary particles.
+    pub container: ContainerSpec,
+    /// Static obstacles inside the container (default: none). A scene without obstacles
+    /// allocates no obstacle particles.
+    #[serde(default)]
+    pub obstacles: Vec<ObstacleSpec>,
+    /// Pressure solver: the speed/accuracy dial (default: DFSPH).
+    #[serde(default)]
+    pub solver: SolverSpec,
+    /// Viscosity model (default: XSPH with strength 0.01).
+    #[serde(default)]
+    pub viscosity: ViscositySpec,
+    /// Gravity (m/s^2, default `(0, -9.81, 0)`).
+    #[serde(default = "default_gravity")]
+    pub gravity: Vec3,
+    /// Time stepping and output rate.
+    #[serde(default)]
+    pub time: TimeSpec,
+    /// Performance knobs that do not change the physics.
+    #[serde(default)]
+    pub performance: PerformanceSpec,
+}
+
+/// The fluid material and its initial placement.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FluidSpec {
+    /// Particle spacing `d` (m): fluid is sampled on a cubic lattice of this spacing.
+    pub spacing: f32,
+    /// Rest density `rho_0` (kg/m^3, default 1000, water).
+    #[serde(default = "default_rest_density")]
+    pub rest_density: f32,
+    /// Smoothing kernel (default `CubicSpline`).
+    #[serde(default)]
+    pub kernel: KernelKind,
+    /// Support radius as a multiple of the spacing, `h = support_factor * d`
+    /// (default 2.0; allowed 1.5 to 4.0).
+    #[serde(default = "default_support_factor")]
+    pub support_factor: f32,
+    /// Boxes filled with fluid at the start (default: none).
+    #[serde(default)]
+    pub blocks: Vec<FluidBlock>,
+}
+
+/// An axis-aligned box of fluid, filled on the lattice at the fluid spacing.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FluidBlock {
+    /// Lower corner (m).
+    pub min: Vec3,
+    /// Upper corner (m).
+    pub max: Vec3,
+    /// Initial velocity (m/s, default zero).
+    #[serde(default)]
+    pub velocity: Vec3,
+}
+
+/// The container box.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContainerSpec {
+    /// Lower corner (m).
+    pub min: Vec3,
+    /// Upper corner (m).
+    pub max: Vec3,
+}
+
+/// A static obstacle, sampled with boundary particles on its surface.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum ObstacleSpec {
+    /// An axis-aligned solid box.
+    Box {
+        /// Centre (m).
+        center: Vec3,
+        /// Half the edge lengths (m).
+        half_extents: Vec3,
+    },
+    /// A solid sphere.
+    Sphere {
+        /// Centre (m).
+        center: Vec3,
+        /// Radius (m).
+        radius: f32,
+    },
+}
+
+/// The pressure solver.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum SolverSpec {
+    /// Weakly compressible SPH (Becker & Teschner 2007) with the Tait equation of state
+    /// `p = B ((rho / rho_0)^gamma - 1)`, `B = rho_0 c^2 / gamma`, negative pressure
+    /// clamped to zero. Cheap per step, but the time step is limited by the sound speed.
+    Wcsph {
+        /// Tait exponent `gamma` (default 7).
+        #[serde(default = "default_tait_exponent")]
+        stiffness_exponent: f32,
+        /// Numerical speed of sound `c` (m/s). Default: `10 sqrt(2 |g| H)` with `H` the
+        /// height of the initial fluid, which keeps density variation near 1 %.
+        #[serde(default)]
+        speed_of_sound: Option<f32>,
+    },
+    /// Divergence-free SPH (Bender & Koschier 2015): a constant-density solve and a
+    /// divergence-free solve per step, iterated to the given tolerances.
+    Dfsph {
+        /// Average density error tolerance of the constant-density solve (%, default 0.05).
+        #[serde(default = "default_density_tolerance")]
+        max_density_error: f32,
+        /// Tolerance of the divergence solve, as average density change per step (%,
+        /// default 0.1).
+        #[serde(default = "default_divergence_tolerance")]
+        max_divergence_error: f32,
+        /// Minimum constant-density iterations (default 2).
+        #[serde(default = "default_min_iterations")]
+        min_iterations: u32,
+        /// Iteration cap of both solves (default 100).
+        #[serde(default = "default_max_iterations")]
+        max_iterations: u32,
+        /// Run the divergence-free solve (default true).
+        #[serde(default = "default_true")]
+        divergence_solve: bool,
+    },
+}
+
+impl Default for SolverSpec {
+    fn default() -> Self {
+        SolverSpec::Dfsph {
+            max_density_error: default_density_tolerance(),
+            max_divergence_error: default_divergence_tolerance(),
+            min_iterations: default_min_iterations(),
+            max_iterations: default_max_iterations(),
+            divergence_solve: true,
+        }
+    }
+}
+
+/// Viscosity model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum ViscositySpec {
+    /// No viscosity.
+    None,
+    /// XSPH velocity smoothing (Monaghan 1989): `a_i += (c / dt) sum_j (m_j / rho_j)
+    /// (v_j - v_i) W_ij`, dimensionless strength `c` (typically 0.001 to 0.1).
+    Xsph {
+        /// Strength `c` (dimensionless).
+        strength: f32,
+    },
+    /// Laminar (Morris 1997) viscosity with a physical kinematic viscosity `nu`:
+    /// `a_i += 10 nu sum_j (m_j / rho_j) (v_ij . x_ij) / (|x_ij|^2 + 0.01 h^2) grad W_ij`.
+    Laminar {
+        /// Kinematic viscosity `nu` (m^2/s; water is 1e-6).
+        kinematic_viscosity: f32,
+    },
+}
+
+impl Default for ViscositySpec {
+    fn default() -> Self {
+        ViscositySpec::Xsph { strength: 0.01 }
+    }
+}
+
+/// Time stepping.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimeSpec {
+    /// CFL factor `lambda`: `dt = lambda d / v_max` (DFSPH) or `lambda d / (c + v_max)`
+    /// (WCSPH), also bounded by `0.25 sqrt(h / a_max)` (default 0.4, allowed (0, 1]).
+    #[serde(default = "default_cfl")]
+    pub cfl: f32,
+    /// Smallest time step (s, default 1e-6). A step the CFL condition wants smaller is
+    /// taken at `dt_min` and counted in `StepStats::cfl_violations`.
+    #[serde(default = "default_dt_min")]
+    pub dt_min: f32,
+    /// Largest time step (s, default 0.005).
+    #[serde(default = "default_dt_max")]
+    pub dt_max: f32,
+    /// Simulated duration of a CLI run (s, default 2).
+    #[serde(default = "default_duration")]
+    pub duration: f32,
+    /// Output frames per simulated second (default 30).
+    #[serde(default = "default_frame_rate")]
+    pub frame_rate: f32,
+}
+
+impl Default for TimeSpec {
+    fn default() -> Self {
+        Self {
+            cfl: default_cfl(),
+            dt_min: default_dt_min(),
+            dt_max: default_dt_max(),
+            duration: default_duration(),
+            frame_rate: default_frame_rate(),
+        }
+    }
+}
+
+/// Performance knobs; none changes the physics.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PerformanceSpec {
+    /// Reorder particle arrays by grid cell every this many steps (default 1, 0 = never).
+    #[serde(default = "default_reorder_interval")]
+    pub reorder_interval: u32,
+}
+
+impl Default for PerformanceSpec {
+    fn default() -> Self {
+        Self {
+            reorder_interval: default_reorder_interval(),
+        }
+    }
+}
+
+fn default_gravity() -> Vec3 {
+    Vec3::new(0.0, -9.81, 0.0)
+}
+fn default_rest_density() -> f32 {
+    1000.0
+}
+fn default_support_factor() -> f32 {
+    2.0
+}
+fn default_tait_exponent() -> f32 {
+    7.0
+}
+fn default_density_tolerance() -> f32 {
+    0.05
+}
+fn default_divergence_tolerance() -> f32 {
+    0.1
+}
+fn default_min_iterations() -> u32 {
+    2
+}
+fn default_max_iterations() -> u32 {
+    100
+}
+fn default_true() -> bool {
+    true
+}
+fn default_cfl() -> f32 {
+    0.4
+}
+fn default_dt_min() -> f32 {
+    1e-6
+}
+fn default_dt_max() -> f32 {
+    0.005
+}
+fn default_duration() -> f32 {
+    2.0
+}
+fn default_frame_rate() -> f32 {
+    30.0
+}
+fn default_reorder_interval() -> u32 {
+    1
+}
+
+impl FluidScene {
+    /// Parses and validates RON text. `file` names the source in error messages.
+    pub fn from_ron_str(
+        text: &str,
+        file: impl AsRef<Path>,
+        limits: &SimulationLimits,
+    ) -> Result<Self, SceneError> {
+        let file = file.as_ref().display().to_string();
+        let scene: FluidScene = ron::Options::default()
+            .from_str(text)
+            .map_err(|e| SceneError::syntax(&file, e))?;
+        scene
+            .validate(limits)
+            .map_err(|e| SceneError::Invalid {
+                file: file.clone(),
+                field: e.field,
+                reason: e.reason,
+            })?;
+        Ok(scene)
+    }
+
+    /// Reads, parses and validates a scene file from any path.
+    pub fn load(path: impl AsRef<Path>, limits: &SimulationLimits) -> Result<Self, SceneError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+            file: path.display().to_string(),
+            source,
+        })?;
+        Self::from_ron_str(&text, path, limits)
+    }
+
+    /// Serialises the scene as pretty RON.
+    pub fn to_ron_string(&self) -> String {
+        ron::ser::to_string_pretty(self, ron::ser::PrettyConfig::default())
+            .expect("a scene always serialises")
+    }
+
+    /// Support radius `h = support_factor * spacing` (m).
+    pub fn support_radius(&self) -> f32 {
+        self.fluid.support_factor * self.fluid.spacing
+    }
+}

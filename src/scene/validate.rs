@@ -1,0 +1,305 @@
+//! Scene validation: every value checked, every count estimated before allocation.
+
+use super::*;
+use crate::grid::NeighbourGrid;
+use crate::scene::error::FieldError;
+
+/// Budgets a scene must fit in. A scene over budget is refused before anything is
+/// allocated. Hosts set them with [`crate::FluidMorphPlugin::with_limits`], the CLI with
+/// `--max-particles`.
+#[derive(Debug, Clone, Copy, PartialEq, bevy::prelude::Resource)]
+pub struct SimulationLimits {
+    /// Most fluid particles, and separately most boundary particles (default 4,000,000).
+    pub max_particles: u64,
+    /// Most cells of the neighbour grid (default 50,000,000, about 200 MB of cell table).
+    pub max_grid_cells: u64,
+}
+
+impl Default for SimulationLimits {
+    fn default() -> Self {
+        Self {
+            max_particles: 4_000_000,
+            max_grid_cells: 50_000_000,
+        }
+    }
+}
+
+/// Particle and cell counts a scene will allocate, computed from the scene alone.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SceneCounts {
+    /// Fluid lattice sites over all blocks (an upper bound: sites inside obstacles are
+    /// dropped at setup).
+    pub fluid: u64,
+    /// Boundary particles of the container walls.
+    pub container_boundary: u64,
+    /// Boundary particles of all obstacles.
+    pub obstacle_boundary: u64,
+    /// Cells of the fluid neighbour grid.
+    pub grid_cells: u64,
+}
+
+/// Lattice sites per axis for an extent at spacing `d`: `floor(extent / d)`, tolerant to
+/// rounding (an extent of exactly `n d` gives `n`).
+pub(crate) fn lattice_count(extent: f32, d: f32) -> u64 {
+    let n = (extent as f64 / d as f64 + 1e-4).floor();
+    if n.is_finite() && n > 0.0 {
+        n.min(u64::MAX as f64 / 4.0) as u64
+    } else {
+        0
+    }
+}
+
+/// Intervals per axis of a surface sampling at spacing at most `d`.
+pub(crate) fn surface_intervals(extent: f32, d: f32) -> u64 {
+    let n = (extent as f64 / d as f64 - 1e-4).ceil();
+    if n.is_finite() && n >= 1.0 {
+        n.min(1e12) as u64
+    } else {
+        1
+    }
+}
+
+/// Number of lattice points on the surface of a box with `n` intervals per axis.
+pub(crate) fn box_surface_count(n: [u64; 3]) -> u64 {
+    let all = (n[0] as f64 + 1.0) * (n[1] as f64 + 1.0) * (n[2] as f64 + 1.0);
+    let inner = (n[0] as f64 - 1.0).max(0.0) * (n[1] as f64 - 1.0).max(0.0) * (n[2] as f64 - 1.0).max(0.0);
+    (all - inner).min(u64::MAX as f64 / 4.0) as u64
+}
+
+/// Points of the Fibonacci sampling of a sphere of radius `r` at spacing `d`.
+pub(crate) fn sphere_surface_count(r: f32, d: f32) -> u64 {
+    let n = (4.0 * std::f64::consts::PI * (r as f64 / d as f64).powi(2)).ceil();
+    n.clamp(1.0, u64::MAX as f64 / 4.0) as u64
+}
+
+fn finite(field: &str, v: f32) -> Result<(), FieldError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(FieldError::new(field, format!("must be a finite number, got {v}")))
+    }
+}
+
+fn finite3(field: &str, v: Vec3) -> Result<(), FieldError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(FieldError::new(
+            field,
+            format!("must be finite numbers, got ({}, {}, {})", v.x, v.y, v.z),
+        ))
+    }
+}
+
+fn positive(field: &str, v: f32) -> Result<(), FieldError> {
+    finite(field, v)?;
+    if v > 0.0 {
+        Ok(())
+    } else {
+        Err(FieldError::new(field, format!("must be positive, got {v}")))
+    }
+}
+
+fn non_negative(field: &str, v: f32) -> Result<(), FieldError> {
+    finite(field, v)?;
+    if v >= 0.0 {
+        Ok(())
+    } else {
+        Err(FieldError::new(field, format!("must not be negative, got {v}")))
+    }
+}
+
+fn ordered_box(field: &str, min: Vec3, max: Vec3) -> Result<(), FieldError> {
+    finite3(&format!("{field}.min"), min)?;
+    finite3(&format!("{field}.max"), max)?;
+    if min.cmplt(max).all() {
+        Ok(())
+    } else {
+        Err(FieldError::new(
+            format!("{field}.max"),
+            format!(
+                "must be greater than `{field}.min` on every axis, got min ({}, {}, {}) and max ({}, {}, {})",
+                min.x, min.y, min.z, max.x, max.y, max.z
+            ),
+        ))
+    }
+}
+
+impl FluidScene {
+    /// Checks every field and the budgets. Allocates nothing proportional to the scene.
+    pub fn validate(&self, limits: &SimulationLimits) -> Result<SceneCounts, FieldError> {
+        let f = &self.fluid;
+        positive("fluid.spacing", f.spacing)?;
+        positive("fluid.rest_density", f.rest_density)?;
+        finite("fluid.support_factor", f.support_factor)?;
+        if !(1.5..=4.0).contains(&f.support_factor) {
+            return Err(FieldError::new(
+                "fluid.support_factor",
+                format!("must be between 1.5 and 4.0, got {}", f.support_factor),
+            ));
+        }
+        let d = f.spacing;
+        let h = self.support_radius();
+        ordered_box("container", self.container.min, self.container.max)?;
+        let cmin = self.container.min;
+        let cmax = self.container.max;
+        let mut fluid = 0u64;
+        for (i, b) in f.blocks.iter().enumerate() {
+            let field = format!("fluid.blocks[{i}]");
+            ordered_box(&field, b.min, b.max)?;
+            finite3(&format!("{field}.velocity"), b.velocity)?;
+            if !(b.min.cmpge(cmin).all() && b.max.cmple(cmax).all()) {
+                return Err(FieldError::new(
+                    field,
+                    "must lie inside the container".to_string(),
+                ));
+            }
+            let e = b.max - b.min;
+            let n = [lattice_count(e.x, d), lattice_count(e.y, d), lattice_count(e.z, d)];
+            if n.contains(&0) {
+                return Err(FieldError::new(
+                    field,
+                    format!("is thinner than one particle spacing ({d} m) on some axis and would hold no particle"),
+                ));
+            }
+            let c = (n[0] as f64) * (n[1] as f64) * (n[2] as f64);
+            fluid = fluid.saturating_add(c.min(u64::MAX as f64 / 4.0) as u64);
+        }
+        if fluid > limits.max_particles {
+            return Err(FieldError::new(
+                "fluid.spacing",
+                format!(
+                    "the fluid blocks at spacing {d} m need {fluid} particles, over the budget of {} (raise the spacing or the limit)",
+                    limits.max_particles
+                ),
+            ));
+        }
+        let ce = cmax - cmin;
+        let container_boundary = box_surface_count([
+            surface_intervals(ce.x, d),
+            surface_intervals(ce.y, d),
+            surface_intervals(ce.z, d),
+        ]);
+        let mut obstacle_boundary = 0u64;
+        for (i, o) in self.obstacles.iter().enumerate() {
+            let field = format!("obstacles[{i}]");
+            let c = match o {
+                ObstacleSpec::Box {
+                    center,
+                    half_extents,
+                } => {
+                    finite3(&format!("{field}.center"), *center)?;
+                    finite3(&format!("{field}.half_extents"), *half_extents)?;
+                    if !half_extents.cmpgt(Vec3::ZERO).all() {
+                        return Err(FieldError::new(
+                            format!("{field}.half_extents"),
+                            "must be positive on every axis",
+                        ));
+                    }
+                    let e = *half_extents * 2.0;
+                    box_surface_count([
+                        surface_intervals(e.x, d),
+                        surface_intervals(e.y, d),
+                        surface_intervals(e.z, d),
+                    ])
+                }
+                ObstacleSpec::Sphere { center, radius } => {
+                    finite3(&format!("{field}.center"), *center)?;
+                    positive(&format!("{field}.radius"), *radius)?;
+                    sphere_surface_count(*radius, d)
+                }
+            };
+            obstacle_boundary = obstacle_boundary.saturating_add(c);
+        }
+        let boundary = container_boundary.saturating_add(obstacle_boundary);
+        if boundary > limits.max_particles {
+            return Err(FieldError::new(
+                "fluid.spacing",
+                format!(
+                    "the container and obstacle walls at spacing {d} m need {boundary} boundary particles, over the budget of {}",
+                    limits.max_particles
+                ),
+            ));
+        }
+        let grid_cells = NeighbourGrid::cell_count(cmin - Vec3::splat(h), cmax + Vec3::splat(h), h);
+        if grid_cells > limits.max_grid_cells {
+            return Err(FieldError::new(
+                "container",
+                format!(
+                    "a neighbour grid over the container at support radius {h} m needs {grid_cells} cells, over the budget of {}",
+                    limits.max_grid_cells
+                ),
+            ));
+        }
+        match &self.solver {
+            SolverSpec::Wcsph {
+                stiffness_exponent,
+                speed_of_sound,
+            } => {
+                positive("solver.stiffness_exponent", *stiffness_exponent)?;
+                if let Some(c) = speed_of_sound {
+                    positive("solver.speed_of_sound", *c)?;
+                }
+            }
+            SolverSpec::Dfsph {
+                max_density_error,
+                max_divergence_error,
+                min_iterations,
+                max_iterations,
+                ..
+            } => {
+                positive("solver.max_density_error", *max_density_error)?;
+                positive("solver.max_divergence_error", *max_divergence_error)?;
+                if *max_iterations == 0 {
+                    return Err(FieldError::new("solver.max_iterations", "must be at least 1"));
+                }
+                if min_iterations > max_iterations {
+                    return Err(FieldError::new(
+                        "solver.min_iterations",
+                        format!("must not exceed `solver.max_iterations` ({max_iterations}), got {min_iterations}"),
+                    ));
+                }
+            }
+        }
+        match &self.viscosity {
+            ViscositySpec::None => {}
+            ViscositySpec::Xsph { strength } => {
+                non_negative("viscosity.strength", *strength)?;
+                if *strength > 1.0 {
+                    return Err(FieldError::new(
+                        "viscosity.strength",
+                        format!("must be at most 1 (XSPH averages velocities), got {strength}"),
+                    ));
+                }
+            }
+            ViscositySpec::Laminar {
+                kinematic_viscosity,
+            } => non_negative("viscosity.kinematic_viscosity", *kinematic_viscosity)?,
+        }
+        finite3("gravity", self.gravity)?;
+        let t = &self.time;
+        positive("time.cfl", t.cfl)?;
+        if t.cfl > 1.0 {
+            return Err(FieldError::new(
+                "time.cfl",
+                format!("must be at most 1, got {}", t.cfl),
+            ));
+        }
+        positive("time.dt_min", t.dt_min)?;
+        positive("time.dt_max", t.dt_max)?;
+        if t.dt_max < t.dt_min {
+            return Err(FieldError::new(
+                "time.dt_max",
+                format!("must not be below `time.dt_min` ({}), got {}", t.dt_min, t.dt_max),
+            ));
+        }
+        positive("time.duration", t.duration)?;
+        positive("time.frame_rate", t.frame_rate)?;
+        Ok(SceneCounts {
+            fluid,
+            container_boundary,
+            obstacle_boundary,
+            grid_cells,
+        })
+    }
+}

@@ -1,0 +1,302 @@
+//! Building the simulation's resources from a validated scene.
+
+use crate::boundary::{Solid, akinci_volumes, sample_box_surface, sample_sphere_surface};
+use crate::density::lattice_mass;
+use crate::grid::{NeighbourGrid, NeighbourLists, permute};
+use crate::kernel::KernelKind;
+use crate::particles::{BoundaryParticles, FluidParticles, SourceControlParticles, TargetControlParticles};
+use crate::pressure::dfsph::DfsphState;
+use crate::scene::validate_helpers::lattice_count;
+use crate::scene::{FieldError, FluidScene, ObstacleSpec, SceneCounts, SimulationLimits, SolverSpec, ViscositySpec};
+use crate::with_kernel;
+use bevy::prelude::*;
+
+/// Everything the step needs to know about the scene, derived once at setup.
+#[derive(Resource, Debug, Clone, PartialEq)]
+pub struct FluidParams {
+    /// The scene this was built from.
+    pub scene: FluidScene,
+    /// Particle spacing `d` (m).
+    pub spacing: f32,
+    /// Support radius `h` (m).
+    pub support_radius: f32,
+    /// Rest density `rho_0` (kg/m^3).
+    pub rest_density: f32,
+    /// Mass per fluid particle (kg), see [`lattice_mass`].
+    pub particle_mass: f32,
+    /// Kernel.
+    pub kernel: KernelKind,
+    /// Gravity (m/s^2).
+    pub gravity: Vec3,
+    /// Container corners (m).
+    pub container: (Vec3, Vec3),
+    /// Obstacles as solids, for the position guard.
+    pub solids: Vec<Solid>,
+    /// Numerical sound speed for WCSPH (m/s); 0 for DFSPH.
+    pub sound_speed: f32,
+    /// Neighbour count below which DFSPH's divergence solve leaves a particle alone
+    /// (60 % of a full neighbourhood).
+    pub min_neighbours_divergence: usize,
+}
+
+/// WCSPH constants (present only in WCSPH scenes).
+#[derive(Resource, Debug, Clone, Copy, PartialEq)]
+pub struct WcsphParams {
+    /// Tait stiffness `B = rho_0 c^2 / gamma` (Pa).
+    pub stiffness: f32,
+    /// Tait exponent `gamma`.
+    pub gamma: f32,
+}
+
+/// The simulation clock.
+#[derive(Resource, Debug, Clone, Default, PartialEq)]
+pub struct SimulationClock {
+    /// Simulated time (s).
+    pub time: f64,
+    /// Step size of the last step (s); before the first step, the step to try first.
+    pub dt: f32,
+    /// Steps taken.
+    pub steps: u64,
+    /// If set, steps are shortened so that the clock lands exactly on this time and stops
+    /// advancing past it (used to hit output frame times).
+    pub stop_at: Option<f64>,
+    /// While true the plugin runs no steps.
+    pub paused: bool,
+}
+
+/// Statistics of the last step, and running counters.
+#[derive(Resource, Debug, Clone, Default, PartialEq)]
+pub struct StepStats {
+    /// Step size (s).
+    pub dt: f32,
+    /// Average density error at the start of the step (% of `rho_0`, compression only).
+    pub density_error_avg: f32,
+    /// Maximum density error at the start of the step (%).
+    pub density_error_max: f32,
+    /// Constant-density iterations (DFSPH; 0 for WCSPH).
+    pub pressure_iterations: u32,
+    /// Predicted density error after the constant-density solve (%).
+    pub pressure_error: f32,
+    /// Divergence-free iterations (DFSPH).
+    pub divergence_iterations: u32,
+    /// Remaining divergence error (% per step).
+    pub divergence_error: f32,
+    /// Kinetic energy after the step (J).
+    pub kinetic_energy: f64,
+    /// Largest particle speed after the step (m/s).
+    pub max_speed: f32,
+    /// Steps whose CFL condition wanted less than `dt_min` (cumulative).
+    pub cfl_violations: u64,
+    /// Particles the position guard had to put back inside the container or outside an
+    /// obstacle (cumulative; zero when the particle boundaries hold).
+    pub boundary_corrections: u64,
+}
+
+/// The fluid neighbour grid, neighbour lists and reordering scratch.
+#[derive(Resource, Debug, Clone, Default)]
+pub struct FluidNeighbours {
+    /// Grid over the container (cell size `h`).
+    pub grid: NeighbourGrid,
+    /// Fluid-fluid lists.
+    pub fluid: NeighbourLists,
+    /// Fluid-boundary lists.
+    pub boundary: NeighbourLists,
+    pub(crate) scratch_vec: Vec<Vec3>,
+    pub(crate) scratch_u32: Vec<u32>,
+    pub(crate) permutation: Vec<u32>,
+}
+
+impl FluidNeighbours {
+    /// Bytes held (capacity).
+    pub fn heap_bytes(&self) -> usize {
+        self.fluid.heap_bytes()
+            + self.boundary.heap_bytes()
+            + self.scratch_vec.capacity() * 12
+            + (self.scratch_u32.capacity() + self.permutation.capacity()) * 4
+    }
+}
+
+/// All resources of a simulation, built from a scene, ready to insert into a world.
+#[derive(Debug, Clone)]
+pub struct SimulationResources {
+    /// Scene-derived constants.
+    pub params: FluidParams,
+    /// Fluid particles.
+    pub fluid: FluidParticles,
+    /// Boundary particles.
+    pub boundary: BoundaryParticles,
+    /// Neighbour data.
+    pub neighbours: FluidNeighbours,
+    /// DFSPH scratch, for DFSPH scenes.
+    pub dfsph: Option<DfsphState>,
+    /// WCSPH constants, for WCSPH scenes.
+    pub wcsph: Option<WcsphParams>,
+    /// Counts the scene validated to.
+    pub counts: SceneCounts,
+}
+
+impl SimulationResources {
+    /// Validates `scene` against `limits` and builds its resources.
+    pub fn from_scene(scene: &FluidScene, limits: &SimulationLimits) -> Result<Self, FieldError> {
+        let counts = scene.validate(limits)?;
+        let d = scene.fluid.spacing;
+        let h = scene.support_radius();
+        let rho0 = scene.fluid.rest_density;
+        let kernel = scene.fluid.kernel;
+        let mass = with_kernel!(kernel, h, |k| lattice_mass(&k, d, rho0));
+        let solids: Vec<Solid> = scene.obstacles.iter().map(Solid::from).collect();
+        let (cmin, cmax) = (scene.container.min, scene.container.max);
+
+        // Fluid lattice, centred in each block, minus sites inside obstacles.
+        let mut position = Vec::with_capacity(counts.fluid as usize);
+        let mut velocity = Vec::with_capacity(counts.fluid as usize);
+        for b in &scene.fluid.blocks {
+            let e = b.max - b.min;
+            let n = [lattice_count(e.x, d), lattice_count(e.y, d), lattice_count(e.z, d)];
+            let used = Vec3::new(n[0] as f32, n[1] as f32, n[2] as f32) * d;
+            let start = b.min + (e - used) * 0.5 + Vec3::splat(0.5 * d);
+            for k in 0..n[2] {
+                for j in 0..n[1] {
+                    for i in 0..n[0] {
+                        let p = start + Vec3::new(i as f32, j as f32, k as f32) * d;
+                        if solids.iter().all(|s| s.signed_distance(p) > 0.5 * d) {
+                            position.push(p);
+                            velocity.push(b.velocity);
+                        }
+                    }
+                }
+            }
+        }
+        let fluid = FluidParticles::from_positions(position, velocity);
+
+        // Boundary: container walls and obstacle surfaces, sorted by cell.
+        let gmin = cmin - Vec3::splat(h);
+        let gmax = cmax + Vec3::splat(h);
+        let mut bpos = Vec::with_capacity((counts.container_boundary + counts.obstacle_boundary) as usize);
+        sample_box_surface(cmin, cmax, d, &mut bpos);
+        for o in &scene.obstacles {
+            match *o {
+                ObstacleSpec::Box {
+                    center,
+                    half_extents,
+                } => sample_box_surface(center - half_extents, center + half_extents, d, &mut bpos),
+                ObstacleSpec::Sphere { center, radius } => sample_sphere_surface(center, radius, d, &mut bpos),
+            }
+        }
+        let mut bgrid = NeighbourGrid::new(gmin, gmax, h);
+        bgrid.build(&bpos);
+        let perm = bgrid.sorted_indices().to_vec();
+        let mut scratch = Vec::new();
+        permute(&mut bpos, &perm, &mut scratch);
+        bgrid.mark_reordered();
+        let volume = with_kernel!(kernel, h, |k| akinci_volumes(&k, &bpos, &bgrid));
+        let boundary = BoundaryParticles {
+            position: bpos,
+            volume,
+            grid: bgrid,
+        };
+
+        let neighbours = FluidNeighbours {
+            grid: NeighbourGrid::new(gmin, gmax, h),
+            ..default()
+        };
+        let g = scene.gravity.length();
+        let (dfsph, wcsph, sound_speed) = match &scene.solver {
+            SolverSpec::Dfsph { .. } => {
+                let mut s = DfsphState::default();
+                s.resize(fluid.len());
+                (Some(s), None, 0.0)
+            }
+            SolverSpec::Wcsph {
+                stiffness_exponent,
+                speed_of_sound,
+            } => {
+                let c = speed_of_sound.unwrap_or_else(|| {
+                    let dir = if g > 0.0 { scene.gravity / g } else { Vec3::Y };
+                    let height = scene
+                        .fluid
+                        .blocks
+                        .iter()
+                        .map(|b| (b.max - b.min).abs().dot(dir.abs()))
+                        .fold(0.0, f32::max);
+                    let speed = scene
+                        .fluid
+                        .blocks
+                        .iter()
+                        .map(|b| b.velocity.length())
+                        .fold(0.0, f32::max);
+                    10.0 * (2.0 * g * height).sqrt().max(speed).max(0.1)
+                });
+                let gamma = *stiffness_exponent;
+                (
+                    None,
+                    Some(WcsphParams {
+                        stiffness: rho0 * c * c / gamma,
+                        gamma,
+                    }),
+                    c,
+                )
+            }
+        };
+        let full = 4.0 / 3.0 * std::f32::consts::PI * scene.fluid.support_factor.powi(3);
+        let params = FluidParams {
+            scene: scene.clone(),
+            spacing: d,
+            support_radius: h,
+            rest_density: rho0,
+            particle_mass: mass,
+            kernel,
+            gravity: scene.gravity,
+            container: (cmin, cmax),
+            solids,
+            sound_speed,
+            min_neighbours_divergence: (0.6 * full) as usize,
+        };
+        Ok(Self {
+            params,
+            fluid,
+            boundary,
+            neighbours,
+            dfsph,
+            wcsph,
+            counts,
+        })
+    }
+
+    /// Inserts the resources into `world`, replacing any previous simulation (and removing
+    /// solver state the new scene does not use).
+    pub fn insert_into(self, world: &mut World) {
+        let dt = self.params.scene.time.dt_max;
+        world.insert_resource(self.params);
+        world.insert_resource(self.fluid);
+        world.insert_resource(self.boundary);
+        world.insert_resource(self.neighbours);
+        match self.dfsph {
+            Some(s) => world.insert_resource(s),
+            None => {
+                world.remove_resource::<DfsphState>();
+            }
+        }
+        match self.wcsph {
+            Some(s) => world.insert_resource(s),
+            None => {
+                world.remove_resource::<WcsphParams>();
+            }
+        }
+        world.insert_resource(SimulationClock { dt, ..default() });
+        world.insert_resource(StepStats::default());
+        world.init_resource::<SourceControlParticles>();
+        world.init_resource::<TargetControlParticles>();
+    }
+}
+
+/// Whether the scene's viscosity model computes anything.
+pub(crate) fn has_viscosity(params: &FluidParams) -> bool {
+    match params.scene.viscosity {
+        ViscositySpec::None => false,
+        ViscositySpec::Xsph { strength } => strength > 0.0,
+        ViscositySpec::Laminar {
+            kinematic_viscosity,
+        } => kinematic_viscosity > 0.0,
+    }
+}

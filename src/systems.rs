@@ -1,0 +1,323 @@
+//! The thin systems of each stage: they fetch resources and call the pure functions of
+//! `grid`, `density`, `pressure` and `integrate`.
+
+use crate::density::{compute_density, density_error_percent};
+use crate::grid::permute;
+use crate::integrate::{CflSettings, add_laminar, add_xsph, advance_position, advance_velocity, cfl_time_step};
+use crate::particles::{BoundaryParticles, FluidParticles};
+use crate::pressure::{dfsph, wcsph};
+use crate::scene::{SolverSpec, ViscositySpec};
+use crate::setup::{FluidNeighbours, FluidParams, SimulationClock, StepStats, WcsphParams};
+use crate::sph::SphContext;
+use crate::with_kernel;
+use bevy::prelude::*;
+
+macro_rules! ctx {
+    ($k:expr, $params:expr, $pos:expr, $nb:expr, $b:expr) => {
+        SphContext {
+            kernel: $k,
+            position: $pos,
+            fluid_nb: &$nb.fluid,
+            boundary_nb: &$nb.boundary,
+            boundary_position: &$b.position,
+            boundary_volume: &$b.volume,
+            mass: $params.particle_mass,
+            rest_density: $params.rest_density,
+        }
+    };
+}
+
+/// NeighbourGrid: counting sort, periodic reorder of every per-particle array, lists.
+pub fn update_neighbours(
+    params: Res<FluidParams>,
+    clock: Res<SimulationClock>,
+    mut fluid: ResMut<FluidParticles>,
+    mut nb: ResMut<FluidNeighbours>,
+    boundary: Res<BoundaryParticles>,
+) {
+    let nb = &mut *nb;
+    let fluid = &mut *fluid;
+    let h = params.support_radius;
+    nb.grid.build(&fluid.position);
+    let every = params.scene.performance.reorder_interval as u64;
+    if every > 0 && clock.steps.is_multiple_of(every) {
+        nb.permutation.clear();
+        nb.permutation.extend_from_slice(nb.grid.sorted_indices());
+        let p = &nb.permutation;
+        permute(&mut fluid.position, p, &mut nb.scratch_vec);
+        permute(&mut fluid.velocity, p, &mut nb.scratch_vec);
+        permute(&mut fluid.id, p, &mut nb.scratch_u32);
+        // density, pressure and acceleration are recomputed every step before use.
+        nb.grid.mark_reordered();
+    }
+    nb.fluid.build(&nb.grid, &fluid.position, &fluid.position, h, true);
+    if boundary.position.is_empty() {
+        nb.boundary.set_empty(fluid.len());
+    } else {
+        nb.boundary
+            .build(&boundary.grid, &boundary.position, &fluid.position, h, false);
+    }
+}
+
+/// Density: `rho_i`, and the start-of-step acceleration (gravity).
+pub fn compute_densities(
+    params: Res<FluidParams>,
+    mut fluid: ResMut<FluidParticles>,
+    nb: Res<FluidNeighbours>,
+    boundary: Res<BoundaryParticles>,
+) {
+    let FluidParticles {
+        position,
+        density,
+        acceleration,
+        ..
+    } = &mut *fluid;
+    with_kernel!(params.kernel, params.support_radius, |k| {
+        let ctx = ctx!(k, params, position, nb, boundary);
+        compute_density(&ctx, density);
+    });
+    let g = params.gravity;
+    acceleration.iter_mut().for_each(|a| *a = g);
+}
+
+/// Density: the DFSPH factor `alpha_i` (DFSPH scenes only).
+pub fn compute_dfsph_factors(
+    params: Res<FluidParams>,
+    fluid: Res<FluidParticles>,
+    nb: Res<FluidNeighbours>,
+    boundary: Res<BoundaryParticles>,
+    mut state: ResMut<dfsph::DfsphState>,
+) {
+    state.resize(fluid.len());
+    with_kernel!(params.kernel, params.support_radius, |k| {
+        let ctx = ctx!(k, params, &fluid.position, nb, boundary);
+        dfsph::compute_factor(&ctx, &mut state.factor);
+    });
+}
+
+/// Integrate: the CFL-adaptive step, shortened to land on `stop_at`.
+pub fn choose_time_step(
+    params: Res<FluidParams>,
+    fluid: Res<FluidParticles>,
+    mut clock: ResMut<SimulationClock>,
+    mut stats: ResMut<StepStats>,
+) {
+    let t = &params.scene.time;
+    let s = CflSettings {
+        cfl: t.cfl,
+        dt_min: t.dt_min,
+        dt_max: t.dt_max,
+        spacing: params.spacing,
+        support: params.support_radius,
+        sound_speed: params.sound_speed,
+    };
+    let step = cfl_time_step(&s, &fluid.velocity, &fluid.acceleration, clock.dt);
+    let mut dt = step.dt;
+    if step.violated {
+        stats.cfl_violations += 1;
+    }
+    if let Some(stop) = clock.stop_at {
+        let left = (stop - clock.time) as f32;
+        if left > 0.0 && left < dt {
+            dt = left;
+        } else if left > dt && left < 1.5 * dt {
+            // Two even steps rather than one full and one sliver.
+            dt = 0.5 * left;
+        }
+    }
+    clock.dt = dt;
+    stats.dt = dt;
+}
+
+/// Integrate: DFSPH divergence-free solve on the start-of-step velocities.
+pub fn dfsph_divergence(
+    params: Res<FluidParams>,
+    clock: Res<SimulationClock>,
+    mut fluid: ResMut<FluidParticles>,
+    nb: Res<FluidNeighbours>,
+    boundary: Res<BoundaryParticles>,
+    mut state: ResMut<dfsph::DfsphState>,
+    mut stats: ResMut<StepStats>,
+) {
+    let SolverSpec::Dfsph {
+        max_divergence_error,
+        max_iterations,
+        ..
+    } = params.scene.solver
+    else {
+        return;
+    };
+    let FluidParticles {
+        position, velocity, ..
+    } = &mut *fluid;
+    let r = with_kernel!(params.kernel, params.support_radius, |k| {
+        let ctx = ctx!(k, params, position, nb, boundary);
+        dfsph::divergence_solve(
+            &ctx,
+            velocity,
+            &mut state,
+            clock.dt,
+            max_divergence_error,
+            max_iterations,
+            params.min_neighbours_divergence,
+        )
+    });
+    stats.divergence_iterations = r.iterations;
+    stats.divergence_error = r.error_percent;
+}
+
+/// Integrate: viscosity (scenes with a viscosity model only).
+pub fn apply_viscosity(
+    params: Res<FluidParams>,
+    clock: Res<SimulationClock>,
+    mut fluid: ResMut<FluidParticles>,
+    nb: Res<FluidNeighbours>,
+    boundary: Res<BoundaryParticles>,
+) {
+    let FluidParticles {
+        position,
+        velocity,
+        density,
+        acceleration,
+        ..
+    } = &mut *fluid;
+    with_kernel!(params.kernel, params.support_radius, |k| {
+        let ctx = ctx!(k, params, position, nb, boundary);
+        match params.scene.viscosity {
+            ViscositySpec::None => {}
+            ViscositySpec::Xsph { strength } => add_xsph(&ctx, velocity, density, strength, clock.dt, acceleration),
+            ViscositySpec::Laminar {
+                kinematic_viscosity,
+            } => add_laminar(&ctx, velocity, density, kinematic_viscosity, acceleration),
+        }
+    });
+}
+
+/// Integrate: WCSPH pressure from the equation of state and its acceleration.
+pub fn wcsph_pressure(
+    params: Res<FluidParams>,
+    wc: Res<WcsphParams>,
+    mut fluid: ResMut<FluidParticles>,
+    nb: Res<FluidNeighbours>,
+    boundary: Res<BoundaryParticles>,
+) {
+    let FluidParticles {
+        position,
+        density,
+        pressure,
+        acceleration,
+        ..
+    } = &mut *fluid;
+    wcsph::compute_pressure(density, params.rest_density, wc.stiffness, wc.gamma, pressure);
+    with_kernel!(params.kernel, params.support_radius, |k| {
+        let ctx = ctx!(k, params, position, nb, boundary);
+        wcsph::add_pressure_acceleration(&ctx, density, pressure, acceleration);
+    });
+}
+
+/// Integrate: `v += dt a` with the non-pressure (and, for WCSPH, pressure) acceleration.
+pub fn advance_velocities(clock: Res<SimulationClock>, mut fluid: ResMut<FluidParticles>) {
+    let FluidParticles {
+        velocity,
+        acceleration,
+        ..
+    } = &mut *fluid;
+    advance_velocity(velocity, acceleration, clock.dt);
+}
+
+/// Integrate: DFSPH constant-density solve on the predicted velocities.
+pub fn dfsph_pressure(
+    params: Res<FluidParams>,
+    clock: Res<SimulationClock>,
+    mut fluid: ResMut<FluidParticles>,
+    nb: Res<FluidNeighbours>,
+    boundary: Res<BoundaryParticles>,
+    mut state: ResMut<dfsph::DfsphState>,
+    mut stats: ResMut<StepStats>,
+) {
+    let SolverSpec::Dfsph {
+        max_density_error,
+        min_iterations,
+        max_iterations,
+        ..
+    } = params.scene.solver
+    else {
+        return;
+    };
+    let FluidParticles {
+        position,
+        velocity,
+        density,
+        pressure,
+        ..
+    } = &mut *fluid;
+    let r = with_kernel!(params.kernel, params.support_radius, |k| {
+        let ctx = ctx!(k, params, position, nb, boundary);
+        dfsph::pressure_solve(
+            &ctx,
+            density,
+            velocity,
+            &mut state,
+            clock.dt,
+            max_density_error,
+            min_iterations,
+            max_iterations,
+        )
+    });
+    let rho0 = params.rest_density;
+    for ((p, ks), rho) in pressure.iter_mut().zip(&state.kappa_sum).zip(density.iter()) {
+        *p = ks * rho * rho / rho0;
+    }
+    stats.pressure_iterations = r.iterations;
+    stats.pressure_error = r.error_percent;
+}
+
+/// Integrate: `x += dt v`, the position guard, the clock and the step statistics.
+pub fn advance_positions(
+    params: Res<FluidParams>,
+    mut clock: ResMut<SimulationClock>,
+    mut fluid: ResMut<FluidParticles>,
+    mut stats: ResMut<StepStats>,
+) {
+    let FluidParticles {
+        position,
+        velocity,
+        density,
+        ..
+    } = &mut *fluid;
+    let (min, max) = params.container;
+    let corrected = advance_position(position, velocity, clock.dt, min, max, &params.solids);
+    stats.boundary_corrections += corrected as u64;
+    let (avg, mx) = density_error_percent(density, params.rest_density);
+    stats.density_error_avg = avg;
+    stats.density_error_max = mx;
+    let mut e = 0.0f64;
+    let mut vmax = 0.0f32;
+    for v in velocity.iter() {
+        let v2 = v.length_squared();
+        e += v2 as f64;
+        vmax = vmax.max(v2);
+    }
+    stats.kinetic_energy = 0.5 * params.particle_mass as f64 * e;
+    stats.max_speed = vmax.sqrt();
+    clock.time += clock.dt as f64;
+    clock.steps += 1;
+}
+
+/// Run condition: the scene uses DFSPH with the divergence solve on.
+pub fn divergence_enabled(params: Option<Res<FluidParams>>) -> bool {
+    params.is_some_and(|p| {
+        matches!(
+            p.scene.solver,
+            SolverSpec::Dfsph {
+                divergence_solve: true,
+                ..
+            }
+        )
+    })
+}
+
+/// Run condition: the scene's viscosity computes anything.
+pub fn viscosity_enabled(params: Option<Res<FluidParams>>) -> bool {
+    params.is_some_and(|p| crate::setup::has_viscosity(&p))
+}
