@@ -1,6 +1,6 @@
 //! Building the simulation's resources from a validated scene.
 
-use crate::boundary::{Solid, akinci_volumes, sample_box_surface, sample_sphere_surface};
+use crate::boundary::{Solid, akinci_scale, akinci_volumes, sample_box_surface, sample_sphere_surface};
 use crate::density::lattice_mass;
 use crate::grid::{NeighbourGrid, NeighbourLists, permute};
 use crate::kernel::KernelKind;
@@ -8,6 +8,7 @@ use crate::particles::{BoundaryParticles, FluidParticles, SourceControlParticles
 use crate::pressure::dfsph::DfsphState;
 use crate::scene::validate_helpers::lattice_count;
 use crate::scene::{FieldError, FluidScene, ObstacleSpec, SceneCounts, SimulationLimits, SolverSpec, ViscositySpec};
+
 use crate::with_kernel;
 use bevy::prelude::*;
 
@@ -103,6 +104,7 @@ pub struct FluidNeighbours {
     pub boundary: NeighbourLists,
     pub(crate) scratch_vec: Vec<Vec3>,
     pub(crate) scratch_u32: Vec<u32>,
+    pub(crate) scratch_f32: Vec<f32>,
     pub(crate) permutation: Vec<u32>,
 }
 
@@ -112,7 +114,7 @@ impl FluidNeighbours {
         self.fluid.heap_bytes()
             + self.boundary.heap_bytes()
             + self.scratch_vec.capacity() * 12
-            + (self.scratch_u32.capacity() + self.permutation.capacity()) * 4
+            + (self.scratch_u32.capacity() + self.scratch_f32.capacity() + self.permutation.capacity()) * 4
     }
 }
 
@@ -173,14 +175,23 @@ impl SimulationResources {
         let gmin = cmin - Vec3::splat(h);
         let gmax = cmax + Vec3::splat(h);
         let mut bpos = Vec::with_capacity((counts.container_boundary + counts.obstacle_boundary) as usize);
-        sample_box_surface(cmin, cmax, d, &mut bpos);
+        // Boundary particles sit half a spacing behind each wall (outside the container,
+        // inside obstacles), so fluid resting against a wall is one spacing from them,
+        // as it is from its fluid neighbours.
+        let r = 0.5 * d;
+        sample_box_surface(cmin - Vec3::splat(r), cmax + Vec3::splat(r), d, &mut bpos);
         for o in &scene.obstacles {
             match *o {
                 ObstacleSpec::Box {
                     center,
                     half_extents,
-                } => sample_box_surface(center - half_extents, center + half_extents, d, &mut bpos),
-                ObstacleSpec::Sphere { center, radius } => sample_sphere_surface(center, radius, d, &mut bpos),
+                } => {
+                    let e = (half_extents - Vec3::splat(r)).max(Vec3::splat(0.25 * d));
+                    sample_box_surface(center - e, center + e, d, &mut bpos)
+                }
+                ObstacleSpec::Sphere { center, radius } => {
+                    sample_sphere_surface(center, (radius - r).max(0.25 * d), d, &mut bpos)
+                }
             }
         }
         let mut bgrid = NeighbourGrid::new(gmin, gmax, h);
@@ -189,7 +200,13 @@ impl SimulationResources {
         let mut scratch = Vec::new();
         permute(&mut bpos, &perm, &mut scratch);
         bgrid.mark_reordered();
-        let volume = with_kernel!(kernel, h, |k| akinci_volumes(&k, &bpos, &bgrid));
+        let volume = with_kernel!(kernel, h, |k| {
+            let scale = akinci_scale(&k, d, mass / rho0);
+            let mut v = akinci_volumes(&k, &bpos, &bgrid);
+            let scale = scale * crate::boundary::WALL_VOLUME_SCALE;
+            v.iter_mut().for_each(|x| *x *= scale);
+            v
+        });
         let boundary = BoundaryParticles {
             position: bpos,
             volume,

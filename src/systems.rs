@@ -34,6 +34,7 @@ pub fn update_neighbours(
     mut fluid: ResMut<FluidParticles>,
     mut nb: ResMut<FluidNeighbours>,
     boundary: Res<BoundaryParticles>,
+    dfsph_state: Option<ResMut<dfsph::DfsphState>>,
 ) {
     let nb = &mut *nb;
     let fluid = &mut *fluid;
@@ -47,6 +48,12 @@ pub fn update_neighbours(
         permute(&mut fluid.position, p, &mut nb.scratch_vec);
         permute(&mut fluid.velocity, p, &mut nb.scratch_vec);
         permute(&mut fluid.id, p, &mut nb.scratch_u32);
+        if let Some(mut st) = dfsph_state {
+            // The warm-start stiffness is carried between steps.
+            st.resize(p.len());
+            permute(&mut st.kappa_sum, p, &mut nb.scratch_f32);
+            permute(&mut st.kappa_v_sum, p, &mut nb.scratch_f32);
+        }
         // density, pressure and acceleration are recomputed every step before use.
         nb.grid.mark_reordered();
     }

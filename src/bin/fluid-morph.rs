@@ -1,1 +1,282 @@
-fn main() {}
+//! `fluid-morph`: run fluid scenes headless and write frames and metrics.
+//!
+//! ```text
+//! fluid-morph                      run the bundled default scene into out/default
+//! fluid-morph run SCENE [--out DIR] [--frames N] [--threads T] [--max-particles N]
+//! fluid-morph check SCENE          validate a scene and print what it would allocate
+//! ```
+
+use bevy::prelude::*;
+use bevy_fluid_morph::io::{metrics_csv, ply};
+use bevy_fluid_morph::prelude::*;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+const DEFAULT_SCENE: &str = "scenes/dam_break.fluid.ron";
+const USAGE: &str = "usage:
+  fluid-morph                         run the bundled default scene (scenes/dam_break.fluid.ron) into out/default
+  fluid-morph run SCENE [options]     run a scene headless
+  fluid-morph check SCENE             validate a scene and print its particle counts
+
+options for run:
+  --out DIR            output folder (default: out/<scene file stem>)
+  --frames N           number of frames after frame 0 (default: scene duration x frame rate)
+  --threads T          worker threads (default: all cores)
+  --max-particles N    particle budget (default: 4000000)
+  --quiet              no progress bar
+
+writes DIR/frames/frame_NNNNN.ply (binary PLY: x y z vx vy vz, in particle id order)
+and DIR/metrics.csv (one row per step)";
+
+struct RunArgs {
+    scene: PathBuf,
+    out: Option<PathBuf>,
+    frames: Option<u32>,
+    threads: Option<usize>,
+    limits: SimulationLimits,
+    quiet: bool,
+}
+
+fn parse_value<T: std::str::FromStr>(flag: &str, v: Option<String>) -> Result<T, String> {
+    let v = v.ok_or_else(|| format!("{flag} needs a value"))?;
+    v.parse()
+        .map_err(|_| format!("{flag}: `{v}` is not a valid value"))
+}
+
+fn parse_run(mut args: impl Iterator<Item = String>) -> Result<RunArgs, String> {
+    let mut r = RunArgs {
+        scene: PathBuf::new(),
+        out: None,
+        frames: None,
+        threads: None,
+        limits: SimulationLimits::default(),
+        quiet: false,
+    };
+    let mut scene = None;
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--out" => r.out = Some(PathBuf::from(parse_value::<String>("--out", args.next())?)),
+            "--frames" => r.frames = Some(parse_value("--frames", args.next())?),
+            "--threads" => {
+                let t: usize = parse_value("--threads", args.next())?;
+                if t == 0 {
+                    return Err("--threads must be at least 1".into());
+                }
+                r.threads = Some(t);
+            }
+            "--max-particles" => r.limits.max_particles = parse_value("--max-particles", args.next())?,
+            "--quiet" => r.quiet = true,
+            s if s.starts_with("--") => return Err(format!("unknown option {s}")),
+            s => {
+                if scene.replace(PathBuf::from(s)).is_some() {
+                    return Err(format!("unexpected argument {s}"));
+                }
+            }
+        }
+    }
+    r.scene = scene.ok_or("run needs a SCENE file")?;
+    Ok(r)
+}
+
+fn default_scene_path() -> PathBuf {
+    let local = PathBuf::from(DEFAULT_SCENE);
+    if local.exists() {
+        local
+    } else {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join(DEFAULT_SCENE)
+    }
+}
+
+fn main() -> ExitCode {
+    let mut args = std::env::args().skip(1);
+    let result = match args.next().as_deref() {
+        None => run(RunArgs {
+            scene: default_scene_path(),
+            out: Some(PathBuf::from("out/default")),
+            frames: None,
+            threads: None,
+            limits: SimulationLimits::default(),
+            quiet: false,
+        }),
+        Some("run") => parse_run(args).and_then(run),
+        Some("check") => match (args.next(), args.next()) {
+            (Some(s), None) => check(Path::new(&s)),
+            _ => Err("check needs exactly one SCENE file".into()),
+        },
+        Some("-h" | "--help" | "help") => {
+            println!("{USAGE}");
+            Ok(())
+        }
+        Some(other) => Err(format!("unknown command `{other}`\n\n{USAGE}")),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn check(path: &Path) -> Result<(), String> {
+    let limits = SimulationLimits::default();
+    let scene = FluidScene::load(path, &limits).map_err(|e| e.to_string())?;
+    let c = scene.validate(&limits).map_err(|e| e.reason)?;
+    println!(
+        "{}: ok: {} fluid particles, {} container and {} obstacle boundary particles, {} grid cells",
+        path.display(),
+        c.fluid,
+        c.container_boundary,
+        c.obstacle_boundary,
+        c.grid_cells
+    );
+    Ok(())
+}
+
+fn run(args: RunArgs) -> Result<(), String> {
+    let scene = FluidScene::load(&args.scene, &args.limits).map_err(|e| e.to_string())?;
+    if let Some(t) = args.threads {
+        rayon_threads(t)?;
+    }
+    let out = args.out.clone().unwrap_or_else(|| {
+        let stem = args
+            .scene
+            .file_name()
+            .and_then(|s| s.to_str())
+            .map(|s| s.trim_end_matches(".fluid.ron").trim_end_matches(".ron").to_string())
+            .unwrap_or_else(|| "scene".into());
+        PathBuf::from("out").join(stem)
+    });
+    let fps = scene.time.frame_rate as f64;
+    let frames = match args.frames {
+        Some(f) => f,
+        None => (scene.time.duration as f64 * fps).round().max(1.0) as u32,
+    };
+    let sim = SimulationResources::from_scene(&scene, &args.limits).map_err(|e| {
+        format!("{}: field `{}`: {}", args.scene.display(), e.field, e.reason)
+    })?;
+
+    let frames_dir = out.join("frames");
+    std::fs::create_dir_all(&frames_dir).map_err(|e| format!("{}: {e}", frames_dir.display()))?;
+    let metrics_path = out.join("metrics.csv");
+    let mut metrics = std::io::BufWriter::new(
+        std::fs::File::create(&metrics_path).map_err(|e| format!("{}: {e}", metrics_path.display()))?,
+    );
+    metrics_csv::write_header(&mut metrics).map_err(|e| e.to_string())?;
+
+    let mut app = App::new();
+    app.add_plugins(FluidMorphPlugin::new());
+    app.finish();
+    app.cleanup();
+    let n = sim.fluid.len();
+    let boundary = sim.boundary.position.len();
+    sim.insert_into(app.world_mut());
+
+    let mut writer = FrameWriter::default();
+    writer.write(app.world(), &frames_dir, 0)?;
+    let start = Instant::now();
+    let mut last_draw = Instant::now();
+    let mut err_sum = 0.0f64;
+    let mut err_max = 0.0f32;
+    let mut steps = 0u64;
+    for f in 1..=frames {
+        let stop = f as f64 / fps;
+        app.world_mut().resource_mut::<SimulationClock>().stop_at = Some(stop);
+        while app.world().resource::<SimulationClock>().time < stop - 1e-9 {
+            app.world_mut().run_schedule(FluidStep);
+            steps += 1;
+            let w = app.world();
+            let clock = w.resource::<SimulationClock>();
+            let stats = w.resource::<StepStats>();
+            err_sum += stats.density_error_avg as f64;
+            err_max = err_max.max(stats.density_error_max);
+            metrics_csv::write_row(&mut metrics, clock, stats, n).map_err(|e| e.to_string())?;
+            if !args.quiet && last_draw.elapsed().as_secs_f32() > 0.2 {
+                last_draw = Instant::now();
+                progress(f - 1, frames, clock.time, steps, start.elapsed().as_secs_f64());
+            }
+        }
+        writer.write(app.world(), &frames_dir, f)?;
+    }
+    metrics.flush().map_err(|e| e.to_string())?;
+    let wall = start.elapsed().as_secs_f64();
+    if !args.quiet {
+        progress(frames, frames, app.world().resource::<SimulationClock>().time, steps, wall);
+        eprintln!();
+    }
+    let w = app.world();
+    let clock = w.resource::<SimulationClock>();
+    let stats = w.resource::<StepStats>();
+    println!("scene          {}", args.scene.display());
+    println!("particles      {n} fluid, {boundary} boundary");
+    println!("steps          {steps}");
+    println!("simulated      {:.4} s in {frames} frames", clock.time);
+    println!("wall time      {wall:.2} s");
+    println!("steps/s        {:.1}", steps as f64 / wall.max(1e-9));
+    println!("sim s / wall s {:.4}", clock.time / wall.max(1e-9));
+    println!(
+        "density error  {:.3} % average over steps, {:.3} % max",
+        if steps > 0 { err_sum / steps as f64 } else { 0.0 },
+        err_max
+    );
+    println!(
+        "guard          {} CFL violations, {} boundary corrections",
+        stats.cfl_violations, stats.boundary_corrections
+    );
+    println!("output         {}", out.display());
+    Ok(())
+}
+
+#[cfg(feature = "parallel")]
+fn rayon_threads(t: usize) -> Result<(), String> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(t)
+        .build_global()
+        .map_err(|e| format!("--threads: {e}"))
+}
+
+#[cfg(not(feature = "parallel"))]
+fn rayon_threads(t: usize) -> Result<(), String> {
+    if t == 1 {
+        Ok(())
+    } else {
+        Err("--threads: built without the `parallel` feature, only 1 thread".into())
+    }
+}
+
+fn progress(done: u32, total: u32, t: f64, steps: u64, wall: f64) {
+    let width = 30;
+    let filled = (done as usize * width).checked_div(total as usize).unwrap_or(width);
+    eprint!(
+        "\r[{}{}] frame {done}/{total}  t = {t:.3} s  {steps} steps  {:.1} steps/s ",
+        "#".repeat(filled),
+        "-".repeat(width - filled),
+        steps as f64 / wall.max(1e-9)
+    );
+}
+
+/// Writes frames in particle-id order, reusing its buffers.
+#[derive(Default)]
+struct FrameWriter {
+    pos: Vec<Vec3>,
+    vel: Vec<Vec3>,
+}
+
+impl FrameWriter {
+    fn write(&mut self, world: &World, dir: &Path, frame: u32) -> Result<(), String> {
+        let fluid = world.resource::<FluidParticles>();
+        let t = world.resource::<SimulationClock>().time;
+        self.pos.resize(fluid.len(), Vec3::ZERO);
+        self.vel.resize(fluid.len(), Vec3::ZERO);
+        for k in 0..fluid.len() {
+            let id = fluid.id[k] as usize;
+            self.pos[id] = fluid.position[k];
+            self.vel[id] = fluid.velocity[k];
+        }
+        let path = dir.join(format!("frame_{frame:05}.ply"));
+        ply::write_points_file(&path, &self.pos, &self.vel, &format!("bevy_fluid_morph frame {frame} time {t:.6}"))
+            .map_err(|e| format!("{}: {e}", path.display()))
+    }
+}

@@ -58,6 +58,31 @@ pub fn akinci_volumes<K: SphKernel>(kernel: &K, positions: &[Vec3], grid: &Neigh
     out
 }
 
+/// Scale for Akinci volumes so that fluid resting one spacing from a flat wall has exactly
+/// the rest density: the interior particle of a flat wall sampled at spacing `d` gets the
+/// fluid particle volume `fluid_volume` (`m / rho_0`). With `h = 2 d` a resting wall
+/// particle then continues the fluid lattice exactly; edges and curved walls keep Akinci's
+/// relative weighting.
+pub fn akinci_scale<K: SphKernel>(kernel: &K, d: f32, fluid_volume: f32) -> f32 {
+    let n = (kernel.support() / d).ceil() as i32;
+    let mut s = 0.0f64;
+    for i in -n..=n {
+        for j in -n..=n {
+            s += kernel.w(Vec3::new(i as f32, j as f32, 0.0).length() * d) as f64;
+        }
+    }
+    (fluid_volume as f64 * s) as f32
+}
+
+/// Extra weight of the boundary volumes over [`akinci_scale`]. The boundary pushes with the
+/// fluid particle's pressure only (Akinci's one-sided coupling), so with exactly calibrated
+/// volumes the bottom layers of a deep pool sink towards the wall: in a 12-layer
+/// hydrostatic tank (spacing 0.025 m, DFSPH) the position guard had to catch 4,421
+/// particles in 3 s at scale 1.0 and none at 1.2, while the start-up density error near
+/// walls rose from 0 to 1.3 %. Akinci's unscaled volumes correspond to about 1.43 here
+/// (start-up error 2.8 %).
+pub const WALL_VOLUME_SCALE: f32 = 1.2;
+
 /// A solid the fluid must stay out of.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Solid {

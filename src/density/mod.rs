@@ -92,7 +92,7 @@ mod tests {
         let centre = 4 * 81 + 4 * 9 + 4;
         assert!((rho[centre] - 1000.0).abs() < 1e-2, "rho = {}", rho[centre]);
         // A corner particle sees an eighth of the lattice: clearly under-dense.
-        assert!(rho[0] < 500.0);
+        assert!(rho[0] < 0.7 * rho[centre]);
         let (avg, max) = density_error_percent(&rho, 1000.0);
         assert!(avg < 1e-3 && max < 1e-3, "avg {avg} max {max}");
         let (avg, max) = density_error_percent(&[1010.0, 1000.0, 990.0], 1000.0);

@@ -5,7 +5,9 @@
 //!
 //! Sign conventions (derived in the module's tests): with `V = m / rho_0` and
 //! `kappa_i = p_i rho_0 / rho_i^2`, a pressure step is
-//! `dv_i = -dt sum_j V (kappa_i + kappa_j) grad W_ij - dt kappa_i sum_b V_b grad W_ib`.
+//! `dv_i = -dt sum_j V (kappa_i + kappa_j) grad W_ij - dt kappa_i sum_b V_b grad W_ib`
+//! (Akinci boundary coupling). Mirroring the pressure onto the boundary (factor 2 on the
+//! boundary term) was tried and pumps energy into a resting tank; it is not used.
 
 use crate::kernel::SphKernel;
 use crate::sph::SphContext;
@@ -21,7 +23,10 @@ pub struct DfsphState {
     /// Stiffness of the current iteration.
     pub kappa: Vec<f32>,
     /// Stiffness summed over the pressure iterations of the step: `p = kappa rho^2 / rho_0`.
+    /// Kept between steps (and reordered with the particles) to warm-start the next solve.
     pub kappa_sum: Vec<f32>,
+    /// Stiffness summed over the divergence iterations, kept for the warm start.
+    pub kappa_v_sum: Vec<f32>,
 }
 
 impl DfsphState {
@@ -31,6 +36,7 @@ impl DfsphState {
         self.density_adv.resize(n, 0.0);
         self.kappa.resize(n, 0.0);
         self.kappa_sum.resize(n, 0.0);
+        self.kappa_v_sum.resize(n, 0.0);
     }
 
     /// Bytes held by the buffers (capacity).
@@ -38,10 +44,14 @@ impl DfsphState {
         (self.factor.capacity()
             + self.density_adv.capacity()
             + self.kappa.capacity()
-            + self.kappa_sum.capacity())
+            + self.kappa_sum.capacity()
+            + self.kappa_v_sum.capacity())
             * 4
     }
 }
+
+/// Jacobi relaxation of the stiffness increments.
+pub const RELAXATION: f32 = 0.5;
 
 /// Outcome of one solve.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -52,20 +62,20 @@ pub struct SolveReport {
     pub error_percent: f32,
 }
 
-/// The DFSPH factor `alpha_i` of every particle.
+/// The DFSPH factor `alpha_i = 1 / (|sum_j V grad W_ij + sum_b V_b grad W_ib|^2 + sum_j |V grad W_ij|^2)`.
 pub fn compute_factor<K: SphKernel>(ctx: &SphContext<K>, factor: &mut [f32]) {
     let k = ctx.kernel;
     let v = ctx.rest_volume();
     crate::parallel::for_each_mut(factor, |i, a| {
         let mut sum_sq = 0.0f32;
-        let mut grad_i = Vec3::ZERO;
+        let mut grad_f = Vec3::ZERO;
         ctx.for_fluid(i, |_, x, r| {
             let g = v * k.grad_w(x, r);
             sum_sq += g.length_squared();
-            grad_i += g;
+            grad_f += g;
         });
-        ctx.for_boundary(i, |_, x, r, vb| grad_i += vb * k.grad_w(x, r));
-        sum_sq += grad_i.length_squared();
+        ctx.for_boundary(i, |_, x, r, vb| grad_f += vb * k.grad_w(x, r));
+        sum_sq += grad_f.length_squared();
         // Lone particles have no neighbours to push against.
         *a = if sum_sq > 1e-6 / (k.support() * k.support()) {
             1.0 / sum_sq
@@ -108,17 +118,14 @@ fn apply_kappa<K: SphKernel>(ctx: &SphContext<K>, kappa: &[f32], dt: f32, veloci
     });
 }
 
-fn mean(values: &[f32]) -> f32 {
-    if values.is_empty() {
-        0.0
-    } else {
-        (values.iter().map(|&x| x as f64).sum::<f64>() / values.len() as f64) as f32
-    }
-}
-
 /// Constant-density solve: corrects `velocity` so the density predicted after a step of
-/// `dt` is at most `rho_0` within `tolerance_percent` on average. Accumulates the applied
-/// stiffness into `state.kappa_sum`.
+/// `dt` is at most `rho_0` within `tolerance_percent` on average.
+///
+/// The stiffness is solved as a total per particle, clamped at zero (no tensile pressure),
+/// and updated by signed Jacobi increments, as IISPH does with its pressure: an iteration
+/// may lower a particle's stiffness where an earlier one (or the warm start) pushed too
+/// hard. Warm start: last step's total stiffness is applied first. The final total is in
+/// `state.kappa_sum` (`p = kappa rho^2 / rho_0`).
 #[allow(clippy::too_many_arguments)]
 pub fn pressure_solve<K: SphKernel>(
     ctx: &SphContext<K>,
@@ -137,25 +144,30 @@ pub fn pressure_solve<K: SphKernel>(
         density_adv,
         kappa,
         kappa_sum,
+        ..
     } = state;
-    kappa_sum.iter_mut().for_each(|k| *k = 0.0);
     let predict = |velocity: &[Vec3], adv: &mut [f32]| {
         crate::parallel::for_each_mut(adv, |i, a| {
-            *a = (density[i] / rho0 + dt * density_rate(ctx, velocity, i)).max(1.0);
+            *a = density[i] / rho0 + dt * density_rate(ctx, velocity, i);
         });
     };
+    let error = |adv: &[f32], ks: &[f32]| complementarity_residual(adv, ks, 1.0);
+    if kappa_sum.iter().any(|&k| k != 0.0) {
+        apply_kappa(ctx, kappa_sum, dt, velocity);
+    }
     predict(velocity, density_adv);
     let tol = tolerance_percent * 0.01;
-    let mut err = mean(density_adv) - 1.0;
+    let mut err = error(density_adv, kappa_sum);
     let mut it = 0;
     while (err > tol || it < min_iterations) && it < max_iterations {
         crate::parallel::for_each_mut2(kappa, kappa_sum, |i, k, ks| {
-            *k = (density_adv[i] - 1.0) * factor[i] * inv_dt2;
-            *ks += *k;
+            let total = (*ks + RELAXATION * (density_adv[i] - 1.0) * factor[i] * inv_dt2).max(0.0);
+            *k = total - *ks;
+            *ks = total;
         });
         apply_kappa(ctx, kappa, dt, velocity);
         predict(velocity, density_adv);
-        err = mean(density_adv) - 1.0;
+        err = error(density_adv, kappa_sum);
         it += 1;
     }
     SolveReport {
@@ -166,7 +178,9 @@ pub fn pressure_solve<K: SphKernel>(
 
 /// Divergence-free solve: corrects `velocity` so the average density change over one step
 /// of `dt` is below `tolerance_percent`. Particles with fewer than `min_neighbours`
-/// neighbours (the free surface) are not constrained, as in SPlisHSPlasH.
+/// neighbours (the free surface) are not constrained, as in SPlisHSPlasH. Same clamped
+/// total stiffness, signed increments and warm start as [`pressure_solve`], kept in
+/// `state.kappa_v_sum`.
 pub fn divergence_solve<K: SphKernel>(
     ctx: &SphContext<K>,
     velocity: &mut [Vec3],
@@ -181,6 +195,7 @@ pub fn divergence_solve<K: SphKernel>(
         factor,
         density_adv,
         kappa,
+        kappa_v_sum,
         ..
     } = state;
     let rate = |velocity: &[Vec3], adv: &mut [f32]| {
@@ -189,25 +204,50 @@ pub fn divergence_solve<K: SphKernel>(
             *a = if n < min_neighbours {
                 0.0
             } else {
-                density_rate(ctx, velocity, i).max(0.0)
+                density_rate(ctx, velocity, i)
             };
         });
     };
+    if kappa_v_sum.iter().any(|&k| k != 0.0) {
+        apply_kappa(ctx, kappa_v_sum, dt, velocity);
+    }
     rate(velocity, density_adv);
     let tol = tolerance_percent * 0.01;
-    let mut err = mean(density_adv) * dt;
+    let mut err = complementarity_residual(density_adv, kappa_v_sum, 0.0) * dt;
     let mut it = 0;
     while (err > tol || it < 1) && it < max_iterations {
-        crate::parallel::for_each_mut(kappa, |i, k| {
-            *k = density_adv[i] * factor[i] * inv_dt;
+        crate::parallel::for_each_mut2(kappa, kappa_v_sum, |i, k, ks| {
+            let total = (*ks + RELAXATION * density_adv[i] * factor[i] * inv_dt).max(0.0);
+            *k = total - *ks;
+            *ks = total;
         });
         apply_kappa(ctx, kappa, dt, velocity);
         rate(velocity, density_adv);
-        err = mean(density_adv) * dt;
+        err = complementarity_residual(density_adv, kappa_v_sum, 0.0) * dt;
         it += 1;
     }
     SolveReport {
         iterations: it,
         error_percent: err * 100.0,
     }
+}
+
+/// Mean residual of the complementarity conditions of a clamped solve: a particle is
+/// solved when it is not compressed and carries no stiffness (`x <= rest`, `kappa = 0`),
+/// or when it carries stiffness and sits exactly at rest (`kappa > 0`, `x = rest`). So
+/// compression always counts, and expansion counts where lowering the stiffness would fix
+/// it (over-pushed particles, e.g. after the warm start).
+fn complementarity_residual(values: &[f32], kappa: &[f32], rest: f32) -> f32 {
+    if values.is_empty() {
+        return 0.0;
+    }
+    let sum: f64 = values
+        .iter()
+        .zip(kappa)
+        .map(|(&x, &k)| {
+            let r = x - rest;
+            if r > 0.0 || k > 0.0 { r.abs() as f64 } else { 0.0 }
+        })
+        .sum();
+    (sum / values.len() as f64) as f32
 }

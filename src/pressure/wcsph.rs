@@ -25,8 +25,9 @@ pub fn compute_pressure(
 }
 
 /// Adds the symmetric pressure acceleration
-/// `-sum_j m (p_i / rho_i^2 + p_j / rho_j^2) grad W_ij - sum_b rho_0 V_b (p_i / rho_i^2) grad W_ib`
-/// (boundary term after Akinci et al. 2012) to `acceleration`.
+/// `-sum_j m (p_i / rho_i^2 + p_j / rho_j^2) grad W_ij - sum_b rho_0 V_b 2 (p_i / rho_i^2) grad W_ib`
+/// (Akinci et al. 2012 boundary particles with the pressure mirrored, `p_b = p_i`) to
+/// `acceleration`.
 pub fn add_pressure_acceleration<K: SphKernel>(
     ctx: &SphContext<K>,
     density: &[f32],
@@ -42,7 +43,7 @@ pub fn add_pressure_acceleration<K: SphKernel>(
             acc -= (ctx.mass * (dpi + dpj)) * k.grad_w(x, r);
         });
         ctx.for_boundary(i, |_, x, r, v| {
-            acc -= (ctx.rest_density * v * dpi) * k.grad_w(x, r);
+            acc -= (2.0 * ctx.rest_density * v * dpi) * k.grad_w(x, r);
         });
         *a += acc;
     });

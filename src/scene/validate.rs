@@ -174,7 +174,7 @@ impl FluidScene {
                 ),
             ));
         }
-        let ce = cmax - cmin;
+        let ce = cmax - cmin + Vec3::splat(d);
         let container_boundary = box_surface_count([
             surface_intervals(ce.x, d),
             surface_intervals(ce.y, d),
