@@ -1,0 +1,71 @@
+//! Shared helpers: a headless app with the real schedule, and the invariants every run
+//! must keep.
+#![allow(dead_code)]
+
+use bevy::prelude::*;
+use bevy::time::TimeUpdateStrategy;
+use bevy_fluid_morph::prelude::*;
+use std::time::Duration;
+
+/// MinimalPlugins + AssetPlugin (rooted at the crate) + FluidMorphPlugin, stepping
+/// `substeps` fluid steps per fixed tick, one fixed tick per update.
+pub fn create_app(substeps: u32) -> App {
+    let mut app = App::new();
+    app.add_plugins((
+        MinimalPlugins,
+        bevy::asset::AssetPlugin {
+            file_path: env!("CARGO_MANIFEST_DIR").to_string(),
+            ..default()
+        },
+        FluidMorphPlugin::new().with_substeps(substeps),
+    ));
+    app.insert_resource(TimeUpdateStrategy::FixedTimesteps(1));
+    app.world_mut()
+        .resource_mut::<Time<Virtual>>()
+        .set_max_delta(Duration::from_secs(10));
+    app
+}
+
+/// Parses a scene given inline.
+pub fn scene(text: &str) -> FluidScene {
+    FluidScene::from_ron_str(text, "test.fluid.ron", &SimulationLimits::default()).unwrap()
+}
+
+/// Builds the simulation of `scene` in a fresh app.
+pub fn app_with(scene: &FluidScene) -> App {
+    let mut app = create_app(1);
+    SimulationResources::from_scene(scene, &SimulationLimits::default())
+        .unwrap()
+        .insert_into(app.world_mut());
+    app
+}
+
+/// Runs fluid steps until the simulated time reaches `t`, calling `each` after every step.
+pub fn run_until(app: &mut App, t: f64, mut each: impl FnMut(&World)) {
+    app.world_mut().resource_mut::<SimulationClock>().stop_at = Some(t);
+    while app.world().resource::<SimulationClock>().time < t - 1e-9 {
+        app.world_mut().run_schedule(FluidStep);
+        each(app.world());
+    }
+}
+
+/// Particle count conserved, every value finite, every particle inside the container.
+pub fn assert_invariants(world: &World, expected: usize) {
+    let f = world.resource::<FluidParticles>();
+    let p = world.resource::<FluidParams>();
+    assert_eq!(f.len(), expected, "particle count changed");
+    assert_eq!(f.velocity.len(), expected);
+    let (min, max) = p.container;
+    for k in 0..f.len() {
+        assert!(f.position[k].is_finite() && f.velocity[k].is_finite(), "non-finite particle {k}");
+        assert!(f.density[k].is_finite() && f.pressure[k].is_finite());
+        assert!(
+            f.position[k].cmpge(min).all() && f.position[k].cmple(max).all(),
+            "particle {k} outside the container at {}",
+            f.position[k]
+        );
+    }
+    let mut ids = f.id.clone();
+    ids.sort_unstable();
+    assert!(ids.iter().enumerate().all(|(i, &id)| id as usize == i), "ids are not a permutation");
+}
