@@ -1,0 +1,187 @@
+//! Scene files: loading through the AssetServer, the bundled scenes, and an error that
+//! names the file and field for every kind of mistake.
+
+mod common;
+use bevy::asset::{AssetServer, LoadState};
+use bevy::prelude::*;
+use bevy_fluid_morph::prelude::*;
+use common::*;
+
+const GOOD: &str = "(
+    fluid: (spacing: 0.05, blocks: [(min: (0, 0, 0), max: (0.2, 0.2, 0.2))]),
+    container: (min: (0, 0, 0), max: (0.4, 0.4, 0.4)),
+)";
+
+fn err(text: &str) -> SceneError {
+    FluidScene::from_ron_str(text, "bad.fluid.ron", &SimulationLimits::default()).unwrap_err()
+}
+
+fn assert_names(e: &SceneError, field: &str) {
+    let msg = e.to_string();
+    assert!(msg.starts_with("bad.fluid.ron"), "no file in `{msg}`");
+    assert!(msg.contains(field), "`{msg}` does not name `{field}`");
+}
+
+#[test]
+fn bundled_scenes_load_and_validate() {
+    for name in ["dam_break", "hydrostatic"] {
+        let path = format!("{}/scenes/{name}.fluid.ron", env!("CARGO_MANIFEST_DIR"));
+        let s = FluidScene::load(&path, &SimulationLimits::default()).unwrap();
+        let c = s.validate(&SimulationLimits::default()).unwrap();
+        assert!(c.fluid > 1000, "{name}: {} particles", c.fluid);
+        assert_eq!(c.obstacle_boundary, 0);
+    }
+}
+
+#[test]
+fn scene_loads_through_the_asset_server_and_builds_the_simulation() {
+    let mut app = create_app(1);
+    let handle: Handle<FluidScene> = app
+        .world()
+        .resource::<AssetServer>()
+        .load("scenes/hydrostatic.fluid.ron");
+    app.insert_resource(ActiveFluidScene(handle.clone()));
+    for _ in 0..500 {
+        app.update();
+        if app.world().contains_resource::<FluidParams>() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    let w = app.world();
+    assert!(matches!(w.resource::<AssetServer>().load_state(&handle), LoadState::Loaded));
+    let f = w.resource::<FluidParticles>();
+    // 20 x 24 x 20 lattice of the bundled tank.
+    assert_eq!(f.len(), 9600);
+    assert_eq!(w.resource::<FluidParams>().scene.name, "hydrostatic tank");
+    // The fixed loop then steps it.
+    app.update();
+    app.update();
+    assert!(app.world().resource::<SimulationClock>().steps >= 1);
+}
+
+#[test]
+fn malformed_scene_fails_to_load_without_panicking() {
+    let dir = std::env::temp_dir().join(format!("bfm_scene_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("broken.fluid.ron"), "(fluid: (spacing: -1.0, blocks: []), container: (min: (0,0,0), max: (1,1,1)))").unwrap();
+    let mut app = App::new();
+    app.add_plugins((
+        MinimalPlugins,
+        bevy::asset::AssetPlugin {
+            file_path: dir.display().to_string(),
+            ..default()
+        },
+        FluidMorphPlugin::new(),
+    ));
+    let handle: Handle<FluidScene> = app.world().resource::<AssetServer>().load("broken.fluid.ron");
+    let mut failed = None;
+    for _ in 0..500 {
+        app.update();
+        if let LoadState::Failed(e) = app.world().resource::<AssetServer>().load_state(&handle) {
+            failed = Some(e.to_string());
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    let msg = failed.expect("the load should fail");
+    assert!(msg.contains("fluid.spacing"), "{msg}");
+    assert!(!app.world().contains_resource::<FluidParams>());
+}
+
+#[test]
+fn syntax_errors_give_line_and_column() {
+    let e = err("(\n  fluid: (spacing: 0.05,, blocks: []),\n)");
+    match e {
+        SceneError::Syntax { line, column, ref file, .. } => {
+            assert_eq!(line, 2);
+            assert!(column > 1);
+            assert_eq!(file, "bad.fluid.ron");
+        }
+        other => panic!("expected a syntax error, got {other}"),
+    }
+    assert!(err("").to_string().starts_with("bad.fluid.ron:"));
+}
+
+#[test]
+fn unknown_and_missing_fields_are_named() {
+    let e = err(&GOOD.replace("spacing: 0.05", "spacing: 0.05, spacng: 0.1"));
+    assert_names(&e, "spacng");
+    let e = err("(fluid: (spacing: 0.05))");
+    assert_names(&e, "container");
+    let e = err(&GOOD.replace("(0.4, 0.4, 0.4)),", "(0.4, 0.4, 0.4)), solver: Sph,"));
+    assert_names(&e, "Sph");
+}
+
+#[test]
+fn bad_values_name_their_field() {
+    let cases = [
+        ("spacing: 0.05", "spacing: -0.05", "fluid.spacing"),
+        ("spacing: 0.05", "spacing: 0.0", "fluid.spacing"),
+        ("spacing: 0.05", "spacing: NaN", "fluid.spacing"),
+        ("spacing: 0.05", "spacing: inf", "fluid.spacing"),
+        ("spacing: 0.05", "spacing: 0.05, rest_density: -1", "fluid.rest_density"),
+        ("spacing: 0.05", "spacing: 0.05, support_factor: 9", "fluid.support_factor"),
+        ("max: (0.2, 0.2, 0.2)", "max: (0.2, NaN, 0.2)", "fluid.blocks[0].max"),
+        ("max: (0.2, 0.2, 0.2)", "max: (-0.2, 0.2, 0.2)", "fluid.blocks[0].max"),
+        ("max: (0.2, 0.2, 0.2)", "max: (0.2, 0.2, 0.9)", "fluid.blocks[0]"),
+        ("max: (0.4, 0.4, 0.4)", "max: (0.4, 0.4, -1)", "container.max"),
+    ];
+    for (from, to, field) in cases {
+        let text = GOOD.replace(from, to);
+        assert_ne!(text, GOOD, "case {to} did not apply");
+        let e = err(&text);
+        assert_eq!(e.field(), Some(field), "{e}");
+        assert_names(&e, field);
+    }
+    let extra = [
+        ("solver: Dfsph(max_iterations: 0)", "solver.max_iterations"),
+        ("solver: Wcsph(speed_of_sound: Some(-3))", "solver.speed_of_sound"),
+        ("viscosity: Xsph(strength: -1)", "viscosity.strength"),
+        ("gravity: (0, inf, 0)", "gravity"),
+        ("time: (dt_min: 0.01, dt_max: 0.001)", "time.dt_max"),
+        ("time: (cfl: 0)", "time.cfl"),
+        ("obstacles: [Sphere(center: (0.1, 0.1, 0.1), radius: -1)]", "obstacles[0].radius"),
+    ];
+    for (add, field) in extra {
+        let text = GOOD.replace("(0.4, 0.4, 0.4)),", &format!("(0.4, 0.4, 0.4)), {add},"));
+        let e = err(&text);
+        assert_eq!(e.field(), Some(field), "{e}");
+    }
+}
+
+#[test]
+fn absurd_particle_counts_are_refused_before_allocation() {
+    // 1e-6 m spacing in a 0.2 m cube is 8e15 particles: refused with the numbers.
+    let e = err(&GOOD.replace("spacing: 0.05", "spacing: 0.000001"));
+    let msg = e.to_string();
+    assert_eq!(e.field(), Some("fluid.spacing"));
+    assert!(msg.contains("budget of 4000000"), "{msg}");
+    // A tighter budget refuses a scene that fits the default.
+    let limits = SimulationLimits {
+        max_particles: 10,
+        ..Default::default()
+    };
+    let e = FluidScene::from_ron_str(GOOD, "bad.fluid.ron", &limits).unwrap_err();
+    assert!(e.to_string().contains("need 64 particles"), "{e}");
+    let limits = SimulationLimits {
+        max_grid_cells: 10,
+        ..Default::default()
+    };
+    let e = FluidScene::from_ron_str(GOOD, "bad.fluid.ron", &limits).unwrap_err();
+    assert_eq!(e.field(), Some("container"));
+}
+
+#[test]
+fn missing_file_names_the_path() {
+    let e = FluidScene::load("no/such/scene.fluid.ron", &SimulationLimits::default()).unwrap_err();
+    assert!(matches!(e, SceneError::Io { .. }));
+    assert!(e.to_string().contains("no/such/scene.fluid.ron"));
+}
+
+#[test]
+fn scenes_round_trip_through_ron() {
+    let s = scene(GOOD);
+    let again = FluidScene::from_ron_str(&s.to_ron_string(), "x.fluid.ron", &SimulationLimits::default()).unwrap();
+    assert_eq!(s, again);
+}
