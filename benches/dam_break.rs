@@ -1,1 +1,146 @@
-fn main() {}
+//! Step-cost benchmark: the dam break at several particle counts, both solvers, 1 and 2
+//! threads. Reports ms per step (median), steps/s, simulated seconds per wall second and
+//! peak heap bytes per fluid particle (counted by a wrapping global allocator).
+//!
+//! `cargo bench --bench dam_break` runs all sizes; `cargo bench --bench dam_break -- 25000 50000`
+//! runs the sizes given. Each case: 5 warm-up steps after 0.05 s of collapse, then 10
+//! timed steps.
+
+use bevy::prelude::*;
+use bevy_fluid_morph::prelude::*;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+struct Counting;
+static CURRENT: AtomicUsize = AtomicUsize::new(0);
+static PEAK: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        let p = unsafe { System.alloc(l) };
+        if !p.is_null() {
+            let c = CURRENT.fetch_add(l.size(), Ordering::Relaxed) + l.size();
+            PEAK.fetch_max(c, Ordering::Relaxed);
+        }
+        p
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) };
+        CURRENT.fetch_sub(l.size(), Ordering::Relaxed);
+    }
+}
+
+#[global_allocator]
+static ALLOC: Counting = Counting;
+
+fn scene(particles: usize, solver: &str) -> FluidScene {
+    // Column 0.4 x 0.8 x 0.25 m (a = 0.4 m, depth 0.25 m); spacing from the count.
+    let volume = 0.4 * 0.8 * 0.25f32;
+    let d = (volume / particles as f32).cbrt();
+    let text = format!(
+        "(
+            fluid: (spacing: {d}, blocks: [(min: (0, 0, 0), max: (0.4, 0.8, 0.25))]),
+            container: (min: (0, 0, 0), max: (2.0, 1.0, 0.25)),
+            solver: {solver},
+            viscosity: Xsph(strength: 0.01),
+        )"
+    );
+    FluidScene::from_ron_str(&text, "bench.fluid.ron", &SimulationLimits::default()).unwrap()
+}
+
+struct Row {
+    particles: usize,
+    solver: &'static str,
+    threads: usize,
+    ms: f64,
+    sim_per_wall: f64,
+    bytes_per_particle: f64,
+    iterations: f64,
+}
+
+fn case(particles: usize, solver: &'static str, threads: usize) -> Row {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let base = CURRENT.load(Ordering::Relaxed);
+        PEAK.store(base, Ordering::Relaxed);
+        let s = scene(
+            particles,
+            if solver == "DFSPH" {
+                "Dfsph()"
+            } else {
+                "Wcsph()"
+            },
+        );
+        let mut app = App::new();
+        app.add_plugins(FluidMorphPlugin::new());
+        let sim = SimulationResources::from_scene(&s, &SimulationLimits::default()).unwrap();
+        let n = sim.fluid.len();
+        sim.insert_into(app.world_mut());
+        let w = app.world_mut();
+        while w.resource::<SimulationClock>().time < 0.05 {
+            w.run_schedule(FluidStep);
+        }
+        for _ in 0..5 {
+            w.run_schedule(FluidStep);
+        }
+        let mut times = Vec::new();
+        let mut sim_time = 0.0;
+        let mut its = 0.0;
+        for _ in 0..10 {
+            let t0 = Instant::now();
+            w.run_schedule(FluidStep);
+            times.push(t0.elapsed().as_secs_f64());
+            sim_time += w.resource::<StepStats>().dt as f64;
+            let st = w.resource::<StepStats>();
+            its += (st.pressure_iterations + st.divergence_iterations) as f64;
+        }
+        let wall: f64 = times.iter().sum();
+        times.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        let peak = PEAK.load(Ordering::Relaxed) - base;
+        Row {
+            particles: n,
+            solver,
+            threads,
+            ms: times[times.len() / 2] * 1e3,
+            sim_per_wall: sim_time / wall,
+            bytes_per_particle: peak as f64 / n as f64,
+            iterations: its / 10.0,
+        }
+    })
+}
+
+fn main() {
+    let mut sizes: Vec<usize> = std::env::args()
+        .skip(1)
+        .filter_map(|a| a.parse().ok())
+        .collect();
+    if sizes.is_empty() {
+        sizes = vec![25_000, 50_000, 100_000, 200_000];
+    }
+    println!(
+        "| fluid particles | solver | threads | ms/step (median) | steps/s | sim s / wall s | solver iterations/step | peak heap B/particle |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    for &n in &sizes {
+        for solver in ["DFSPH", "WCSPH"] {
+            for threads in [1, 2] {
+                let r = case(n, solver, threads);
+                println!(
+                    "| {} | {} | {} | {:.1} | {:.1} | {:.4} | {:.1} | {:.0} |",
+                    r.particles,
+                    r.solver,
+                    r.threads,
+                    r.ms,
+                    1e3 / r.ms,
+                    r.sim_per_wall,
+                    r.iterations,
+                    r.bytes_per_particle
+                );
+            }
+        }
+    }
+}

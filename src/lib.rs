@@ -31,13 +31,19 @@ pub mod setup;
 pub mod sph;
 pub mod systems;
 
-pub use plugin::{ActiveFluidScene, FluidMorphPlugin, FluidSceneApplied, FluidSceneFailed, FluidStepConfig};
+pub use plugin::{
+    ActiveFluidScene, FluidMorphPlugin, FluidSceneApplied, FluidSceneFailed, FluidStepConfig,
+};
 pub use schedule::{FluidStep, FluidSystems};
 
 /// The types most users need.
 pub mod prelude {
-    pub use crate::particles::{BoundaryParticles, FluidParticles, SourceControlParticles, TargetControlParticles};
-    pub use crate::plugin::{ActiveFluidScene, FluidMorphPlugin, FluidSceneApplied, FluidSceneFailed};
+    pub use crate::particles::{
+        BoundaryParticles, FluidParticles, SourceControlParticles, TargetControlParticles,
+    };
+    pub use crate::plugin::{
+        ActiveFluidScene, FluidMorphPlugin, FluidSceneApplied, FluidSceneFailed,
+    };
     pub use crate::scene::{FluidScene, SceneError, SimulationLimits};
     pub use crate::schedule::{FluidStep, FluidSystems};
     pub use crate::setup::{FluidParams, SimulationClock, SimulationResources, StepStats};

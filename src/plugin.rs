@@ -175,7 +175,10 @@ pub fn run_fluid_steps(world: &mut World) {
     if !world.contains_resource::<FluidParams>() {
         return;
     }
-    if world.get_resource::<SimulationClock>().is_none_or(|c| c.paused) {
+    if world
+        .get_resource::<SimulationClock>()
+        .is_none_or(|c| c.paused)
+    {
         return;
     }
     let n = world.resource::<FluidStepConfig>().substeps;
@@ -212,7 +215,10 @@ fn apply_active_scene(world: &mut World) {
             let particles = res.fluid.len();
             res.insert_into(world);
             tracing::info!("fluid scene `{}`: {particles} particles", scene.name);
-            world.write_message(FluidSceneApplied { scene: id, particles });
+            world.write_message(FluidSceneApplied {
+                scene: id,
+                particles,
+            });
         }
         Err(e) => {
             let error = format!("scene `{}`: field `{}`: {}", scene.name, e.field, e.reason);

@@ -1,13 +1,19 @@
 //! Building the simulation's resources from a validated scene.
 
-use crate::boundary::{Solid, akinci_scale, akinci_volumes, sample_box_surface, sample_sphere_surface};
+use crate::boundary::{
+    Solid, akinci_scale, akinci_volumes, sample_box_surface, sample_sphere_surface,
+};
 use crate::density::lattice_mass;
 use crate::grid::{NeighbourGrid, NeighbourLists, permute};
 use crate::kernel::KernelKind;
-use crate::particles::{BoundaryParticles, FluidParticles, SourceControlParticles, TargetControlParticles};
+use crate::particles::{
+    BoundaryParticles, FluidParticles, SourceControlParticles, TargetControlParticles,
+};
 use crate::pressure::dfsph::DfsphState;
 use crate::scene::validate_helpers::lattice_count;
-use crate::scene::{FieldError, FluidScene, ObstacleSpec, SceneCounts, SimulationLimits, SolverSpec, ViscositySpec};
+use crate::scene::{
+    FieldError, FluidScene, ObstacleSpec, SceneCounts, SimulationLimits, SolverSpec, ViscositySpec,
+};
 
 use crate::with_kernel;
 use bevy::prelude::*;
@@ -114,7 +120,10 @@ impl FluidNeighbours {
         self.fluid.heap_bytes()
             + self.boundary.heap_bytes()
             + self.scratch_vec.capacity() * 12
-            + (self.scratch_u32.capacity() + self.scratch_f32.capacity() + self.permutation.capacity()) * 4
+            + (self.scratch_u32.capacity()
+                + self.scratch_f32.capacity()
+                + self.permutation.capacity())
+                * 4
     }
 }
 
@@ -154,7 +163,11 @@ impl SimulationResources {
         let mut velocity = Vec::with_capacity(counts.fluid as usize);
         for b in &scene.fluid.blocks {
             let e = b.max - b.min;
-            let n = [lattice_count(e.x, d), lattice_count(e.y, d), lattice_count(e.z, d)];
+            let n = [
+                lattice_count(e.x, d),
+                lattice_count(e.y, d),
+                lattice_count(e.z, d),
+            ];
             let used = Vec3::new(n[0] as f32, n[1] as f32, n[2] as f32) * d;
             let start = b.min + (e - used) * 0.5 + Vec3::splat(0.5 * d);
             for k in 0..n[2] {
@@ -174,7 +187,8 @@ impl SimulationResources {
         // Boundary: container walls and obstacle surfaces, sorted by cell.
         let gmin = cmin - Vec3::splat(h);
         let gmax = cmax + Vec3::splat(h);
-        let mut bpos = Vec::with_capacity((counts.container_boundary + counts.obstacle_boundary) as usize);
+        let mut bpos =
+            Vec::with_capacity((counts.container_boundary + counts.obstacle_boundary) as usize);
         // Boundary particles sit half a spacing behind each wall (outside the container,
         // inside obstacles), so fluid resting against a wall is one spacing from them,
         // as it is from its fluid neighbours.

@@ -3,7 +3,9 @@
 
 use crate::density::{compute_density, density_error_percent};
 use crate::grid::permute;
-use crate::integrate::{CflSettings, add_laminar, add_xsph, advance_position, advance_velocity, cfl_time_step};
+use crate::integrate::{
+    CflSettings, add_laminar, add_xsph, advance_position, advance_velocity, cfl_time_step,
+};
 use crate::particles::{BoundaryParticles, FluidParticles};
 use crate::pressure::{dfsph, wcsph};
 use crate::scene::{SolverSpec, ViscositySpec};
@@ -57,12 +59,18 @@ pub fn update_neighbours(
         // density, pressure and acceleration are recomputed every step before use.
         nb.grid.mark_reordered();
     }
-    nb.fluid.build(&nb.grid, &fluid.position, &fluid.position, h, true);
+    nb.fluid
+        .build(&nb.grid, &fluid.position, &fluid.position, h, true);
     if boundary.position.is_empty() {
         nb.boundary.set_empty(fluid.len());
     } else {
-        nb.boundary
-            .build(&boundary.grid, &boundary.position, &fluid.position, h, false);
+        nb.boundary.build(
+            &boundary.grid,
+            &boundary.position,
+            &fluid.position,
+            h,
+            false,
+        );
     }
 }
 
@@ -192,7 +200,9 @@ pub fn apply_viscosity(
         let ctx = ctx!(k, params, position, nb, boundary);
         match params.scene.viscosity {
             ViscositySpec::None => {}
-            ViscositySpec::Xsph { strength } => add_xsph(&ctx, velocity, density, strength, clock.dt, acceleration),
+            ViscositySpec::Xsph { strength } => {
+                add_xsph(&ctx, velocity, density, strength, clock.dt, acceleration)
+            }
             ViscositySpec::Laminar {
                 kinematic_viscosity,
             } => add_laminar(&ctx, velocity, density, kinematic_viscosity, acceleration),
@@ -215,7 +225,13 @@ pub fn wcsph_pressure(
         acceleration,
         ..
     } = &mut *fluid;
-    wcsph::compute_pressure(density, params.rest_density, wc.stiffness, wc.gamma, pressure);
+    wcsph::compute_pressure(
+        density,
+        params.rest_density,
+        wc.stiffness,
+        wc.gamma,
+        pressure,
+    );
     with_kernel!(params.kernel, params.support_radius, |k| {
         let ctx = ctx!(k, params, position, nb, boundary);
         wcsph::add_pressure_acceleration(&ctx, density, pressure, acceleration);
@@ -272,7 +288,11 @@ pub fn dfsph_pressure(
         )
     });
     let rho0 = params.rest_density;
-    for ((p, ks), rho) in pressure.iter_mut().zip(&state.kappa_sum).zip(density.iter()) {
+    for ((p, ks), rho) in pressure
+        .iter_mut()
+        .zip(&state.kappa_sum)
+        .zip(density.iter())
+    {
         *p = ks * rho * rho / rho0;
     }
     stats.pressure_iterations = r.iterations;

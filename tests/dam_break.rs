@@ -62,10 +62,16 @@ fn surge(solver: &str) -> Vec<(f64, f64)> {
 }
 
 fn interpolate(series: &[(f64, f64)], t: f64) -> f64 {
-    let k = series.partition_point(|(ts, _)| *ts < t).min(series.len() - 1);
+    let k = series
+        .partition_point(|(ts, _)| *ts < t)
+        .min(series.len() - 1);
     let (t0, z0) = series[k.saturating_sub(1)];
     let (t1, z1) = series[k];
-    if t1 > t0 { z0 + (z1 - z0) * (t - t0) / (t1 - t0) } else { z1 }
+    if t1 > t0 {
+        z0 + (z1 - z0) * (t - t0) / (t1 - t0)
+    } else {
+        z1
+    }
 }
 
 fn check(solver: &str) {
@@ -74,10 +80,17 @@ fn check(solver: &str) {
     for (t, z_exp) in experiment() {
         let z = interpolate(&series, t);
         let rel = (z - z_exp) / z_exp;
-        eprintln!("{solver}: T {t:.2}  Z sim {z:.3}  exp {z_exp:.3}  ({:+.1} %)", rel * 100.0);
+        eprintln!(
+            "{solver}: T {t:.2}  Z sim {z:.3}  exp {z_exp:.3}  ({:+.1} %)",
+            rel * 100.0
+        );
         worst = worst.max(rel.abs());
     }
-    assert!(worst < 0.10, "{solver}: surge front off by {:.1} %", worst * 100.0);
+    assert!(
+        worst < 0.10,
+        "{solver}: surge front off by {:.1} %",
+        worst * 100.0
+    );
 }
 
 // Not met yet (measured at a / 16): the DFSPH front runs 12-34 % ahead of the experiment
@@ -106,5 +119,8 @@ fn dfsph_established_surge_speed_matches_martin_moyce() {
     let sim_at = |t: f64| interpolate(&series, t);
     let (vs, ve) = (speed(&sim_at), speed(&exp_at));
     eprintln!("surge speed dZ/dT: simulated {vs:.3}, experiment {ve:.3}");
-    assert!((vs - ve).abs() / ve < 0.10, "surge speed {vs:.3} against {ve:.3}");
+    assert!(
+        (vs - ve).abs() / ve < 0.10,
+        "surge speed {vs:.3} against {ve:.3}"
+    );
 }

@@ -81,7 +81,11 @@ fn settle(solver: &str) -> Settled {
         .sum::<f32>()
         / m)
         .sqrt();
-    eprintln!("{solver}: slope {} rho g, rms {} rho g H, layers {bulk:?}", slope / rho_g, rms / (rho_g * height));
+    eprintln!(
+        "{solver}: slope {} rho g, rms {} rho g H, layers {bulk:?}",
+        slope / rho_g,
+        rms / (rho_g * height)
+    );
     Settled {
         density_error: errs.iter().sum::<f32>() / errs.len() as f32,
         pressure_slope_ratio: slope / rho_g,
@@ -92,7 +96,11 @@ fn settle(solver: &str) -> Settled {
 }
 
 fn check(r: &Settled, density_limit: f32) {
-    assert!(r.density_error < density_limit, "average density error {} %", r.density_error);
+    assert!(
+        r.density_error < density_limit,
+        "average density error {} %",
+        r.density_error
+    );
     // Layer means over 0.25 s at h = 2 d, 12 layers: measured slope 1.18 rho_0 g (DFSPH)
     // and 1.11 (WCSPH), rms deviation 8 % and 10 % of rho_0 g H. The settled packing is
     // not the cubic lattice, which makes the discrete pressure gradient a little weak.
@@ -101,9 +109,17 @@ fn check(r: &Settled, density_limit: f32) {
         "dp/ddepth = {} rho_0 g",
         r.pressure_slope_ratio
     );
-    assert!(r.pressure_rms_error < 0.2, "pressure rms error {} of rho_0 g H", r.pressure_rms_error);
+    assert!(
+        r.pressure_rms_error < 0.2,
+        "pressure rms error {} of rho_0 g H",
+        r.pressure_rms_error
+    );
     // Settled: kinetic energy tiny against the pool's potential energy (~ 22 J).
-    assert!(r.kinetic_energy < 0.05, "kinetic energy {} J", r.kinetic_energy);
+    assert!(
+        r.kinetic_energy < 0.05,
+        "kinetic energy {} J",
+        r.kinetic_energy
+    );
     assert_eq!(r.corrections, 0, "particles crossed a wall");
 }
 

@@ -49,7 +49,10 @@ fn scene_loads_through_the_asset_server_and_builds_the_simulation() {
         std::thread::sleep(std::time::Duration::from_millis(2));
     }
     let w = app.world();
-    assert!(matches!(w.resource::<AssetServer>().load_state(&handle), LoadState::Loaded));
+    assert!(matches!(
+        w.resource::<AssetServer>().load_state(&handle),
+        LoadState::Loaded
+    ));
     let f = w.resource::<FluidParticles>();
     // 20 x 24 x 20 lattice of the bundled tank.
     assert_eq!(f.len(), 9600);
@@ -64,7 +67,11 @@ fn scene_loads_through_the_asset_server_and_builds_the_simulation() {
 fn malformed_scene_fails_to_load_without_panicking() {
     let dir = std::env::temp_dir().join(format!("bfm_scene_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    std::fs::write(dir.join("broken.fluid.ron"), "(fluid: (spacing: -1.0, blocks: []), container: (min: (0,0,0), max: (1,1,1)))").unwrap();
+    std::fs::write(
+        dir.join("broken.fluid.ron"),
+        "(fluid: (spacing: -1.0, blocks: []), container: (min: (0,0,0), max: (1,1,1)))",
+    )
+    .unwrap();
     let mut app = App::new();
     app.add_plugins((
         MinimalPlugins,
@@ -74,7 +81,10 @@ fn malformed_scene_fails_to_load_without_panicking() {
         },
         FluidMorphPlugin::new(),
     ));
-    let handle: Handle<FluidScene> = app.world().resource::<AssetServer>().load("broken.fluid.ron");
+    let handle: Handle<FluidScene> = app
+        .world()
+        .resource::<AssetServer>()
+        .load("broken.fluid.ron");
     let mut failed = None;
     for _ in 0..500 {
         app.update();
@@ -93,7 +103,12 @@ fn malformed_scene_fails_to_load_without_panicking() {
 fn syntax_errors_give_line_and_column() {
     let e = err("(\n  fluid: (spacing: 0.05,, blocks: []),\n)");
     match e {
-        SceneError::Syntax { line, column, ref file, .. } => {
+        SceneError::Syntax {
+            line,
+            column,
+            ref file,
+            ..
+        } => {
             assert_eq!(line, 2);
             assert!(column > 1);
             assert_eq!(file, "bad.fluid.ron");
@@ -120,12 +135,36 @@ fn bad_values_name_their_field() {
         ("spacing: 0.05", "spacing: 0.0", "fluid.spacing"),
         ("spacing: 0.05", "spacing: NaN", "fluid.spacing"),
         ("spacing: 0.05", "spacing: inf", "fluid.spacing"),
-        ("spacing: 0.05", "spacing: 0.05, rest_density: -1", "fluid.rest_density"),
-        ("spacing: 0.05", "spacing: 0.05, support_factor: 9", "fluid.support_factor"),
-        ("max: (0.2, 0.2, 0.2)", "max: (0.2, NaN, 0.2)", "fluid.blocks[0].max"),
-        ("max: (0.2, 0.2, 0.2)", "max: (-0.2, 0.2, 0.2)", "fluid.blocks[0].max"),
-        ("max: (0.2, 0.2, 0.2)", "max: (0.2, 0.2, 0.9)", "fluid.blocks[0]"),
-        ("max: (0.4, 0.4, 0.4)", "max: (0.4, 0.4, -1)", "container.max"),
+        (
+            "spacing: 0.05",
+            "spacing: 0.05, rest_density: -1",
+            "fluid.rest_density",
+        ),
+        (
+            "spacing: 0.05",
+            "spacing: 0.05, support_factor: 9",
+            "fluid.support_factor",
+        ),
+        (
+            "max: (0.2, 0.2, 0.2)",
+            "max: (0.2, NaN, 0.2)",
+            "fluid.blocks[0].max",
+        ),
+        (
+            "max: (0.2, 0.2, 0.2)",
+            "max: (-0.2, 0.2, 0.2)",
+            "fluid.blocks[0].max",
+        ),
+        (
+            "max: (0.2, 0.2, 0.2)",
+            "max: (0.2, 0.2, 0.9)",
+            "fluid.blocks[0]",
+        ),
+        (
+            "max: (0.4, 0.4, 0.4)",
+            "max: (0.4, 0.4, -1)",
+            "container.max",
+        ),
     ];
     for (from, to, field) in cases {
         let text = GOOD.replace(from, to);
@@ -136,12 +175,18 @@ fn bad_values_name_their_field() {
     }
     let extra = [
         ("solver: Dfsph(max_iterations: 0)", "solver.max_iterations"),
-        ("solver: Wcsph(speed_of_sound: Some(-3))", "solver.speed_of_sound"),
+        (
+            "solver: Wcsph(speed_of_sound: Some(-3))",
+            "solver.speed_of_sound",
+        ),
         ("viscosity: Xsph(strength: -1)", "viscosity.strength"),
         ("gravity: (0, inf, 0)", "gravity"),
         ("time: (dt_min: 0.01, dt_max: 0.001)", "time.dt_max"),
         ("time: (cfl: 0)", "time.cfl"),
-        ("obstacles: [Sphere(center: (0.1, 0.1, 0.1), radius: -1)]", "obstacles[0].radius"),
+        (
+            "obstacles: [Sphere(center: (0.1, 0.1, 0.1), radius: -1)]",
+            "obstacles[0].radius",
+        ),
     ];
     for (add, field) in extra {
         let text = GOOD.replace("(0.4, 0.4, 0.4)),", &format!("(0.4, 0.4, 0.4)), {add},"));
@@ -182,6 +227,11 @@ fn missing_file_names_the_path() {
 #[test]
 fn scenes_round_trip_through_ron() {
     let s = scene(GOOD);
-    let again = FluidScene::from_ron_str(&s.to_ron_string(), "x.fluid.ron", &SimulationLimits::default()).unwrap();
+    let again = FluidScene::from_ron_str(
+        &s.to_ron_string(),
+        "x.fluid.ron",
+        &SimulationLimits::default(),
+    )
+    .unwrap();
     assert_eq!(s, again);
 }

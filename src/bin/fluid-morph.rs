@@ -66,7 +66,9 @@ fn parse_run(mut args: impl Iterator<Item = String>) -> Result<RunArgs, String> 
                 }
                 r.threads = Some(t);
             }
-            "--max-particles" => r.limits.max_particles = parse_value("--max-particles", args.next())?,
+            "--max-particles" => {
+                r.limits.max_particles = parse_value("--max-particles", args.next())?
+            }
             "--quiet" => r.quiet = true,
             s if s.starts_with("--") => return Err(format!("unknown option {s}")),
             s => {
@@ -145,7 +147,11 @@ fn run(args: RunArgs) -> Result<(), String> {
             .scene
             .file_name()
             .and_then(|s| s.to_str())
-            .map(|s| s.trim_end_matches(".fluid.ron").trim_end_matches(".ron").to_string())
+            .map(|s| {
+                s.trim_end_matches(".fluid.ron")
+                    .trim_end_matches(".ron")
+                    .to_string()
+            })
             .unwrap_or_else(|| "scene".into());
         PathBuf::from("out").join(stem)
     });
@@ -155,14 +161,20 @@ fn run(args: RunArgs) -> Result<(), String> {
         None => (scene.time.duration as f64 * fps).round().max(1.0) as u32,
     };
     let sim = SimulationResources::from_scene(&scene, &args.limits).map_err(|e| {
-        format!("{}: field `{}`: {}", args.scene.display(), e.field, e.reason)
+        format!(
+            "{}: field `{}`: {}",
+            args.scene.display(),
+            e.field,
+            e.reason
+        )
     })?;
 
     let frames_dir = out.join("frames");
     std::fs::create_dir_all(&frames_dir).map_err(|e| format!("{}: {e}", frames_dir.display()))?;
     let metrics_path = out.join("metrics.csv");
     let mut metrics = std::io::BufWriter::new(
-        std::fs::File::create(&metrics_path).map_err(|e| format!("{}: {e}", metrics_path.display()))?,
+        std::fs::File::create(&metrics_path)
+            .map_err(|e| format!("{}: {e}", metrics_path.display()))?,
     );
     metrics_csv::write_header(&mut metrics).map_err(|e| e.to_string())?;
 
@@ -195,7 +207,13 @@ fn run(args: RunArgs) -> Result<(), String> {
             metrics_csv::write_row(&mut metrics, clock, stats, n).map_err(|e| e.to_string())?;
             if !args.quiet && last_draw.elapsed().as_secs_f32() > 0.2 {
                 last_draw = Instant::now();
-                progress(f - 1, frames, clock.time, steps, start.elapsed().as_secs_f64());
+                progress(
+                    f - 1,
+                    frames,
+                    clock.time,
+                    steps,
+                    start.elapsed().as_secs_f64(),
+                );
             }
         }
         writer.write(app.world(), &frames_dir, f)?;
@@ -203,7 +221,13 @@ fn run(args: RunArgs) -> Result<(), String> {
     metrics.flush().map_err(|e| e.to_string())?;
     let wall = start.elapsed().as_secs_f64();
     if !args.quiet {
-        progress(frames, frames, app.world().resource::<SimulationClock>().time, steps, wall);
+        progress(
+            frames,
+            frames,
+            app.world().resource::<SimulationClock>().time,
+            steps,
+            wall,
+        );
         eprintln!();
     }
     let w = app.world();
@@ -218,7 +242,11 @@ fn run(args: RunArgs) -> Result<(), String> {
     println!("sim s / wall s {:.4}", clock.time / wall.max(1e-9));
     println!(
         "density error  {:.3} % average over steps, {:.3} % max",
-        if steps > 0 { err_sum / steps as f64 } else { 0.0 },
+        if steps > 0 {
+            err_sum / steps as f64
+        } else {
+            0.0
+        },
         err_max
     );
     println!(
@@ -248,7 +276,9 @@ fn rayon_threads(t: usize) -> Result<(), String> {
 
 fn progress(done: u32, total: u32, t: f64, steps: u64, wall: f64) {
     let width = 30;
-    let filled = (done as usize * width).checked_div(total as usize).unwrap_or(width);
+    let filled = (done as usize * width)
+        .checked_div(total as usize)
+        .unwrap_or(width);
     eprint!(
         "\r[{}{}] frame {done}/{total}  t = {t:.3} s  {steps} steps  {:.1} steps/s ",
         "#".repeat(filled),
@@ -276,7 +306,12 @@ impl FrameWriter {
             self.vel[id] = fluid.velocity[k];
         }
         let path = dir.join(format!("frame_{frame:05}.ply"));
-        ply::write_points_file(&path, &self.pos, &self.vel, &format!("bevy_fluid_morph frame {frame} time {t:.6}"))
-            .map_err(|e| format!("{}: {e}", path.display()))
+        ply::write_points_file(
+            &path,
+            &self.pos,
+            &self.vel,
+            &format!("bevy_fluid_morph frame {frame} time {t:.6}"),
+        )
+        .map_err(|e| format!("{}: {e}", path.display()))
     }
 }

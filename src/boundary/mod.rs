@@ -45,7 +45,11 @@ pub fn sample_sphere_surface(center: Vec3, radius: f32, d: f32, out: &mut Vec<Ve
 
 /// Akinci volumes `V_b = 1 / sum_k W(x_b - x_k)` over the boundary particles (self
 /// included), using a grid built over `positions`.
-pub fn akinci_volumes<K: SphKernel>(kernel: &K, positions: &[Vec3], grid: &NeighbourGrid) -> Vec<f32> {
+pub fn akinci_volumes<K: SphKernel>(
+    kernel: &K,
+    positions: &[Vec3],
+    grid: &NeighbourGrid,
+) -> Vec<f32> {
     let mut out = vec![0.0; positions.len()];
     let h = kernel.support();
     crate::parallel::for_each_mut(&mut out, |b, v| {

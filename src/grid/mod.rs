@@ -73,7 +73,11 @@ impl NeighbourGrid {
             // NaN maps to 0 through `as`; values are clamped into the grid.
             (v.floor().max(0.0) as u32).min(n - 1)
         };
-        [f(c.x, self.dims[0]), f(c.y, self.dims[1]), f(c.z, self.dims[2])]
+        [
+            f(c.x, self.dims[0]),
+            f(c.y, self.dims[1]),
+            f(c.z, self.dims[2]),
+        ]
     }
 
     #[inline]

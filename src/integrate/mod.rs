@@ -60,7 +60,10 @@ pub fn cfl_time_step(
             violated: true,
         }
     } else {
-        StepSize { dt, violated: false }
+        StepSize {
+            dt,
+            violated: false,
+        }
     }
 }
 
@@ -177,7 +180,10 @@ mod tests {
         assert!((st.dt - 0.4 * 0.01 / 2.0).abs() < 1e-7);
         assert!(!st.violated);
         // At rest the step is the upper bound.
-        assert_eq!(cfl_time_step(&s, &[Vec3::ZERO], &[Vec3::ZERO], 0.0).dt, 0.01);
+        assert_eq!(
+            cfl_time_step(&s, &[Vec3::ZERO], &[Vec3::ZERO], 0.0).dt,
+            0.01
+        );
         // Too fast: held at dt_min and reported.
         let st = cfl_time_step(&s, &[Vec3::splat(1e4)], &[Vec3::ZERO], 0.0);
         assert!(st.violated && st.dt == 1e-5);

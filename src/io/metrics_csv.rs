@@ -14,7 +14,12 @@ pub fn write_header<W: Write>(w: &mut W) -> io::Result<()> {
 }
 
 /// Writes one row for the step that just ended.
-pub fn write_row<W: Write>(w: &mut W, clock: &SimulationClock, stats: &StepStats, particles: usize) -> io::Result<()> {
+pub fn write_row<W: Write>(
+    w: &mut W,
+    clock: &SimulationClock,
+    stats: &StepStats,
+    particles: usize,
+) -> io::Result<()> {
     writeln!(
         w,
         "{:.6},{:.6e},{},{:.5},{:.5},{},{:.5},{},{:.6e},{:.5},{},{}",

@@ -6,7 +6,12 @@ use std::path::Path;
 
 /// Writes points with velocities as a binary PLY: properties `x y z vx vy vz` (float32).
 /// Points are written in the order given.
-pub fn write_points<W: Write>(mut w: W, position: &[Vec3], velocity: &[Vec3], comment: &str) -> io::Result<()> {
+pub fn write_points<W: Write>(
+    mut w: W,
+    position: &[Vec3],
+    velocity: &[Vec3],
+    comment: &str,
+) -> io::Result<()> {
     assert_eq!(position.len(), velocity.len());
     write!(
         w,
@@ -32,7 +37,12 @@ pub fn write_points<W: Write>(mut w: W, position: &[Vec3], velocity: &[Vec3], co
 
 /// Writes a PLY file atomically: to `path.tmp`, then renamed, so a reader never sees a
 /// half-written frame.
-pub fn write_points_file(path: &Path, position: &[Vec3], velocity: &[Vec3], comment: &str) -> io::Result<()> {
+pub fn write_points_file(
+    path: &Path,
+    position: &[Vec3],
+    velocity: &[Vec3],
+    comment: &str,
+) -> io::Result<()> {
     let tmp = path.with_extension("ply.tmp");
     {
         let f = std::fs::File::create(&tmp)?;

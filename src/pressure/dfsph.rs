@@ -246,7 +246,11 @@ fn complementarity_residual(values: &[f32], kappa: &[f32], rest: f32) -> f32 {
         .zip(kappa)
         .map(|(&x, &k)| {
             let r = x - rest;
-            if r > 0.0 || k > 0.0 { r.abs() as f64 } else { 0.0 }
+            if r > 0.0 || k > 0.0 {
+                r.abs() as f64
+            } else {
+                0.0
+            }
         })
         .sum();
     (sum / values.len() as f64) as f32

@@ -24,7 +24,9 @@ mod loader;
 mod validate;
 pub(crate) mod validate_helpers {
     //! Counting helpers shared by validation and sampling.
-    pub(crate) use super::validate::{box_surface_count, lattice_count, sphere_surface_count, surface_intervals};
+    pub(crate) use super::validate::{
+        box_surface_count, lattice_count, sphere_surface_count, surface_intervals,
+    };
 }
 
 pub use error::{FieldError, SceneError};
@@ -320,13 +322,11 @@ impl FluidScene {
         let scene: FluidScene = ron::Options::default()
             .from_str(text)
             .map_err(|e| SceneError::syntax(&file, e))?;
-        scene
-            .validate(limits)
-            .map_err(|e| SceneError::Invalid {
-                file: file.clone(),
-                field: e.field,
-                reason: e.reason,
-            })?;
+        scene.validate(limits).map_err(|e| SceneError::Invalid {
+            file: file.clone(),
+            field: e.field,
+            reason: e.reason,
+        })?;
         Ok(scene)
     }
 

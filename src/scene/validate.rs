@@ -62,7 +62,8 @@ pub(crate) fn surface_intervals(extent: f32, d: f32) -> u64 {
 /// Number of lattice points on the surface of a box with `n` intervals per axis.
 pub(crate) fn box_surface_count(n: [u64; 3]) -> u64 {
     let all = (n[0] as f64 + 1.0) * (n[1] as f64 + 1.0) * (n[2] as f64 + 1.0);
-    let inner = (n[0] as f64 - 1.0).max(0.0) * (n[1] as f64 - 1.0).max(0.0) * (n[2] as f64 - 1.0).max(0.0);
+    let inner =
+        (n[0] as f64 - 1.0).max(0.0) * (n[1] as f64 - 1.0).max(0.0) * (n[2] as f64 - 1.0).max(0.0);
     (all - inner).min(u64::MAX as f64 / 4.0) as u64
 }
 
@@ -76,7 +77,10 @@ fn finite(field: &str, v: f32) -> Result<(), FieldError> {
     if v.is_finite() {
         Ok(())
     } else {
-        Err(FieldError::new(field, format!("must be a finite number, got {v}")))
+        Err(FieldError::new(
+            field,
+            format!("must be a finite number, got {v}"),
+        ))
     }
 }
 
@@ -105,7 +109,10 @@ fn non_negative(field: &str, v: f32) -> Result<(), FieldError> {
     if v >= 0.0 {
         Ok(())
     } else {
-        Err(FieldError::new(field, format!("must not be negative, got {v}")))
+        Err(FieldError::new(
+            field,
+            format!("must not be negative, got {v}"),
+        ))
     }
 }
 
@@ -155,11 +162,17 @@ impl FluidScene {
                 ));
             }
             let e = b.max - b.min;
-            let n = [lattice_count(e.x, d), lattice_count(e.y, d), lattice_count(e.z, d)];
+            let n = [
+                lattice_count(e.x, d),
+                lattice_count(e.y, d),
+                lattice_count(e.z, d),
+            ];
             if n.contains(&0) {
                 return Err(FieldError::new(
                     field,
-                    format!("is thinner than one particle spacing ({d} m) on some axis and would hold no particle"),
+                    format!(
+                        "is thinner than one particle spacing ({d} m) on some axis and would hold no particle"
+                    ),
                 ));
             }
             let c = (n[0] as f64) * (n[1] as f64) * (n[2] as f64);
@@ -251,12 +264,17 @@ impl FluidScene {
                 positive("solver.max_density_error", *max_density_error)?;
                 positive("solver.max_divergence_error", *max_divergence_error)?;
                 if *max_iterations == 0 {
-                    return Err(FieldError::new("solver.max_iterations", "must be at least 1"));
+                    return Err(FieldError::new(
+                        "solver.max_iterations",
+                        "must be at least 1",
+                    ));
                 }
                 if min_iterations > max_iterations {
                     return Err(FieldError::new(
                         "solver.min_iterations",
-                        format!("must not exceed `solver.max_iterations` ({max_iterations}), got {min_iterations}"),
+                        format!(
+                            "must not exceed `solver.max_iterations` ({max_iterations}), got {min_iterations}"
+                        ),
                     ));
                 }
             }
@@ -290,7 +308,10 @@ impl FluidScene {
         if t.dt_max < t.dt_min {
             return Err(FieldError::new(
                 "time.dt_max",
-                format!("must not be below `time.dt_min` ({}), got {}", t.dt_min, t.dt_max),
+                format!(
+                    "must not be below `time.dt_min` ({}), got {}",
+                    t.dt_min, t.dt_max
+                ),
             ));
         }
         positive("time.duration", t.duration)?;

@@ -57,7 +57,10 @@ pub fn assert_invariants(world: &World, expected: usize) {
     assert_eq!(f.velocity.len(), expected);
     let (min, max) = p.container;
     for k in 0..f.len() {
-        assert!(f.position[k].is_finite() && f.velocity[k].is_finite(), "non-finite particle {k}");
+        assert!(
+            f.position[k].is_finite() && f.velocity[k].is_finite(),
+            "non-finite particle {k}"
+        );
         assert!(f.density[k].is_finite() && f.pressure[k].is_finite());
         assert!(
             f.position[k].cmpge(min).all() && f.position[k].cmple(max).all(),
@@ -67,5 +70,8 @@ pub fn assert_invariants(world: &World, expected: usize) {
     }
     let mut ids = f.id.clone();
     ids.sort_unstable();
-    assert!(ids.iter().enumerate().all(|(i, &id)| id as usize == i), "ids are not a permutation");
+    assert!(
+        ids.iter().enumerate().all(|(i, &id)| id as usize == i),
+        "ids are not a permutation"
+    );
 }

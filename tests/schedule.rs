@@ -1,0 +1,169 @@
+//! The real schedule: stage order, what a scene makes run, determinism.
+
+mod common;
+use bevy::prelude::*;
+use bevy_fluid_morph::prelude::*;
+use bevy_fluid_morph::pressure::dfsph::DfsphState;
+use bevy_fluid_morph::setup::WcsphParams;
+use common::*;
+
+fn small(solver: &str, extra: &str) -> FluidScene {
+    scene(&format!(
+        "(
+            fluid: (spacing: 0.02, blocks: [(min: (0, 0, 0), max: (0.1, 0.2, 0.06))]),
+            container: (min: (0, 0, 0), max: (0.4, 0.3, 0.06)),
+            solver: {solver},
+            {extra}
+        )"
+    ))
+}
+
+#[derive(Resource, Default)]
+struct Order(Vec<FluidSystems>);
+
+#[test]
+fn stages_run_in_the_documented_order() {
+    let mut app = app_with(&small("Dfsph()", ""));
+    app.init_resource::<Order>();
+    for set in FluidSystems::ALL.into_iter().rev() {
+        app.add_systems(
+            FluidStep,
+            (move |mut o: ResMut<Order>| o.0.push(set)).in_set(set),
+        );
+    }
+    app.world_mut().run_schedule(FluidStep);
+    assert_eq!(
+        app.world().resource::<Order>().0,
+        FluidSystems::ALL.to_vec()
+    );
+}
+
+#[test]
+fn plugin_steps_in_the_host_schedule_with_substeps() {
+    let mut app = create_app(3);
+    SimulationResources::from_scene(&small("Wcsph()", ""), &SimulationLimits::default())
+        .unwrap()
+        .insert_into(app.world_mut());
+    app.update(); // the first update runs no fixed step
+    app.update();
+    app.update();
+    assert_eq!(app.world().resource::<SimulationClock>().steps, 6);
+    app.world_mut().resource_mut::<SimulationClock>().paused = true;
+    app.update();
+    assert_eq!(app.world().resource::<SimulationClock>().steps, 6);
+}
+
+#[test]
+fn the_scene_decides_what_is_allocated() {
+    let mut app = app_with(&small("Wcsph()", ""));
+    let w = app.world_mut();
+    assert!(!w.contains_resource::<DfsphState>());
+    assert!(w.contains_resource::<WcsphParams>());
+    let container_only = w.resource::<BoundaryParticles>().position.len();
+    // Switching the same world to a DFSPH scene with an obstacle swaps the solver state
+    // and adds obstacle particles.
+    let s = small(
+        "Dfsph()",
+        "obstacles: [Sphere(center: (0.25, 0.05, 0.03), radius: 0.04)],",
+    );
+    SimulationResources::from_scene(&s, &SimulationLimits::default())
+        .unwrap()
+        .insert_into(w);
+    assert!(w.contains_resource::<DfsphState>());
+    assert!(!w.contains_resource::<WcsphParams>());
+    assert!(w.resource::<BoundaryParticles>().position.len() > container_only);
+    // No control particles in a scene without control.
+    assert!(w.resource::<SourceControlParticles>().0.position.is_empty());
+    assert!(w.resource::<TargetControlParticles>().0.position.is_empty());
+}
+
+#[test]
+fn obstacle_keeps_fluid_out() {
+    let s = small(
+        "Dfsph()",
+        "obstacles: [Box(center: (0.25, 0.03, 0.03), half_extents: (0.03, 0.03, 0.03))],",
+    );
+    let mut app = app_with(&s);
+    let n = app.world().resource::<FluidParticles>().len();
+    let solid = bevy_fluid_morph::boundary::Solid::from(&s.obstacles[0]);
+    let mut inside = 0usize;
+    run_until(&mut app, 0.4, |w| {
+        inside += w
+            .resource::<FluidParticles>()
+            .position
+            .iter()
+            .filter(|p| solid.signed_distance(**p) < 0.0)
+            .count();
+    });
+    assert_invariants(app.world(), n);
+    assert_eq!(inside, 0, "fluid inside the obstacle");
+    // The particle boundary held on its own: the position guard never had to act.
+    assert_eq!(app.world().resource::<StepStats>().boundary_corrections, 0);
+    // The fluid reached the obstacle (the surge hits it within 0.4 s).
+    let reached = app
+        .world()
+        .resource::<FluidParticles>()
+        .position
+        .iter()
+        .any(|p| p.x > 0.22);
+    assert!(reached);
+}
+
+fn state_hash(w: &World) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let f = w.resource::<FluidParticles>();
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    for k in 0..f.len() {
+        f.id[k].hash(&mut h);
+        for c in f.position[k]
+            .to_array()
+            .iter()
+            .chain(f.velocity[k].to_array().iter())
+        {
+            c.to_bits().hash(&mut h);
+        }
+    }
+    w.resource::<SimulationClock>().time.to_bits().hash(&mut h);
+    h.finish()
+}
+
+fn run_dam(solver: &str) -> (u64, World) {
+    let mut app = app_with(&small(solver, ""));
+    let n = app.world().resource::<FluidParticles>().len();
+    run_until(&mut app, 0.15, |_| {});
+    assert_invariants(app.world(), n);
+    let h = state_hash(app.world());
+    (h, std::mem::take(app.world_mut()))
+}
+
+#[test]
+fn same_scene_twice_is_bit_identical() {
+    for solver in ["Dfsph()", "Wcsph()"] {
+        let (a, wa) = run_dam(solver);
+        let (b, _) = run_dam(solver);
+        assert_eq!(a, b, "{solver}: two runs differ");
+        // And the run did something: the column has collapsed.
+        let moved = wa
+            .resource::<FluidParticles>()
+            .position
+            .iter()
+            .any(|p| p.x > 0.15);
+        assert!(moved);
+    }
+}
+
+#[cfg(feature = "parallel")]
+#[test]
+fn result_does_not_depend_on_the_thread_count() {
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let two = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let (a, _) = one.install(|| run_dam("Dfsph()"));
+    let (b, _) = two.install(|| run_dam("Dfsph()"));
+    assert_eq!(a, b);
+}
