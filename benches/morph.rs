@@ -2,7 +2,11 @@
 //!
 //! `cargo bench --bench morph -- table1`: the paper's Table 1 scenes (Fig. 6, 7, 8 at the
 //! paper's particle counts): ms per step, steps/s and the time split over the stages, with
-//! all cores; 5 warm-up steps after 0.1 s of morph, then 10 timed steps.
+//! all cores; 5 warm-up steps after 0.1 s of morph, then 10 timed steps. Scene names
+//! after `table1` (e.g. `fig7_transfer`) run only those.
+//!
+//! `cargo bench --bench morph -- systems fig7_transfer`: the heavy systems one by one
+//! (ms per call) on the named scenes.
 //!
 //! `cargo bench --bench morph -- correspondence`: the paper's eq. 4 clusters (two sort
 //! orders) against the transport assignment on the Fig. 6 quick scene: mean and largest
@@ -43,7 +47,7 @@ fn app(s: &FluidScene) -> App {
     bevy_fluid_morph::headless_app(sim)
 }
 
-fn table1() {
+fn table1(only: &[String]) {
     let stages: Vec<String> = FluidSystems::ALL.iter().map(|s| format!("{s:?}")).collect();
     println!(
         "| scene | fluid | source CPs | target CPs | ms/step | steps/s | paper (GTX 745) | {} |",
@@ -55,6 +59,9 @@ fn table1() {
         ("fig7_transfer", 20.224),
         ("fig8_constraint", 22.479),
     ] {
+        if !only.is_empty() && !only.iter().any(|o| o == name) {
+            continue;
+        }
         let s = scene(name);
         let mut app = app(&s);
         {
@@ -107,6 +114,44 @@ fn table1() {
             1e3 / ms,
             split.join(" | ")
         );
+    }
+}
+
+/// Times the heavy systems one by one (each run alone 5 times on the warmed-up state) on
+/// the named Table 1 scenes.
+fn systems(only: &[String]) {
+    use bevy::ecs::system::RunSystemOnce;
+    use bevy_fluid_morph::control::systems as cs;
+    use bevy_fluid_morph::systems as fs;
+    println!("| scene | system | ms per call |");
+    println!("|---|---|---|");
+    for name in only {
+        let s = scene(name);
+        let mut app = app(&s);
+        let w = app.world_mut();
+        while w.resource::<SimulationClock>().time < 0.1 {
+            w.run_schedule(FluidStep);
+        }
+        macro_rules! time {
+            ($label:expr, $sys:expr) => {{
+                let t0 = Instant::now();
+                for _ in 0..5 {
+                    w.run_system_once($sys).unwrap();
+                }
+                let ms = t0.elapsed().as_secs_f64() * 200.0;
+                println!("| {name} | {} | {ms:.1} |", $label);
+            }};
+        }
+        time!("update_neighbours", fs::update_neighbours);
+        time!("compute_densities", fs::compute_densities);
+        time!("compute_dfsph_factors", fs::compute_dfsph_factors);
+        time!("choose_time_step", fs::choose_time_step);
+        time!("dfsph_divergence", fs::dfsph_divergence);
+        time!("apply_viscosity", fs::apply_viscosity);
+        time!("advance_velocities", fs::advance_velocities);
+        time!("dfsph_pressure", fs::dfsph_pressure);
+        time!("control_energy", cs::control_energy);
+        time!("transfer_blend", cs::transfer_blend);
     }
 }
 
@@ -171,7 +216,20 @@ fn main() {
         .collect();
     let all = args.is_empty();
     if all || args.iter().any(|a| a == "table1") {
-        table1();
+        let only: Vec<String> = args
+            .iter()
+            .filter(|a| a.starts_with("fig"))
+            .cloned()
+            .collect();
+        table1(&only);
+    }
+    if args.iter().any(|a| a == "systems") {
+        let only: Vec<String> = args
+            .iter()
+            .filter(|a| a.starts_with("fig"))
+            .cloned()
+            .collect();
+        systems(&only);
     }
     if all || args.iter().any(|a| a == "correspondence") {
         correspondence();

@@ -410,6 +410,7 @@ fn build_control(
     ),
     FieldError,
 > {
+    use crate::control::energy::ControlSet;
     use crate::control::state::MorphState;
     use crate::particles::ControlParticles;
     let params = c.resolve();
@@ -448,8 +449,8 @@ fn build_control(
         progress: 0.0,
         weights: (1.0, 0.0),
         finished: false,
-        source_grid: grid(radius),
-        target_grid: grid(radius),
+        source_set: ControlSet::new(grid(fine)),
+        target_set: ControlSet::new(grid(fine)),
         fluid_grid: grid(fine),
         source_density: vec![0.0; n],
         target_density: Vec::new(),

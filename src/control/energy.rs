@@ -13,25 +13,88 @@ use crate::grid::NeighbourGrid;
 use crate::kernel::SphKernel;
 use glam::Vec3;
 
-/// One control particle set as the terms read it.
-#[derive(Clone, Copy)]
-pub struct ControlView<'a> {
-    /// Positions (m).
-    pub position: &'a [Vec3],
-    /// Velocities (m/s).
-    pub velocity: &'a [Vec3],
-    /// Attraction scaling per control particle (`beta_i` of eq. 8 or `a_i` of eq. 5).
-    pub scale: &'a [f32],
-    /// Grid over `position` with cells of the control radius `H`.
-    pub grid: &'a NeighbourGrid,
+/// One control particle set as the terms read it: a grid with cells of `H / GRID_REACH`
+/// and copies of the positions, velocities and attraction scalings in the grid's cell
+/// order, so the search reads them straight through, plus the set's bounds (a fluid
+/// particle more than `2 H` outside them skips the set).
+#[derive(Debug, Clone, Default)]
+pub struct ControlSet {
+    grid: NeighbourGrid,
+    position: Vec<Vec3>,
+    velocity: Vec<Vec3>,
+    scale: Vec<f32>,
+    lo: Vec3,
+    hi: Vec3,
 }
 
-/// The control stage's grid over the fluid has cells of `H / GRID_REACH` and is searched
-/// `GRID_REACH` cells around a control particle: about half as many candidates as with
-/// cells of `H`. (The grids over the control sets keep cells of `H` and a 27-cell search:
-/// the spring's nearest control particle is then found up to `2 H` away. Cells of `H / 2`
-/// there made the control pass 30 % faster but doubled the leaked particles of the Fig. 7
-/// quick scene, 50 to 95, because the spring stopped reaching them.)
+impl ControlSet {
+    /// An empty set over `grid` (its cells should be `H / GRID_REACH`).
+    pub fn new(grid: NeighbourGrid) -> Self {
+        Self {
+            grid,
+            lo: Vec3::INFINITY,
+            hi: Vec3::NEG_INFINITY,
+            ..Default::default()
+        }
+    }
+
+    /// Bins the control particles and copies positions and velocities into cell order;
+    /// every scaling is reset to 1 (see [`ControlSet::set_scale`]). No allocation once the
+    /// buffers have grown to the set's size.
+    pub fn set_points(&mut self, position: &[Vec3], velocity: &[Vec3]) {
+        assert_eq!(position.len(), velocity.len());
+        self.grid.build(position);
+        let order = self.grid.sorted_indices();
+        self.position.clear();
+        self.position
+            .extend(order.iter().map(|&i| position[i as usize]));
+        self.velocity.clear();
+        self.velocity
+            .extend(order.iter().map(|&i| velocity[i as usize]));
+        self.scale.clear();
+        self.scale.resize(position.len(), 1.0);
+        (self.lo, self.hi) = position
+            .iter()
+            .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(a, b), p| {
+                (a.min(*p), b.max(*p))
+            });
+    }
+
+    /// Sets the attraction scaling of every control particle (`scale[i]` for particle `i`
+    /// of the slices given to [`ControlSet::set_points`]).
+    pub fn set_scale(&mut self, scale: &[f32]) {
+        assert_eq!(scale.len(), self.scale.len());
+        for (s, &i) in self.scale.iter_mut().zip(self.grid.sorted_indices()) {
+            *s = scale[i as usize];
+        }
+    }
+
+    /// Number of control particles.
+    pub fn len(&self) -> usize {
+        self.position.len()
+    }
+
+    /// No control particle.
+    pub fn is_empty(&self) -> bool {
+        self.position.is_empty()
+    }
+
+    /// Whether `p` lies within `margin` of the set's bounding box.
+    #[inline]
+    fn near(&self, p: Vec3, margin: f32) -> bool {
+        p.cmpge(self.lo - margin).all() && p.cmple(self.hi + margin).all()
+    }
+}
+
+/// The grids of the control stage have cells of `H / GRID_REACH` and are searched
+/// `GRID_REACH` cells around a point: `(2 GRID_REACH + 1)^3 / GRID_REACH^3 = 15.6 H^3`
+/// of candidates against `27 H^3` with cells of `H`. The spring's nearest control particle
+/// is found exactly up to `2 H`: when the nearest within `GRID_REACH` cells is farther
+/// than `H` (the distance that search guarantees), the search widens to `2 GRID_REACH`
+/// cells. (Earlier the control sets had cells of `H` and 27 cells: the nearest was exact
+/// only up to `H` but found up to `2 H` in some directions. Cells of `H / 2` without the
+/// wider search cut the spring's reach to `H` and doubled the leaked particles of the
+/// Fig. 7 quick scene, 50 to 95.)
 pub const GRID_REACH: u32 = 2;
 
 /// Eq. 9: fluid density at every control particle, `rho_i = sum_j m W(x_ij, H)`
@@ -92,7 +155,7 @@ pub struct Terms {
 /// - Coarse (eq. 7 or 5, 6, 10): `zeta (w_a sum_i s_i (p_i - p_j) / |p_i - p_j| W~ +
 ///   w_v sum_i (v_i - v_j) W~)` over control particles within `H`.
 /// - Spring (eq. 11-12, in the behaviour the text describes): with `q_j` the nearest
-///   control particle in the 27 cells around `p_j` and `d = |p_j - q_j|`,
+///   control particle to `p_j` within `2 H` and `d = |p_j - q_j|`,
 ///   `f(d) = 1 / (1 + exp(gamma - delta d))` and `E_s = psi (2 f(d) - 1) (q_j - p_j) / d`:
 ///   it pulls towards `q_j` beyond the rest distance `d_0 = gamma / delta` (where `f = 1/2`),
 ///   up to `psi` far away, and pushes away inside it. (Eq. 12 as printed points away from
@@ -101,12 +164,20 @@ pub struct Terms {
 ///   `dv_j = sum_i v_i W / sum_i W` over control particles within `H` (none: no term).
 pub fn add_control<K: SphKernel>(
     kernel: &K,
-    set: ControlView,
+    set: &ControlSet,
     fluid_position: &[Vec3],
     fluid_velocity: &[Vec3],
     terms: &Terms,
     out: &mut [Vec3],
 ) {
+    if set.is_empty() {
+        return;
+    }
+    debug_assert!(
+        (set.grid.cell_size() * GRID_REACH as f32 - kernel.support()).abs()
+            <= 1e-4 * kernel.support(),
+        "control grids have cells of H / GRID_REACH"
+    );
     let coarse = terms.w_a != 0.0 || terms.w_v != 0.0;
     let args = (kernel, set, fluid_position, fluid_velocity, terms, out);
     match (coarse, terms.spring.is_some(), terms.eta.is_some()) {
@@ -123,7 +194,7 @@ pub fn add_control<K: SphKernel>(
 
 type Args<'a, K> = (
     &'a K,
-    ControlView<'a>,
+    &'a ControlSet,
     &'a [Vec3],
     &'a [Vec3],
     &'a Terms,
@@ -134,46 +205,69 @@ fn fused<K: SphKernel, const C: bool, const S: bool, const V: bool>(args: Args<K
     let (kernel, set, fluid_position, fluid_velocity, t, out) = args;
     let h = kernel.support();
     let h2 = h * h;
+    // The spring reaches 2 H; the other terms H.
+    let reach = if S { 2.0 * h } else { h };
+    let reach2 = reach * reach;
     let inv_w0 = 1.0 / kernel.w(0.0);
     let (psi, gamma, delta) = t.spring.unwrap_or((0.0, 0.0, 1.0));
     let eta = t.eta.unwrap_or(0.0);
+    let (pos, vel, scale) = (&set.position[..], &set.velocity[..], &set.scale[..]);
     crate::parallel::for_each_mut(out, |j, e| {
         let (pj, vj) = (fluid_position[j], fluid_velocity[j]);
+        if !set.near(pj, reach) {
+            return;
+        }
         let mut fa = Vec3::ZERO;
         let mut fv = Vec3::ZERO;
         let mut sv = Vec3::ZERO;
         let mut sw = 0.0f32;
         let mut best = (f32::INFINITY, Vec3::ZERO);
-        set.grid.for_each_candidate(pj, |i| {
-            let i = i as usize;
-            let q = set.position[i];
-            let x = pj - q;
-            let d2 = x.length_squared();
-            if S && d2 < best.0 {
-                best = (d2, q);
-            }
-            if (C || V) && d2 < h2 {
-                let r = d2.sqrt();
-                let w = kernel.w(r);
-                if C {
-                    let wn = w * inv_w0;
-                    if r > 0.0 {
-                        // x = p_j - p_i; the attraction points from p_j to p_i.
-                        fa -= (set.scale[i] * wn / r) * x;
-                    }
-                    fv += wn * (set.velocity[i] - vj);
+        set.grid.for_each_slot_row(pj, GRID_REACH, |slots| {
+            for i in slots {
+                let q = pos[i];
+                let x = pj - q;
+                let d2 = x.length_squared();
+                if S && d2 < best.0 {
+                    best = (d2, q);
                 }
-                if V {
-                    sv += w * set.velocity[i];
-                    sw += w;
+                if (C || V) && d2 < h2 {
+                    let r = d2.sqrt();
+                    let w = kernel.w(r);
+                    if C {
+                        let wn = w * inv_w0;
+                        if r > 0.0 {
+                            // x = p_j - p_i; the attraction points from p_j to p_i.
+                            fa -= (scale[i] * wn / r) * x;
+                        }
+                        fv += wn * (vel[i] - vj);
+                    }
+                    if V {
+                        sv += w * vel[i];
+                        sw += w;
+                    }
                 }
             }
         });
+        if S && best.0 >= h2 {
+            // Every control particle within H was seen (the block of cells reaches at least
+            // H from `p_j`): the nearest is farther. Search the ball up to the best found
+            // so far, at most 2 H.
+            let r = best.0.min(reach2).sqrt();
+            for slots in set.grid.ball_rows(pj, r) {
+                for i in slots {
+                    let q = pos[i];
+                    let d2 = (pj - q).length_squared();
+                    if d2 < best.0 {
+                        best = (d2, q);
+                    }
+                }
+            }
+        }
         let mut acc = Vec3::ZERO;
         if C {
             acc += t.zeta * (t.w_a * fa + t.w_v * fv);
         }
-        if S && best.0.is_finite() && best.0 > 0.0 {
+        if S && best.0 < reach2 && best.0 > 0.0 {
             let d = best.0.sqrt();
             let f = 1.0 / (1.0 + (gamma - delta * d).exp());
             acc += (psi * (2.0 * f - 1.0) / d) * (best.1 - pj);
@@ -196,6 +290,14 @@ mod tests {
         g
     }
 
+    fn control_set(position: &[Vec3], velocity: &[Vec3], scale: &[f32], h: f32) -> ControlSet {
+        let g = NeighbourGrid::new(Vec3::splat(-1.0), Vec3::splat(1.0), h / GRID_REACH as f32);
+        let mut s = ControlSet::new(g);
+        s.set_points(position, velocity);
+        s.set_scale(scale);
+        s
+    }
+
     #[test]
     fn attraction_and_velocity_terms_match_hand_values() {
         let h = 0.1;
@@ -204,13 +306,7 @@ mod tests {
         let cp = [Vec3::ZERO];
         let vel = [Vec3::new(0.0, 2.0, 0.0)];
         let scale = [3.0];
-        let g = grid(&cp, h);
-        let set = ControlView {
-            position: &cp,
-            velocity: &vel,
-            scale: &scale,
-            grid: &g,
-        };
+        let set = &control_set(&cp, &vel, &scale, h);
         let fp = [Vec3::new(0.05, 0.0, 0.0)];
         let fv = [Vec3::new(1.0, 0.0, 0.0)];
         let mut out = [Vec3::ZERO];
@@ -249,13 +345,7 @@ mod tests {
         let h = 0.1;
         let k = CubicSpline::new(h);
         let cp = [Vec3::ZERO];
-        let g = grid(&cp, h);
-        let set = ControlView {
-            position: &cp,
-            velocity: &[Vec3::ZERO],
-            scale: &[1.0],
-            grid: &g,
-        };
+        let set = &control_set(&cp, &[Vec3::ZERO], &[1.0], h);
         // d0 = gamma / delta = 0.05.
         let (psi, gamma, delta) = (2.0, 5.0, 100.0);
         let mut out = [Vec3::ZERO; 3];
@@ -284,18 +374,47 @@ mod tests {
     }
 
     #[test]
+    fn spring_finds_the_nearest_up_to_two_h_and_nothing_beyond() {
+        let h = 0.1;
+        let k = CubicSpline::new(h);
+        // Control particles at 0 and 0.5 on x: fluid at 0.17 (nearest 0, 1.7 H away, not
+        // in the first block search), at 0.33 (nearest 0.5, 1.7 H) and at 0.25 + 0.21 on
+        // y (2.3 H from both: no spring).
+        let cp = [Vec3::ZERO, Vec3::new(0.5, 0.0, 0.0)];
+        let set = &control_set(&cp, &[Vec3::ZERO; 2], &[1.0; 2], h);
+        let fp = [
+            Vec3::new(0.17, 0.0, 0.0),
+            Vec3::new(0.33, 0.0, 0.0),
+            Vec3::new(0.25, 0.21, 0.0),
+        ];
+        let spring = Terms {
+            spring: Some((2.0, 5.0, 100.0)),
+            ..Default::default()
+        };
+        let mut out = [Vec3::ZERO; 3];
+        add_control(&k, set, &fp, &[Vec3::ZERO; 3], &spring, &mut out);
+        let f = 1.0 / (1.0 + (5.0f32 - 100.0 * 0.17).exp());
+        let pull = 2.0 * (2.0 * f - 1.0);
+        assert!(
+            (out[0] - Vec3::new(-pull, 0.0, 0.0)).length() < 1e-4,
+            "{}",
+            out[0]
+        );
+        assert!(
+            (out[1] - Vec3::new(pull, 0.0, 0.0)).length() < 1e-4,
+            "{}",
+            out[1]
+        );
+        assert_eq!(out[2], Vec3::ZERO);
+    }
+
+    #[test]
     fn velocity_constraint_and_control_density() {
         let h = 0.1;
         let k = CubicSpline::new(h);
         let cp = [Vec3::new(-0.02, 0.0, 0.0), Vec3::new(0.02, 0.0, 0.0)];
         let vel = [Vec3::new(1.0, 0.0, 0.0), Vec3::new(3.0, 0.0, 0.0)];
-        let g = grid(&cp, h);
-        let set = ControlView {
-            position: &cp,
-            velocity: &vel,
-            scale: &[1.0; 2],
-            grid: &g,
-        };
+        let set = &control_set(&cp, &vel, &[1.0; 2], h);
         // Fluid midway: equal weights, dv = 2; E = eta (2 - 0.5).
         let mut out = [Vec3::ZERO];
         let vc = Terms {

@@ -1,6 +1,7 @@
 //! The morph's runtime state: control particle sets, the current matching, the morph clock
 //! and the scratch the control stages share. Present only in scenes with control.
 
+use crate::control::energy::ControlSet;
 use crate::control::spec::{ControlParams, Matching as MatchingMode};
 use crate::grid::NeighbourGrid;
 use crate::morph::correspond::{Matching, cluster, correspond, sorted};
@@ -29,11 +30,13 @@ pub struct MorphState {
     pub weights: (f32, f32),
     /// Whether the current morph has reached its target.
     pub finished: bool,
-    /// Grid over the source control particles (cells of `H`).
-    pub source_grid: NeighbourGrid,
-    /// Grid over the target control particles (cells of `H`).
-    pub target_grid: NeighbourGrid,
-    /// Grid over the fluid (cells of `H`) for the density at control particles.
+    /// The source control particles as the control energy reads them (rebuilt each step).
+    pub source_set: ControlSet,
+    /// The target control particles as the control energy reads them (binned when a morph
+    /// begins; only their scalings change between steps).
+    pub target_set: ControlSet,
+    /// Grid over the fluid (cells of `H / GRID_REACH`) for the density at control
+    /// particles.
     pub fluid_grid: NeighbourGrid,
     /// Fluid density at each source / target control particle (eq. 9).
     pub source_density: Vec<f32>,
@@ -91,7 +94,8 @@ impl MorphState {
         self.target_density.resize(set.len(), 0.0);
         self.target_scale.clear();
         self.target_scale.resize(set.len(), 1.0);
-        self.target_grid.build(&set);
+        self.target_set
+            .set_points(&set, &vec![Vec3::ZERO; set.len()]);
         set
     }
 }

@@ -3,7 +3,7 @@
 //! app but run only when the scene has control ([`MorphState`] present).
 
 use crate::control::energy::{
-    ControlView, Terms, add_control, control_density, fill_density_scaling, thuerey_scaling,
+    Terms, add_control, control_density, fill_density_scaling, thuerey_scaling,
 };
 use crate::control::spec::AttractionScaling;
 use crate::control::state::MorphState;
@@ -72,7 +72,8 @@ pub fn control_energy(
     if needs_density {
         st.fluid_grid.build(&fluid.position);
     }
-    st.source_grid.build(&source.0.position);
+    st.source_set
+        .set_points(&source.0.position, &source.0.velocity);
     with_kernel!(params.kernel, p.radius, |k| {
         let sets: [(bool, bool); 2] = [(omega > 0.0, true), (theta > 0.0, false)];
         for (active, is_source) in sets {
@@ -80,8 +81,8 @@ pub fn control_energy(
                 continue;
             }
             let MorphState {
-                source_grid,
-                target_grid,
+                source_set,
+                target_set,
                 fluid_grid,
                 source_density,
                 target_density,
@@ -91,11 +92,10 @@ pub fn control_energy(
                 energy_target,
                 ..
             } = st;
-            let (pos, vel, grid, density, scale, out) = if is_source {
+            let (pos, set, density, scale, out) = if is_source {
                 (
                     &source.0.position,
-                    &source.0.velocity,
-                    &*source_grid,
+                    source_set,
                     source_density,
                     source_scale,
                     energy_source,
@@ -103,8 +103,7 @@ pub fn control_energy(
             } else {
                 (
                     &target.0.position,
-                    &target.0.velocity,
-                    &*target_grid,
+                    target_set,
                     target_density,
                     target_scale,
                     energy_target,
@@ -133,12 +132,7 @@ pub fn control_energy(
                 }
                 _ => scale.iter_mut().for_each(|s| *s = 1.0),
             }
-            let view = ControlView {
-                position: pos,
-                velocity: vel,
-                scale,
-                grid,
-            };
+            set.set_scale(scale);
             let terms = Terms {
                 w_a: p.attraction.map_or(0.0, |a| a.weight),
                 w_v: p.velocity_correction.unwrap_or(0.0),
@@ -146,7 +140,7 @@ pub fn control_energy(
                 spring: p.spring.map(|s| (s.strength, s.gamma, s.delta)),
                 eta: p.velocity_constraint,
             };
-            add_control(&k, view, &fluid.position, &fluid.velocity, &terms, out);
+            add_control(&k, set, &fluid.position, &fluid.velocity, &terms, out);
         }
     });
 }

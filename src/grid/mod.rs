@@ -89,8 +89,9 @@ impl NeighbourGrid {
     pub fn cell_coords(&self, p: Vec3) -> [u32; 3] {
         let c = (p - self.origin) * self.inv_cell;
         let f = |v: f32, n: u32| {
-            // NaN maps to 0 through `as`; values are clamped into the grid.
-            (v.floor().max(0.0) as u32).min(n - 1)
+            // Clamped to 0 first, truncation is the floor (and needs no `floorf` call on
+            // the x86-64 baseline); `max` maps NaN to 0. Values are clamped into the grid.
+            (v.max(0.0) as u32).min(n - 1)
         };
         [
             f(c.x, self.dims[0]),
@@ -181,18 +182,60 @@ impl NeighbourGrid {
     /// superset of the particles within `reach` cell sizes of `p`).
     #[inline]
     pub fn for_each_candidate_reach(&self, p: Vec3, reach: u32, mut f: impl FnMut(u32)) {
+        self.for_each_slot_row(p, reach, |slots| {
+            for &j in &self.entries[slots] {
+                f(j);
+            }
+        });
+    }
+
+    /// Calls `f(slots)` for each row of the `(2 reach + 1)^3` cells around `p`: `slots` is
+    /// a range of [`NeighbourGrid::sorted_indices`] (the cells of one row are contiguous
+    /// there), so arrays kept in cell order can be read straight through.
+    #[inline]
+    pub fn for_each_slot_row(
+        &self,
+        p: Vec3,
+        reach: u32,
+        mut f: impl FnMut(std::ops::Range<usize>),
+    ) {
         let c = self.cell_coords(p);
         let lo = |a: usize| c[a].saturating_sub(reach);
         let hi = |a: usize| (c[a] + reach).min(self.dims[a] - 1);
+        let (x0, x1) = (lo(0), hi(0));
         for z in lo(2)..=hi(2) {
             for y in lo(1)..=hi(1) {
-                // Cells of one row are contiguous in the sorted entries.
-                let a = self.cell_start[self.linear([lo(0), y, z])] as usize;
-                let b = self.cell_start[self.linear([hi(0), y, z]) + 1] as usize;
-                for &j in &self.entries[a..b] {
-                    f(j);
+                let a = self.cell_start[self.linear([x0, y, z])] as usize;
+                let b = self.cell_start[self.linear([x1, y, z]) + 1] as usize;
+                if a < b {
+                    f(a..b);
                 }
             }
+        }
+    }
+
+    /// The part of each row of cells that the ball of `radius` around `p` touches, as
+    /// ranges of [`NeighbourGrid::sorted_indices`]: rows whose cells all lie farther than
+    /// `radius` are skipped and each row is cut to the cells the ball spans, so the
+    /// candidates hug the ball instead of the cube of cells around it. The border cells
+    /// hold the clamped points outside the domain, so they count as reaching to infinity.
+    /// Any radius works; the work grows with `(radius / cell size)^3`. (An iterator, not a
+    /// callback, so the caller's loop keeps its sums in registers.)
+    #[inline]
+    pub fn ball_rows(&self, p: Vec3, radius: f32) -> BallRows<'_> {
+        let lo = self.cell_coords(p - Vec3::splat(radius));
+        let hi = self.cell_coords(p + Vec3::splat(radius));
+        let inv2 = self.inv_cell * self.inv_cell;
+        BallRows {
+            grid: self,
+            local: (p - self.origin) * self.inv_cell,
+            r2: radius * radius * inv2,
+            y_lo: lo[1],
+            y_hi: hi[1],
+            z_hi: hi[2],
+            y: lo[1],
+            z: lo[2],
+            left_z: f32::NAN,
         }
     }
 
@@ -239,6 +282,75 @@ impl NeighbourGrid {
                 f(j, x, d2);
             }
         });
+    }
+}
+
+/// Rows of cells within a ball: see [`NeighbourGrid::ball_rows`].
+pub struct BallRows<'a> {
+    grid: &'a NeighbourGrid,
+    /// The ball's centre in cell units.
+    local: Vec3,
+    /// Squared radius in cell units.
+    r2: f32,
+    y_lo: u32,
+    y_hi: u32,
+    z_hi: u32,
+    y: u32,
+    z: u32,
+    /// `r2` less the squared gap to slab `z` (NaN: not computed yet).
+    left_z: f32,
+}
+
+/// Gap (in cells) from `v` to the slab of cell `k` of `n` along one axis, the border
+/// slabs being open-ended.
+#[inline]
+fn slab_gap(v: f32, k: u32, n: u32) -> f32 {
+    let below = if k == 0 { f32::NEG_INFINITY } else { k as f32 };
+    let above = if k + 1 == n {
+        f32::INFINITY
+    } else {
+        (k + 1) as f32
+    };
+    (below - v).max(v - above).max(0.0)
+}
+
+impl Iterator for BallRows<'_> {
+    type Item = std::ops::Range<usize>;
+
+    #[inline]
+    fn next(&mut self) -> Option<Self::Item> {
+        let g = self.grid;
+        loop {
+            if self.z > self.z_hi {
+                return None;
+            }
+            if self.left_z.is_nan() {
+                let gz = slab_gap(self.local.z, self.z, g.dims[2]);
+                self.left_z = self.r2 - gz * gz;
+            }
+            if self.y > self.y_hi || self.left_z <= 0.0 {
+                self.z += 1;
+                self.y = self.y_lo;
+                self.left_z = f32::NAN;
+                continue;
+            }
+            let y = self.y;
+            self.y += 1;
+            let gy = slab_gap(self.local.y, y, g.dims[1]);
+            let left = self.left_z - gy * gy;
+            if left <= 0.0 {
+                continue;
+            }
+            let half = left.sqrt();
+            let nx = g.dims[0] - 1;
+            let x0 = ((self.local.x - half).max(0.0) as u32).min(nx);
+            let x1 = ((self.local.x + half).max(0.0) as u32).min(nx);
+            let a = g.cell_start[g.linear([x0, y, self.z])] as usize;
+            let b = g.cell_start[g.linear([x1, y, self.z]) + 1] as usize;
+            if a < b {
+                return Some(a..b);
+            }
+        }
     }
 }
 

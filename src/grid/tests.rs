@@ -155,3 +155,43 @@ fn reordering_keeps_neighbourhoods() {
         assert_eq!(got, before[orig]);
     }
 }
+
+#[test]
+fn ball_rows_hold_every_point_in_the_ball_and_fewer_than_the_block() {
+    let mut r = rand_iter(7);
+    let (min, max) = (Vec3::ZERO, Vec3::new(1.0, 0.5, 0.7));
+    // Some points outside the domain: they live in the clamped border cells.
+    let pts: Vec<Vec3> = (0..3000)
+        .map(|_| Vec3::new(r(), r(), r()) * Vec3::new(1.4, 0.9, 1.1) - Vec3::splat(0.2))
+        .collect();
+    let mut grid = NeighbourGrid::new(min, max, 0.05);
+    grid.build(&pts);
+    let (mut ball, mut block) = (0usize, 0usize);
+    for k in 0..300 {
+        let q = Vec3::new(r(), r(), r()) * Vec3::new(1.6, 1.1, 1.3) - Vec3::splat(0.3);
+        let radius = [0.03, 0.05, 0.1, 0.17][k % 4];
+        let mut got: Vec<u32> = Vec::new();
+        for slots in grid.ball_rows(q, radius) {
+            got.extend(&grid.sorted_indices()[slots]);
+        }
+        ball += got.len();
+        let reach = (radius / 0.05).ceil() as u32;
+        grid.for_each_candidate_reach(q, reach, |_| block += 1);
+        let mut within: Vec<u32> = got
+            .iter()
+            .copied()
+            .filter(|&j| (q - pts[j as usize]).length_squared() < radius * radius)
+            .collect();
+        within.sort();
+        let want = brute(&pts, &[q], radius, false).remove(0);
+        assert_eq!(within, want, "ball of {radius} around {q}");
+        let mut unique = got.clone();
+        unique.sort();
+        unique.dedup();
+        assert_eq!(unique.len(), got.len(), "a row was visited twice");
+    }
+    assert!(
+        (ball as f64) < 0.8 * block as f64,
+        "ball rows {ball} candidates against the block's {block}"
+    );
+}
