@@ -28,6 +28,8 @@ pub mod parallel;
 pub mod particles;
 pub mod plugin;
 pub mod pressure;
+#[cfg(feature = "pictures")]
+pub mod preview;
 pub mod scene;
 pub mod schedule;
 pub mod setup;

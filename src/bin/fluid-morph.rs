@@ -1,13 +1,16 @@
 //! `fluid-morph`: run fluid scenes headless and write frames and metrics.
 //!
 //! ```text
-//! fluid-morph                      run the bundled default scene into out/default
+//! fluid-morph                      run the bundled default scene into out/default, with pictures
 //! fluid-morph run SCENE [--out DIR] [--frames N] [--threads T] [--max-particles N]
 //! fluid-morph check SCENE          validate a scene and print what it would allocate
 //! fluid-morph voxelize MESH_OR_SHAPE --spacing S [--size L] [--out POINTS.ply]
 //!                                  control-particle lattice of a mesh or analytic shape
 //! fluid-morph validate [--solver dfsph|wcsph] [--resolution N]
 //!                                  dam break against Martin & Moyce (1952)
+//! fluid-morph render DIR [--width W] [--height H] [--sheet-frames N] [--gif-width W] [--control]
+//!                                  PNG frames, contact sheet and GIF of a run (CPU)
+//! fluid-morph plot DIR             PNG line plots of DIR/metrics.csv
 //! ```
 
 use bevy::prelude::*;
@@ -20,13 +23,17 @@ use std::time::Instant;
 
 const DEFAULT_SCENE: &str = "scenes/bunny_morph.fluid.ron";
 const USAGE: &str = "usage:
-  fluid-morph                         run the bundled default scene (scenes/bunny_morph.fluid.ron) into out/default
+  fluid-morph                         run the bundled default scene (scenes/bunny_morph.fluid.ron) into
+                                      out/default, then render and plot it (as run --preview)
   fluid-morph run SCENE [options]     run a scene headless
   fluid-morph check SCENE             validate a scene and print its particle counts
   fluid-morph voxelize SHAPE [options] lattice points inside a mesh (.obj/.stl) or an
                                       analytic shape, e.g. 'Torus(major_radius: 0.2, minor_radius: 0.05)'
   fluid-morph validate [options]      collapse a water column and compare its surge front
                                       with Martin & Moyce (1952)
+  fluid-morph render DIR [options]    draw the frames of a run without a GPU: DIR/png/*.png,
+                                      DIR/contact_sheet.png and DIR/morph.gif
+  fluid-morph plot DIR                line plots of DIR/metrics.csv into DIR/plots/*.png
 
 options for run:
   --out DIR            output folder (default: out/<scene file stem>)
@@ -34,6 +41,13 @@ options for run:
   --threads T          worker threads (default: all cores)
   --max-particles N    particle budget (default: 4000000)
   --quiet              no progress bar
+  --preview            afterwards render and plot the run (as `render DIR` and `plot DIR`)
+
+options for render:
+  --width W, --height H  frame size in pixels (default: 800 x 450)
+  --sheet-frames N     frames on the contact sheet, 4 across (default: 8)
+  --gif-width W        width of morph.gif (default: 400)
+  --control            also draw the source control particles (orange)
 
 options for voxelize:
   --spacing S          lattice spacing (m), required
@@ -54,6 +68,7 @@ struct RunArgs {
     threads: Option<usize>,
     limits: SimulationLimits,
     quiet: bool,
+    preview: bool,
 }
 
 fn parse_value<T: std::str::FromStr>(flag: &str, v: Option<String>) -> Result<T, String> {
@@ -70,6 +85,7 @@ fn parse_run(mut args: impl Iterator<Item = String>) -> Result<RunArgs, String> 
         threads: None,
         limits: SimulationLimits::default(),
         quiet: false,
+        preview: false,
     };
     let mut scene = None;
     while let Some(a) = args.next() {
@@ -87,6 +103,7 @@ fn parse_run(mut args: impl Iterator<Item = String>) -> Result<RunArgs, String> 
                 r.limits.max_particles = parse_value("--max-particles", args.next())?
             }
             "--quiet" => r.quiet = true,
+            "--preview" => r.preview = true,
             s if s.starts_with("--") => return Err(format!("unknown option {s}")),
             s => {
                 if scene.replace(PathBuf::from(s)).is_some() {
@@ -118,6 +135,7 @@ fn main() -> ExitCode {
             threads: None,
             limits: SimulationLimits::default(),
             quiet: false,
+            preview: cfg!(feature = "pictures"),
         }),
         Some("run") => parse_run(args).and_then(run),
         Some("check") => match (args.next(), args.next()) {
@@ -126,6 +144,11 @@ fn main() -> ExitCode {
         },
         Some("validate") => validate(args),
         Some("voxelize") => voxelize(args),
+        Some("render") => render(args),
+        Some("plot") => match (args.next(), args.next()) {
+            (Some(d), None) => plot(Path::new(&d)),
+            _ => Err("plot needs exactly one run folder DIR".into()),
+        },
         Some("-h" | "--help" | "help") => {
             println!("{USAGE}");
             Ok(())
@@ -345,6 +368,7 @@ fn run(args: RunArgs) -> Result<(), String> {
 
     let frames_dir = out.join("frames");
     std::fs::create_dir_all(&frames_dir).map_err(|e| format!("{}: {e}", frames_dir.display()))?;
+    write_run_info(&out, &scene, &args.scene)?;
     let metrics_path = out.join("metrics.csv");
     let mut metrics = std::io::BufWriter::new(
         std::fs::File::create(&metrics_path)
@@ -459,6 +483,93 @@ fn run(args: RunArgs) -> Result<(), String> {
         );
     }
     println!("output         {}", out.display());
+    if args.preview {
+        #[cfg(feature = "pictures")]
+        render_dir(&out, &RenderOptions::default())?;
+        #[cfg(not(feature = "pictures"))]
+        return Err(NO_PICTURES.into());
+        #[cfg(feature = "pictures")]
+        plot(&out)?;
+    }
+    Ok(())
+}
+
+#[cfg(not(feature = "pictures"))]
+const NO_PICTURES: &str = "this fluid-morph was built without the `pictures` feature";
+
+#[cfg(not(feature = "pictures"))]
+fn render(_: impl Iterator<Item = String>) -> Result<(), String> {
+    Err(NO_PICTURES.into())
+}
+
+#[cfg(not(feature = "pictures"))]
+fn plot(_: &Path) -> Result<(), String> {
+    Err(NO_PICTURES.into())
+}
+
+#[cfg(not(feature = "pictures"))]
+fn write_run_info(_: &Path, _: &FluidScene, _: &Path) -> Result<(), String> {
+    Ok(())
+}
+
+#[cfg(feature = "pictures")]
+fn write_run_info(out: &Path, scene: &FluidScene, path: &Path) -> Result<(), String> {
+    bevy_fluid_morph::preview::files::write_run_info(
+        out,
+        &bevy_fluid_morph::preview::RunInfo {
+            scene: path.display().to_string(),
+            spacing: scene.fluid.spacing,
+            container: (scene.container.min, scene.container.max),
+            frame_rate: scene.time.frame_rate,
+        },
+    )
+    .map_err(|e| e.to_string())
+}
+
+#[cfg(feature = "pictures")]
+use bevy_fluid_morph::preview::files::{RenderOptions, render_run};
+
+#[cfg(feature = "pictures")]
+fn render(mut args: impl Iterator<Item = String>) -> Result<(), String> {
+    let mut dir = None;
+    let mut o = RenderOptions::default();
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--width" => o.width = parse_value("--width", args.next())?,
+            "--height" => o.height = parse_value("--height", args.next())?,
+            "--sheet-frames" => o.sheet_frames = parse_value("--sheet-frames", args.next())?,
+            "--gif-width" => o.gif_width = parse_value("--gif-width", args.next())?,
+            "--control" => o.control = true,
+            f if f.starts_with("--") => return Err(format!("render: unknown option `{f}`")),
+            d if dir.is_none() => dir = Some(PathBuf::from(d)),
+            extra => return Err(format!("render: unexpected argument `{extra}`")),
+        }
+    }
+    let dir = dir.ok_or("render needs the run folder DIR (from `fluid-morph run`)")?;
+    render_dir(&dir, &o)
+}
+
+#[cfg(feature = "pictures")]
+fn render_dir(dir: &Path, o: &RenderOptions) -> Result<(), String> {
+    let t0 = Instant::now();
+    let s = render_run(dir, o).map_err(|e| e.to_string())?;
+    println!(
+        "rendered       {} frames into {} in {:.1} s",
+        s.frames,
+        dir.join("png").display(),
+        t0.elapsed().as_secs_f64()
+    );
+    println!("contact sheet  {}", s.sheet.display());
+    println!("animation      {}", s.gif.display());
+    Ok(())
+}
+
+#[cfg(feature = "pictures")]
+fn plot(dir: &Path) -> Result<(), String> {
+    let files = bevy_fluid_morph::preview::plot::plot_run(dir).map_err(|e| e.to_string())?;
+    for f in files {
+        println!("plot           {}", f.display());
+    }
     Ok(())
 }
 

@@ -1,0 +1,303 @@
+//! `fluid-morph render DIR`: the PLY frames of a run as PNG images, a contact sheet and an
+//! animated GIF. Every file is written to a temporary name and renamed, so a failed render
+//! leaves no half-written picture.
+
+use super::{Camera, Colouring, Image, Layer, RunInfo};
+use glam::Vec3;
+use std::path::{Path, PathBuf};
+
+/// Why a render failed; every variant names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum PreviewError {
+    /// A file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// A file's content is not what the renderer reads.
+    #[error("{path}: {message}")]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, naming the field where there is one.
+        message: String,
+    },
+    /// The run folder holds no frame.
+    #[error("{0}: no frame_NNNNN.ply files (run `fluid-morph run` first)")]
+    NoFrames(PathBuf),
+    /// An option is out of range.
+    #[error("{field}: {message}")]
+    Option {
+        /// The option.
+        field: &'static str,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// What to render.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RenderOptions {
+    /// Image width (pixels).
+    pub width: u32,
+    /// Image height (pixels).
+    pub height: u32,
+    /// Frames in the contact sheet (laid out 4 across).
+    pub sheet_frames: u32,
+    /// Width of the animated GIF (pixels; its height keeps the aspect).
+    pub gif_width: u32,
+    /// Also draw the source control particles (from `DIR/control/`), in orange.
+    pub control: bool,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        Self {
+            width: 800,
+            height: 450,
+            sheet_frames: 8,
+            gif_width: 400,
+            control: false,
+        }
+    }
+}
+
+/// What a render wrote.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RenderSummary {
+    /// PNG frames written (`DIR/png/frame_NNNNN.png`).
+    pub frames: usize,
+    /// The contact sheet.
+    pub sheet: PathBuf,
+    /// The animated GIF.
+    pub gif: PathBuf,
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> PreviewError + '_ {
+    move |source| PreviewError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// Reads `DIR/run.ron`.
+pub fn read_run_info(dir: &Path) -> Result<RunInfo, PreviewError> {
+    let path = dir.join("run.ron");
+    let text = std::fs::read_to_string(&path).map_err(io(&path))?;
+    let info: RunInfo = ron::from_str(&text).map_err(|e| PreviewError::Invalid {
+        path: path.clone(),
+        message: e.to_string(),
+    })?;
+    let bad = |field: &str, m: String| PreviewError::Invalid {
+        path: path.clone(),
+        message: format!("{field}: {m}"),
+    };
+    if !(info.spacing.is_finite() && info.spacing > 0.0) {
+        return Err(bad(
+            "spacing",
+            format!("must be positive, got {}", info.spacing),
+        ));
+    }
+    let (lo, hi) = info.container;
+    if !(lo.is_finite() && hi.is_finite() && hi.cmpgt(lo).all()) {
+        return Err(bad(
+            "container",
+            format!("must be finite with max > min, got {lo} .. {hi}"),
+        ));
+    }
+    Ok(info)
+}
+
+/// Writes `DIR/run.ron` for a later `render`.
+pub fn write_run_info(dir: &Path, info: &RunInfo) -> Result<(), PreviewError> {
+    let text = ron::ser::to_string_pretty(info, Default::default()).map_err(|e| {
+        PreviewError::Invalid {
+            path: dir.join("run.ron"),
+            message: e.to_string(),
+        }
+    })?;
+    write_atomic(&dir.join("run.ron"), text.as_bytes())
+}
+
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PreviewError> {
+    let tmp = path.with_extension("partial");
+    std::fs::write(&tmp, bytes).map_err(io(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(io(path))
+}
+
+/// Encodes `img` as an 8-bit RGB PNG.
+pub fn png_bytes(img: &Image) -> Vec<u8> {
+    let mut out = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut out, img.width, img.height);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        // Writing to memory cannot fail for a well-sized buffer.
+        let mut w = enc.write_header().expect("PNG header");
+        w.write_image_data(&img.rgb).expect("PNG data");
+    }
+    out
+}
+
+/// The frame files `DIR/frames/frame_NNNNN.ply`, in frame order.
+pub fn frame_files(dir: &Path) -> Result<Vec<PathBuf>, PreviewError> {
+    let frames = dir.join("frames");
+    let mut v: Vec<PathBuf> = std::fs::read_dir(&frames)
+        .map_err(io(&frames))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("frame_") && n.ends_with(".ply"))
+        })
+        .collect();
+    v.sort();
+    if v.is_empty() {
+        return Err(PreviewError::NoFrames(frames));
+    }
+    Ok(v)
+}
+
+fn read_ply(path: &Path) -> Result<(Vec<Vec3>, Vec<Vec3>), PreviewError> {
+    let bytes = std::fs::read(path).map_err(io(path))?;
+    crate::io::ply::read_points(&bytes).map_err(|e| PreviewError::Invalid {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })
+}
+
+/// Renders one frame (and its control particles when asked and present).
+pub fn render_frame(
+    info: &RunInfo,
+    frame: &Path,
+    width: u32,
+    height: u32,
+    control: bool,
+) -> Result<Image, PreviewError> {
+    let (p, v) = read_ply(frame)?;
+    let (lo, hi) = info.container;
+    let cam = Camera::framing(lo, hi, width as f32 / height as f32);
+    let mut img = Image::new(width, height);
+    // Colour scale: the frame's 99th speed percentile, so one fast splash does not wash
+    // everything out (at least 0.05 m/s).
+    let mut speeds: Vec<f32> = v
+        .iter()
+        .map(|u| u.length())
+        .filter(|s| s.is_finite())
+        .collect();
+    let max = if speeds.is_empty() {
+        1.0
+    } else {
+        let k = (speeds.len() - 1) * 99 / 100;
+        *speeds.select_nth_unstable_by(k, f32::total_cmp).1
+    };
+    img.splat(
+        &cam,
+        &Layer {
+            position: &p,
+            velocity: &v,
+            diameter: info.spacing,
+            colouring: Colouring::Speed { max: max.max(0.05) },
+        },
+    );
+    if control {
+        let cp = frame.parent().and_then(|f| f.parent()).map(|d| {
+            d.join("control")
+                .join(frame.file_name().unwrap_or_default())
+        });
+        if let Some(cp) = cp.filter(|c| c.exists()) {
+            let (q, w) = read_ply(&cp)?;
+            img.splat(
+                &cam,
+                &Layer {
+                    position: &q,
+                    velocity: &w,
+                    diameter: 0.6 * info.spacing,
+                    colouring: Colouring::Flat([245, 150, 40]),
+                },
+            );
+        }
+    }
+    img.draw_box(&cam, lo, hi);
+    Ok(img)
+}
+
+/// Renders every frame of the run in `dir` to `DIR/png/`, then `DIR/contact_sheet.png`
+/// and `DIR/morph.gif`.
+pub fn render_run(dir: &Path, opts: &RenderOptions) -> Result<RenderSummary, PreviewError> {
+    let check = |field: &'static str, v: u32, lo: u32, hi: u32| {
+        if v < lo || v > hi {
+            Err(PreviewError::Option {
+                field,
+                message: format!("must be in {lo}..={hi}, got {v}"),
+            })
+        } else {
+            Ok(())
+        }
+    };
+    check("--width", opts.width, 16, 8192)?;
+    check("--height", opts.height, 16, 8192)?;
+    check("--sheet-frames", opts.sheet_frames, 1, 64)?;
+    check("--gif-width", opts.gif_width, 16, 2048)?;
+    let info = read_run_info(dir)?;
+    let frames = frame_files(dir)?;
+    let png_dir = dir.join("png");
+    std::fs::create_dir_all(&png_dir).map_err(io(&png_dir))?;
+    for f in &frames {
+        let img = render_frame(&info, f, opts.width, opts.height, opts.control)?;
+        let name = f.with_extension("png");
+        let out = png_dir.join(name.file_name().unwrap_or_default());
+        write_atomic(&out, &png_bytes(&img))?;
+    }
+    // Contact sheet: evenly spaced frames, first and last included, 4 across.
+    let n = (opts.sheet_frames as usize).min(frames.len());
+    let pick = |k: usize, n: usize| {
+        if n == 1 {
+            frames.len() - 1
+        } else {
+            k * (frames.len() - 1) / (n - 1)
+        }
+    };
+    let cols = n.min(4) as u32;
+    let rows = (n as u32).div_ceil(cols);
+    let (tw, th) = (opts.width / 2, opts.height / 2);
+    let mut sheet = Image::new(cols * tw, rows * th);
+    for k in 0..n {
+        let tile = render_frame(&info, &frames[pick(k, n)], tw, th, opts.control)?;
+        sheet.blit(&tile, (k as u32 % cols) * tw, (k as u32 / cols) * th);
+    }
+    let sheet_path = dir.join("contact_sheet.png");
+    write_atomic(&sheet_path, &png_bytes(&sheet))?;
+    // GIF: at most 60 frames, at the run's frame rate slowed to fit.
+    let gw = opts.gif_width;
+    let gh = ((gw as u64 * opts.height as u64) / opts.width as u64).max(16) as u32;
+    let count = frames.len().min(60);
+    let stride = frames.len().div_ceil(count);
+    let delay = ((100.0 * stride as f32 / info.frame_rate.max(1.0)).round() as u16).max(2);
+    let mut gif_bytes = Vec::new();
+    {
+        let gif_err = |e: gif::EncodingError| PreviewError::Invalid {
+            path: dir.join("morph.gif"),
+            message: e.to_string(),
+        };
+        let mut enc =
+            gif::Encoder::new(&mut gif_bytes, gw as u16, gh as u16, &[]).map_err(gif_err)?;
+        enc.set_repeat(gif::Repeat::Infinite).map_err(gif_err)?;
+        for f in frames.iter().step_by(stride) {
+            let img = render_frame(&info, f, gw, gh, opts.control)?;
+            let mut frame = gif::Frame::from_rgb_speed(gw as u16, gh as u16, &img.rgb, 10);
+            frame.delay = delay;
+            enc.write_frame(&frame).map_err(gif_err)?;
+        }
+    }
+    let gif_path = dir.join("morph.gif");
+    write_atomic(&gif_path, &gif_bytes)?;
+    Ok(RenderSummary {
+        frames: frames.len(),
+        sheet: sheet_path,
+        gif: gif_path,
+    })
+}
