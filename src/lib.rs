@@ -36,6 +36,8 @@ pub mod setup;
 pub mod sph;
 pub mod systems;
 pub mod validation;
+#[cfg(feature = "viewer")]
+pub mod viewer;
 
 pub use plugin::{
     ActiveFluidScene, FluidMorphPlugin, FluidSceneApplied, FluidSceneFailed, FluidStepConfig,

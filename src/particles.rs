@@ -6,7 +6,23 @@
 use bevy::prelude::Resource;
 use glam::Vec3;
 
-/// The fluid particles (SI units).
+/// The fluid particles (SI units), a struct-of-arrays resource: read it from any system,
+/// e.g. to draw the fluid or to attach effects.
+///
+/// ```
+/// use bevy::prelude::*;
+/// use bevy_fluid_morph::prelude::*;
+///
+/// fn centre(fluid: Res<FluidParticles>) -> Vec3 {
+///     fluid.position.iter().copied().sum::<Vec3>() / fluid.len().max(1) as f32
+/// }
+/// let mut world = World::new();
+/// world.insert_resource(FluidParticles::from_positions(
+///     vec![Vec3::ZERO, Vec3::X],
+///     vec![Vec3::ZERO; 2],
+/// ));
+/// assert_eq!(world.run_system_cached(centre).unwrap(), Vec3::new(0.5, 0.0, 0.0));
+/// ```
 #[derive(Resource, Debug, Clone, Default, PartialEq)]
 pub struct FluidParticles {
     /// Position (m).

@@ -9,7 +9,26 @@ use bevy::ecs::schedule::{ScheduleLabel, SystemSet};
 pub struct FluidStep;
 
 /// The stages of one step, chained in this order inside [`FluidStep`]. Order your own
-/// systems against them, e.g. `app.add_systems(FluidStep, my_force.in_set(FluidSystems::ControlEnergy))`.
+/// systems against them:
+///
+/// ```
+/// use bevy::prelude::*;
+/// use bevy_fluid_morph::prelude::*;
+///
+/// // A wind that every step adds to the accelerations, after the control energy and
+/// // before the integration uses them.
+/// fn wind(mut fluid: ResMut<FluidParticles>) {
+///     fluid.acceleration.iter_mut().for_each(|a| a.x += 0.5);
+/// }
+///
+/// let mut app = App::new();
+/// app.add_plugins(FluidMorphPlugin::new());
+/// app.add_systems(
+///     FluidStep,
+///     wind.after(FluidSystems::TransferBlend).before(FluidSystems::Integrate),
+/// );
+/// assert_eq!(FluidSystems::ALL.len(), 6);
+/// ```
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum FluidSystems {
     /// Bin particles into the uniform grid, reorder them by cell, build neighbour lists.

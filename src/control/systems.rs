@@ -34,6 +34,30 @@ pub struct MorphFinished {
 
 /// Ask a running simulation to morph to a new shape once the current morph has finished
 /// (games send this). Analytic shapes, or meshes passed along with the request.
+///
+/// ```
+/// use bevy::prelude::*;
+/// use bevy_fluid_morph::control::systems::MorphTo;
+/// use bevy_fluid_morph::morph::shape::{ShapeKind, ShapeSpec};
+///
+/// // E.g. on a key press: become a ball at (0.4, 0.2, 0.2).
+/// fn to_ball(mut morph: MessageWriter<MorphTo>) {
+///     morph.write(MorphTo {
+///         shape: ShapeSpec {
+///             kind: ShapeKind::Sphere { radius: 0.08 },
+///             translation: Vec3::new(0.4, 0.2, 0.2),
+///             rotation_degrees: Vec3::ZERO,
+///             scale: 1.0,
+///         },
+///         mesh: None,
+///     });
+/// }
+/// let mut app = App::new();
+/// app.add_plugins(bevy_fluid_morph::FluidMorphPlugin::new())
+///     .add_systems(Update, to_ball);
+/// app.update();
+/// assert_eq!(app.world().resource::<Messages<MorphTo>>().len(), 1);
+/// ```
 #[derive(Message, Debug, Clone)]
 pub struct MorphTo {
     /// The new target.

@@ -42,7 +42,23 @@ use glam::Vec3;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-/// A fluid scene, as stored in a `*.fluid.ron` file.
+/// A fluid scene, as stored in a `*.fluid.ron` file; also a Bevy asset (load it with the
+/// `AssetServer` and insert [`crate::ActiveFluidScene`]). Bad input is an error that
+/// names the file and the field:
+///
+/// ```
+/// use bevy_fluid_morph::prelude::*;
+///
+/// let err = FluidScene::from_ron_str(
+///     "(fluid: (spacing: -0.05, blocks: [(min: (0, 0, 0), max: (0.2, 0.2, 0.2))]),
+///       container: (min: (0, 0, 0), max: (0.4, 0.4, 0.4)))",
+///     "tank.fluid.ron",
+///     &SimulationLimits::default(),
+/// )
+/// .unwrap_err()
+/// .to_string();
+/// assert!(err.contains("tank.fluid.ron") && err.contains("fluid.spacing"), "{err}");
+/// ```
 #[derive(Asset, TypePath, Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FluidScene {

@@ -1,0 +1,452 @@
+//! The bevy_egui side panel: run controls, the scene file (load / save), view options, the
+//! scene's parameters grouped like the scene file with the paper's symbols, edited live,
+//! and plots of the last steps.
+
+use super::{ColourBy, PointerOverPanel, ViewerSettings};
+use crate::control::spec::{Preset, Term};
+use crate::control::state::MorphState;
+use crate::control::systems::MorphTo;
+use crate::control::transfer::TransferSpec;
+use crate::morph::mover::MoverSpec;
+use crate::scene::{FluidScene, SimulationLimits, SolverSpec};
+use crate::setup::{FluidParams, SimulationClock, SimulationResources, StepStats};
+use bevy::prelude::*;
+use bevy_egui::{EguiContexts, EguiPrimaryContextPass, egui};
+use std::collections::VecDeque;
+
+/// Adds the panel (added by [`super::FluidViewerPlugin`] when `EguiPlugin` is present).
+pub struct PanelPlugin;
+
+impl Plugin for PanelPlugin {
+    fn build(&self, app: &mut App) {
+        // The panel gets a camera of its own, drawn over the whole window, so the 3D
+        // camera's viewport can leave the panel's strip out.
+        if let Some(mut g) = app
+            .world_mut()
+            .get_resource_mut::<bevy_egui::EguiGlobalSettings>()
+        {
+            g.auto_create_primary_context = false;
+        }
+        app.init_resource::<PanelState>()
+            .add_systems(Startup, spawn_ui_camera)
+            .add_systems(Update, record_history)
+            .add_systems(EguiPrimaryContextPass, panel);
+    }
+}
+
+fn spawn_ui_camera(mut commands: Commands) {
+    use bevy::camera::{CameraOutputMode, visibility::RenderLayers};
+    use bevy::render::render_resource::BlendState;
+    commands.spawn((
+        bevy_egui::PrimaryEguiContext,
+        Camera2d,
+        RenderLayers::none(),
+        Camera {
+            order: 1,
+            output_mode: CameraOutputMode::Write {
+                blend_state: Some(BlendState::ALPHA_BLENDING),
+                clear_color: ClearColorConfig::None,
+            },
+            clear_color: ClearColorConfig::Custom(Color::NONE),
+            ..default()
+        },
+    ));
+}
+
+/// Samples shown in the plots (one per rendered frame).
+const HISTORY: usize = 300;
+
+/// The last [`HISTORY`] samples of what the panel plots.
+#[derive(Resource, Debug, Default, Clone)]
+pub struct ViewerHistory {
+    /// Fluid steps per wall-clock second.
+    pub steps_per_second: VecDeque<f32>,
+    /// Average density error (%).
+    pub density_error: VecDeque<f32>,
+    /// Fill ratio of the current target.
+    pub fill_ratio: VecDeque<f32>,
+    /// Leaked particles.
+    pub leaked: VecDeque<f32>,
+    last: Option<(u64, f64)>,
+}
+
+fn push(q: &mut VecDeque<f32>, v: f32) {
+    if q.len() == HISTORY {
+        q.pop_front();
+    }
+    q.push_back(v);
+}
+
+/// Text fields of the panel.
+#[derive(Resource, Debug, Default, Clone)]
+pub struct PanelState {
+    /// Scene file path for Load / Save.
+    pub path: String,
+    /// Outcome of the last Load / Save / Reset.
+    pub status: String,
+}
+
+fn record_history(world: &mut World) {
+    let Some(clock) = world.get_resource::<SimulationClock>() else {
+        return;
+    };
+    let steps = clock.steps;
+    let now = world
+        .get_resource::<Time<Real>>()
+        .map_or(0.0, |t| t.elapsed_secs_f64());
+    let err = world
+        .get_resource::<StepStats>()
+        .map_or(0.0, |s| s.density_error_avg);
+    let morph = if world.contains_resource::<MorphState>() && steps > 0 {
+        crate::metrics::measure(world)
+    } else {
+        None
+    };
+    let mut h = world.resource_mut::<ViewerHistory>();
+    if let Some((s0, t0)) = h.last
+        && now > t0
+    {
+        let rate = steps.saturating_sub(s0) as f64 / (now - t0);
+        push(&mut h.steps_per_second, rate as f32);
+    }
+    h.last = Some((steps, now));
+    push(&mut h.density_error, err);
+    if let Some(m) = morph {
+        push(&mut h.fill_ratio, m.fill_ratio);
+        push(&mut h.leaked, m.leaked as f32);
+    }
+}
+
+fn sparkline(ui: &mut egui::Ui, label: &str, data: &VecDeque<f32>) {
+    let last = data.back().copied().unwrap_or(0.0);
+    ui.label(format!("{label}: {last:.3}"));
+    let (rect, _) =
+        ui.allocate_exact_size(egui::vec2(ui.available_width(), 40.0), egui::Sense::hover());
+    let painter = ui.painter_at(rect);
+    painter.rect_filled(rect, 2.0, egui::Color32::from_gray(30));
+    if data.len() < 2 {
+        return;
+    }
+    let (lo, hi) = data
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), v| {
+            (a.min(*v), b.max(*v))
+        });
+    let span = (hi - lo).max(1e-6);
+    let pts: Vec<egui::Pos2> = data
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            egui::pos2(
+                rect.left() + rect.width() * i as f32 / (HISTORY - 1) as f32,
+                rect.bottom() - rect.height() * (v - lo) / span,
+            )
+        })
+        .collect();
+    painter.add(egui::Shape::line(
+        pts,
+        egui::Stroke::new(1.5, egui::Color32::LIGHT_BLUE),
+    ));
+}
+
+fn slider(
+    ui: &mut egui::Ui,
+    v: &mut f32,
+    range: std::ops::RangeInclusive<f32>,
+    label: &str,
+) -> bool {
+    ui.add(egui::Slider::new(v, range).logarithmic(true).text(label))
+        .changed()
+}
+
+#[allow(clippy::too_many_arguments)]
+fn panel(
+    mut contexts: EguiContexts,
+    mut commands: Commands,
+    mut settings: ResMut<ViewerSettings>,
+    mut over: ResMut<PointerOverPanel>,
+    mut width: ResMut<super::PanelWidth>,
+    mut ui_state: ResMut<PanelState>,
+    history: Res<ViewerHistory>,
+    params: Option<ResMut<FluidParams>>,
+    clock: Option<ResMut<SimulationClock>>,
+    state: Option<ResMut<MorphState>>,
+    limits: Option<Res<SimulationLimits>>,
+    mut morph_to: MessageWriter<MorphTo>,
+) -> Result {
+    let ctx = contexts.ctx_mut()?;
+    let mut reset: Option<FluidScene> = None;
+    let mut step_once = false;
+    let mut params = params;
+    let mut clock = clock;
+    let mut state = state;
+    let mut root = egui::Ui::new(
+        ctx.clone(),
+        "fluid_morph_viewport".into(),
+        egui::UiBuilder::new()
+            .layer_id(egui::LayerId::background())
+            .max_rect(ctx.viewport_rect()),
+    );
+    let shown = egui::Panel::left("fluid_morph")
+        .default_size(300.0)
+        .show(&mut root, |ui| {
+            egui::ScrollArea::vertical().show(ui, |ui| {
+                ui.heading("bevy_fluid_morph");
+                // Run controls.
+                ui.horizontal(|ui| {
+                    if let Some(c) = clock.as_deref_mut() {
+                        if ui.button(if c.paused { "Play" } else { "Pause" }).clicked() {
+                            c.paused = !c.paused;
+                        }
+                        if ui.button("Step").clicked() {
+                            step_once = true;
+                        }
+                    }
+                    if let Some(p) = params.as_deref()
+                        && ui.button("Reset").clicked()
+                    {
+                        reset = Some(p.scene.clone());
+                    }
+                    if let (Some(p), Some(st)) = (params.as_deref(), state.as_deref())
+                        && ui.button("Morph to next").clicked()
+                    {
+                        // The next target of the scene's list, wrapping around.
+                        if let Some(c) = &p.scene.control {
+                            let next = (st.current + 1) % c.targets.len();
+                            let shape = c.targets[next].clone();
+                            let mesh = p.scene.meshes.of(&shape).cloned().map(std::sync::Arc::new);
+                            morph_to.write(MorphTo { shape, mesh });
+                        }
+                    }
+                });
+                if let Some(c) = clock.as_deref() {
+                    ui.label(format!(
+                        "t = {:.3} s, {} steps, dt = {:.2e} s",
+                        c.time, c.steps, c.dt
+                    ));
+                }
+                if let Some(st) = state.as_deref() {
+                    ui.label(format!(
+                        "morph to target {}: progress {:.3}, omega {:.2} / theta {:.2}",
+                        st.current, st.progress, st.weights.0, st.weights.1
+                    ));
+                }
+                ui.separator();
+                ui.collapsing("Scene file", |ui| {
+                    ui.text_edit_singleline(&mut ui_state.path);
+                    ui.horizontal(|ui| {
+                        if ui.button("Load").clicked() {
+                            let lim = limits.as_deref().copied().unwrap_or_default();
+                            match FluidScene::load(&ui_state.path, &lim) {
+                                Ok(s) => {
+                                    reset = Some(s);
+                                    ui_state.status = format!("loaded {}", ui_state.path);
+                                }
+                                Err(e) => ui_state.status = e.to_string(),
+                            }
+                        }
+                        if let Some(p) = params.as_deref()
+                            && ui.button("Save").clicked()
+                        {
+                            ui_state.status = match ron::ser::to_string_pretty(
+                                &p.scene,
+                                ron::ser::PrettyConfig::default(),
+                            ) {
+                                Ok(text) => match std::fs::write(&ui_state.path, text) {
+                                    Ok(()) => format!("saved {}", ui_state.path),
+                                    Err(e) => format!("{}: {e}", ui_state.path),
+                                },
+                                Err(e) => e.to_string(),
+                            };
+                        }
+                    });
+                    if !ui_state.status.is_empty() {
+                        ui.label(&ui_state.status);
+                    }
+                });
+                ui.collapsing("View", |ui| {
+                    egui::ComboBox::from_label("colour by")
+                        .selected_text(format!("{:?}", settings.colour_by))
+                        .show_ui(ui, |ui| {
+                            for c in [ColourBy::Speed, ColourBy::Density, ColourBy::Owner] {
+                                ui.selectable_value(&mut settings.colour_by, c, format!("{c:?}"));
+                            }
+                        });
+                    ui.checkbox(&mut settings.show_fluid, "fluid particles");
+                    ui.checkbox(&mut settings.show_source, "source control particles");
+                    ui.checkbox(&mut settings.show_target, "target control particles");
+                });
+                if let Some(p) = params.as_deref_mut() {
+                    ui.collapsing("Solver and time (live)", |ui| {
+                        match &mut p.scene.solver {
+                            SolverSpec::Dfsph {
+                                max_density_error,
+                                max_divergence_error,
+                                max_iterations,
+                                ..
+                            } => {
+                                ui.label("DFSPH");
+                                slider(ui, max_density_error, 0.001..=5.0, "max density error (%)");
+                                slider(
+                                    ui,
+                                    max_divergence_error,
+                                    0.001..=50.0,
+                                    "max divergence error (%/s)",
+                                );
+                                ui.add(
+                                    egui::Slider::new(max_iterations, 1..=1000)
+                                        .text("max iterations"),
+                                );
+                            }
+                            SolverSpec::Wcsph { .. } => {
+                                ui.label("WCSPH (stiffness: Reset to apply)");
+                            }
+                        }
+                        let t = &mut p.scene.time;
+                        ui.add(egui::Slider::new(&mut t.cfl, 0.05..=1.0).text("CFL factor"));
+                        slider(ui, &mut t.dt_min, 1e-7..=1e-2, "dt_min (s)");
+                        slider(ui, &mut t.dt_max, 1e-5..=0.1, "dt_max (s)");
+                    });
+                }
+                if let (Some(p), Some(st)) = (params.as_deref_mut(), state.as_deref_mut())
+                    && let Some(spec) = p.scene.control.as_mut()
+                {
+                    ui.collapsing("Control (live; symbols of Feng & Liu 2018)", |ui| {
+                        let mut changed = false;
+                        let before = spec.preset;
+                        egui::ComboBox::from_label("preset")
+                            .selected_text(format!("{:?}", spec.preset))
+                            .show_ui(ui, |ui| {
+                                for p in [
+                                    Preset::FengLiu2018,
+                                    Preset::Thuerey2009,
+                                    Preset::MadillMould2013,
+                                ] {
+                                    ui.selectable_value(&mut spec.preset, p, format!("{p:?}"));
+                                }
+                            });
+                        if spec.preset != before {
+                            changed = true;
+                        }
+                        let r = spec.resolve();
+                        if let Some(mut a) = r.attraction
+                            && slider(ui, &mut a.weight, 0.01..=1000.0, "w_a attraction (m/s^2)")
+                        {
+                            spec.attraction = Some(Term::On(a));
+                            changed = true;
+                        }
+                        if let Some(mut wv) = r.velocity_correction
+                            && slider(ui, &mut wv, 0.01..=100.0, "w_v velocity correction (1/s)")
+                        {
+                            spec.velocity_correction = Some(Term::On(wv));
+                            changed = true;
+                        }
+                        let mut zeta = r.coarse_scale;
+                        if slider(ui, &mut zeta, 0.01..=10.0, "zeta coarse scale") {
+                            spec.coarse_scale = Some(zeta);
+                            changed = true;
+                        }
+                        if let Some(mut s) = r.spring {
+                            let a =
+                                slider(ui, &mut s.strength, 0.01..=1000.0, "psi spring (m/s^2)");
+                            let b = slider(ui, &mut s.gamma, 0.1..=50.0, "gamma");
+                            let c = slider(ui, &mut s.delta, 1.0..=1e5, "delta (1/m)");
+                            if a || b || c {
+                                spec.spring = Some(Term::On(s));
+                                changed = true;
+                            }
+                        }
+                        if let Some(mut eta) = r.velocity_constraint
+                            && slider(ui, &mut eta, 0.01..=100.0, "eta velocity constraint (1/s)")
+                        {
+                            spec.velocity_constraint = Some(Term::On(eta));
+                            changed = true;
+                        }
+                        match r.mover {
+                            MoverSpec::Geometric {
+                                mut time_constant,
+                                mut match_distance,
+                            } => {
+                                let a = slider(
+                                    ui,
+                                    &mut time_constant,
+                                    0.01..=20.0,
+                                    "TS as time constant tau (s)",
+                                );
+                                let b = slider(
+                                    ui,
+                                    &mut match_distance,
+                                    1e-5..=0.1,
+                                    "eps match distance (m)",
+                                );
+                                if a || b {
+                                    spec.mover = Some(MoverSpec::Geometric {
+                                        time_constant,
+                                        match_distance,
+                                    });
+                                    changed = true;
+                                }
+                            }
+                            MoverSpec::ConstantSpeed { mut duration } => {
+                                if slider(
+                                    ui,
+                                    &mut duration,
+                                    0.01..=60.0,
+                                    "constant-speed duration (s)",
+                                ) {
+                                    spec.mover = Some(MoverSpec::ConstantSpeed { duration });
+                                    changed = true;
+                                }
+                            }
+                        }
+                        let mut tr = r.transfer;
+                        egui::ComboBox::from_label("omega / theta transfer")
+                            .selected_text(format!("{tr:?}"))
+                            .show_ui(ui, |ui| {
+                                for t in [
+                                    TransferSpec::Progress,
+                                    TransferSpec::Linear { duration: 2.0 },
+                                    TransferSpec::Smoothstep { duration: 2.0 },
+                                    TransferSpec::Off,
+                                ] {
+                                    ui.selectable_value(&mut tr, t, format!("{t:?}"));
+                                }
+                            });
+                        if tr != r.transfer {
+                            spec.transfer = Some(tr);
+                            changed = true;
+                        }
+                        if changed {
+                            // Matching is kept: only per-step parameters change.
+                            let matching = st.params.matching;
+                            st.params = spec.resolve();
+                            st.params.matching = matching;
+                        }
+                    });
+                }
+                ui.separator();
+                sparkline(ui, "steps/s", &history.steps_per_second);
+                sparkline(ui, "density error (%)", &history.density_error);
+                if !history.fill_ratio.is_empty() {
+                    sparkline(ui, "fill ratio", &history.fill_ratio);
+                    sparkline(ui, "leaked particles", &history.leaked);
+                }
+            });
+        });
+    width.0 = shown.response.rect.width();
+    over.0 = ctx.is_pointer_over_egui() || ctx.egui_wants_pointer_input();
+    if step_once {
+        commands.queue(|w: &mut World| w.run_schedule(crate::FluidStep));
+    }
+    if let Some(scene) = reset {
+        let lim = limits.as_deref().copied().unwrap_or_default();
+        match SimulationResources::from_scene(&scene, &lim) {
+            Ok(res) => {
+                commands.queue(move |w: &mut World| res.insert_into(w));
+                ui_state.status = format!("reset: {}", scene.name);
+            }
+            Err(e) => ui_state.status = format!("field `{}`: {}", e.field, e.reason),
+        }
+    }
+    Ok(())
+}

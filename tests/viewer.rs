@@ -1,0 +1,176 @@
+//! The viewer opens a window under Xvfb (Mesa's software Vulkan), runs a bundled scene
+//! and writes a screenshot whose pixels show the particles. Skipped, with the reason
+//! printed, where no X server or Vulkan driver can be had.
+
+#![cfg(all(feature = "viewer", feature = "pictures"))]
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn missing_display() -> Option<String> {
+    let has = |cmd: &str| {
+        Command::new("sh")
+            .args(["-c", &format!("command -v {cmd}")])
+            .stdout(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success())
+    };
+    if !has("Xvfb") {
+        return Some("no Xvfb (Debian: apt-get install xvfb xauth)".into());
+    }
+    let icd = ["/usr/share/vulkan/icd.d", "/etc/vulkan/icd.d"]
+        .iter()
+        .any(|d| std::fs::read_dir(d).is_ok_and(|mut r| r.next().is_some()));
+    if !icd {
+        return Some(
+            "no Vulkan driver (Debian: apt-get install mesa-vulkan-drivers libvulkan1)".into(),
+        );
+    }
+    None
+}
+
+#[test]
+fn the_viewer_draws_particles_in_a_screenshot() {
+    if let Some(why) = missing_display() {
+        eprintln!("SKIPPED the_viewer_draws_particles_in_a_screenshot: {why}");
+        return;
+    }
+    let display = format!(":{}", 90 + std::process::id() % 100);
+    let mut xvfb = Command::new("Xvfb")
+        .args([
+            display.as_str(),
+            "-screen",
+            "0",
+            "1024x768x24",
+            "-nolisten",
+            "tcp",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("Xvfb starts");
+    std::thread::sleep(Duration::from_millis(1500));
+    let shot = std::env::temp_dir().join(format!("fm_viewer_{}.png", std::process::id()));
+    let _ = std::fs::remove_file(&shot);
+    let root = env!("CARGO_MANIFEST_DIR");
+    let mut viewer = Command::new(env!("CARGO_BIN_EXE_fluid-morph-viewer"))
+        .current_dir(root)
+        .env("DISPLAY", &display)
+        .env_remove("WAYLAND_DISPLAY")
+        .args([
+            "scenes/morph_quick.fluid.ron",
+            "--size",
+            "640x360",
+            "--frames",
+            "20",
+        ])
+        .arg("--screenshot")
+        .arg(&shot)
+        .spawn()
+        .expect("the viewer starts");
+    let start = Instant::now();
+    let status = loop {
+        if let Some(s) = viewer.try_wait().unwrap() {
+            break Some(s);
+        }
+        if start.elapsed() > Duration::from_secs(400) {
+            let _ = viewer.kill();
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    };
+    let _ = xvfb.kill();
+    let _ = xvfb.wait();
+    let status = status.expect("the viewer finished within 400 s");
+    assert!(status.success(), "viewer exit status {status}");
+    let (w, h, rgb) = decode(&shot);
+    assert_eq!((w, h), (640, 360));
+    // Right of the side panel: fluid particles are blue to white, the background is
+    // Bevy's dark grey clear colour.
+    let mut particles = 0;
+    for y in 0..h {
+        for x in 320..w {
+            let p = &rgb[((y * w + x) * 3) as usize..][..3];
+            if p[2] as i32 > p[0] as i32 + 40 && p[2] > 90 {
+                particles += 1;
+            }
+        }
+    }
+    assert!(
+        particles > 300,
+        "{particles} particle pixels in the screenshot"
+    );
+    let _ = std::fs::remove_file(&shot);
+}
+
+fn decode(path: &Path) -> (u32, u32, Vec<u8>) {
+    let dec = png::Decoder::new(std::io::BufReader::new(
+        std::fs::File::open(path).expect("screenshot written"),
+    ));
+    let mut r = dec.read_info().unwrap();
+    let mut buf = vec![0; r.output_buffer_size().unwrap()];
+    let info = r.next_frame(&mut buf).unwrap();
+    buf.truncate(info.buffer_size());
+    let rgb = match info.color_type {
+        png::ColorType::Rgb => buf,
+        png::ColorType::Rgba => buf
+            .chunks_exact(4)
+            .flat_map(|p| [p[0], p[1], p[2]])
+            .collect(),
+        c => panic!("unexpected colour type {c:?}"),
+    };
+    (info.width, info.height, rgb)
+}
+
+/// Editing the scene file on disk rebuilds the simulation (Bevy's file watcher, on with
+/// the `viewer` feature), without restarting the app.
+#[test]
+fn editing_the_scene_file_hot_reloads_it() {
+    use bevy::prelude::*;
+    use bevy_fluid_morph::prelude::*;
+    let dir = std::env::temp_dir().join(format!("fm_reload_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = |n: f32| {
+        format!(
+            "(fluid: (spacing: 0.05, blocks: [(min: (0, 0, 0), max: ({n}, 0.2, 0.2))]),
+              container: (min: (0, 0, 0), max: (0.6, 0.4, 0.4)))"
+        )
+    };
+    std::fs::write(dir.join("tank.fluid.ron"), scene(0.2)).unwrap();
+    let mut app = App::new();
+    app.add_plugins((
+        MinimalPlugins,
+        AssetPlugin {
+            file_path: dir.to_string_lossy().into(),
+            watch_for_changes_override: Some(true),
+            ..default()
+        },
+        FluidMorphPlugin::new().in_schedule(Update),
+    ));
+    let handle: Handle<FluidScene> = app.world().resource::<AssetServer>().load("tank.fluid.ron");
+    app.insert_resource(ActiveFluidScene(handle));
+    let count = |app: &App| {
+        app.world()
+            .get_resource::<FluidParticles>()
+            .map(|f| f.len())
+    };
+    let wait = |app: &mut App, want: usize| {
+        let start = Instant::now();
+        while start.elapsed() < Duration::from_secs(30) {
+            app.update();
+            if count(app) == Some(want) {
+                return true;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        false
+    };
+    assert!(wait(&mut app, 64), "first build: {:?}", count(&app));
+    // Twice as long a block: twice the particles, after the watcher sees the change.
+    std::thread::sleep(Duration::from_millis(300));
+    std::fs::write(dir.join("tank.fluid.ron"), scene(0.4)).unwrap();
+    assert!(wait(&mut app, 128), "after the edit: {:?}", count(&app));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
