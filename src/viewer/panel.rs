@@ -8,7 +8,7 @@ use crate::control::state::MorphState;
 use crate::control::systems::MorphTo;
 use crate::control::transfer::TransferSpec;
 use crate::morph::mover::MoverSpec;
-use crate::scene::{FluidScene, SimulationLimits, SolverSpec};
+use crate::scene::{FluidScene, SimulationLimits, SolverSpec, ViscositySpec};
 use crate::setup::{FluidParams, SimulationClock, SimulationResources, StepStats};
 use bevy::prelude::*;
 use bevy_egui::{EguiContexts, EguiPrimaryContextPass, egui};
@@ -56,7 +56,7 @@ fn spawn_ui_camera(mut commands: Commands) {
 /// Samples shown in the plots (one per rendered frame).
 const HISTORY: usize = 300;
 
-/// The last [`HISTORY`] samples of what the panel plots.
+/// The last 300 samples (one per rendered frame) of what the panel plots.
 #[derive(Resource, Debug, Default, Clone)]
 pub struct ViewerHistory {
     /// Fluid steps per wall-clock second.
@@ -277,7 +277,7 @@ fn panel(
                     ui.checkbox(&mut settings.show_target, "target control particles");
                 });
                 if let Some(p) = params.as_deref_mut() {
-                    ui.collapsing("Solver and time (live)", |ui| {
+                    ui.collapsing("Solver, viscosity, gravity, time (live)", |ui| {
                         match &mut p.scene.solver {
                             SolverSpec::Dfsph {
                                 max_density_error,
@@ -301,6 +301,35 @@ fn panel(
                             SolverSpec::Wcsph { .. } => {
                                 ui.label("WCSPH (stiffness: Reset to apply)");
                             }
+                        }
+                        // Viscosity and gravity are read every step too.
+                        match &mut p.scene.viscosity {
+                            ViscositySpec::Xsph { strength } => {
+                                ui.add(
+                                    egui::Slider::new(strength, 0.0..=1.0).text("XSPH strength"),
+                                );
+                            }
+                            ViscositySpec::Laminar {
+                                kinematic_viscosity,
+                            } => {
+                                slider(
+                                    ui,
+                                    kinematic_viscosity,
+                                    1e-7..=1.0,
+                                    "nu kinematic viscosity (m^2/s)",
+                                );
+                            }
+                            ViscositySpec::None => {
+                                ui.label("no viscosity");
+                            }
+                        }
+                        let mut g = p.gravity.y;
+                        if ui
+                            .add(egui::Slider::new(&mut g, -20.0..=20.0).text("gravity y (m/s^2)"))
+                            .changed()
+                        {
+                            p.gravity.y = g;
+                            p.scene.gravity.y = g;
                         }
                         let t = &mut p.scene.time;
                         ui.add(egui::Slider::new(&mut t.cfl, 0.05..=1.0).text("CFL factor"));
