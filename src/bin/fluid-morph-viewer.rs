@@ -127,6 +127,7 @@ fn main() -> AppExit {
     .insert_resource(bevy_fluid_morph::viewer::panel::PanelState {
         path: args.scene.display().to_string(),
         status: String::new(),
+        asset_root: Some(root.clone()),
     })
     .insert_resource(args.clone())
     .add_systems(

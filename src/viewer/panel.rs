@@ -84,6 +84,10 @@ pub struct PanelState {
     pub path: String,
     /// Outcome of the last Load / Save / Reset.
     pub status: String,
+    /// The asset root: a scene loaded from under it becomes the watched
+    /// [`crate::ActiveFluidScene`] (hot reload follows it); one from elsewhere is built
+    /// directly and not watched.
+    pub asset_root: Option<std::path::PathBuf>,
 }
 
 fn record_history(world: &mut World) {
@@ -177,6 +181,8 @@ fn panel(
     let ctx = contexts.ctx_mut()?;
     let mut reset: Option<FluidScene> = None;
     let mut step_once = false;
+    let mut watch: Option<String> = None;
+    let mut unwatch = false;
     let mut params = params;
     let mut clock = clock;
     let mut state = state;
@@ -237,10 +243,29 @@ fn panel(
                     ui.horizontal(|ui| {
                         if ui.button("Load").clicked() {
                             let lim = limits.as_deref().copied().unwrap_or_default();
+                            // Checked first, so a bad file gives its error here.
                             match FluidScene::load(&ui_state.path, &lim) {
                                 Ok(s) => {
-                                    reset = Some(s);
-                                    ui_state.status = format!("loaded {}", ui_state.path);
+                                    let inside = ui_state.asset_root.as_ref().and_then(|root| {
+                                        let abs = std::fs::canonicalize(&ui_state.path).ok()?;
+                                        let rel = abs.strip_prefix(root).ok()?;
+                                        Some(rel.to_string_lossy().replace('\\', "/"))
+                                    });
+                                    match inside {
+                                        Some(rel) => {
+                                            watch = Some(rel);
+                                            ui_state.status =
+                                                format!("loaded {} (watched)", ui_state.path);
+                                        }
+                                        None => {
+                                            unwatch = true;
+                                            reset = Some(s);
+                                            ui_state.status = format!(
+                                                "loaded {} (outside the asset root: not watched)",
+                                                ui_state.path
+                                            );
+                                        }
+                                    }
                                 }
                                 Err(e) => ui_state.status = e.to_string(),
                             }
@@ -464,6 +489,15 @@ fn panel(
         });
     width.0 = shown.response.rect.width();
     over.0 = ctx.is_pointer_over_egui() || ctx.egui_wants_pointer_input();
+    if let Some(rel) = watch {
+        commands.queue(move |w: &mut World| {
+            let handle = w.resource::<AssetServer>().load(rel);
+            w.insert_resource(crate::ActiveFluidScene(handle));
+        });
+    }
+    if unwatch {
+        commands.remove_resource::<crate::ActiveFluidScene>();
+    }
     if step_once {
         commands.queue(|w: &mut World| w.run_schedule(crate::FluidStep));
     }
