@@ -63,11 +63,13 @@ pub struct ViewerHistory {
     pub steps_per_second: VecDeque<f32>,
     /// Average density error (%).
     pub density_error: VecDeque<f32>,
-    /// Fill ratio of the current target.
+    /// Fill ratio of the current target (sampled at most 4 times a second).
     pub fill_ratio: VecDeque<f32>,
     /// Leaked particles.
     pub leaked: VecDeque<f32>,
     last: Option<(u64, f64)>,
+    /// Wall time of the last morph measurement (it costs a pass over the fluid).
+    last_measured: f64,
 }
 
 fn push(q: &mut VecDeque<f32>, v: f32) {
@@ -101,7 +103,9 @@ fn record_history(world: &mut World) {
     let err = world
         .get_resource::<StepStats>()
         .map_or(0.0, |s| s.density_error_avg);
-    let morph = if world.contains_resource::<MorphState>() && steps > 0 {
+    // Fill ratio, leaks and Chamfer cost a pass over fluid and targets: at most 4 per s.
+    let due = now - world.resource::<ViewerHistory>().last_measured >= 0.25;
+    let morph = if due && world.contains_resource::<MorphState>() && steps > 0 {
         crate::metrics::measure(world)
     } else {
         None
@@ -116,6 +120,7 @@ fn record_history(world: &mut World) {
     h.last = Some((steps, now));
     push(&mut h.density_error, err);
     if let Some(m) = morph {
+        h.last_measured = now;
         push(&mut h.fill_ratio, m.fill_ratio);
         push(&mut h.leaked, m.leaked as f32);
     }
