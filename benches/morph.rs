@@ -65,15 +65,7 @@ fn table1(only: &[String]) {
         let s = scene(name);
         let mut app = app(&s);
         {
-            use FluidSystems::*;
-            let sets = [
-                NeighbourGrid,
-                Density,
-                ControlEnergy,
-                TransferBlend,
-                Integrate,
-                MorphMover,
-            ];
+            let sets = FluidSystems::ALL;
             let w = app.world_mut();
             w.init_resource::<Stamps>();
             let mut sched = w.resource_mut::<Schedules>();
