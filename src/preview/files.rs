@@ -122,7 +122,9 @@ pub fn write_run_info(dir: &Path, info: &RunInfo) -> Result<(), PreviewError> {
     write_atomic(&dir.join("run.ron"), text.as_bytes())
 }
 
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PreviewError> {
+/// Writes `bytes` to `path` through a `.partial` file and a rename, so a failed write
+/// leaves nothing half-written.
+pub(super) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PreviewError> {
     let tmp = path.with_extension("partial");
     std::fs::write(&tmp, bytes).map_err(io(&tmp))?;
     std::fs::rename(&tmp, path).map_err(io(path))
@@ -130,14 +132,19 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PreviewError> {
 
 /// Encodes `img` as an 8-bit RGB PNG.
 pub fn png_bytes(img: &Image) -> Vec<u8> {
+    rgb_png_bytes(img.width, img.height, &img.rgb)
+}
+
+/// Encodes `width * height` RGB pixels (`rgb`, rows from the top) as an 8-bit PNG.
+pub fn rgb_png_bytes(width: u32, height: u32, rgb: &[u8]) -> Vec<u8> {
     let mut out = Vec::new();
     {
-        let mut enc = png::Encoder::new(&mut out, img.width, img.height);
+        let mut enc = png::Encoder::new(&mut out, width, height);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
         // Writing to memory cannot fail for a well-sized buffer.
         let mut w = enc.write_header().expect("PNG header");
-        w.write_image_data(&img.rgb).expect("PNG data");
+        w.write_image_data(rgb).expect("PNG data");
     }
     out
 }

@@ -157,21 +157,7 @@ pub fn plot_run(dir: &Path) -> Result<Vec<PathBuf>, PreviewError> {
             path: path.clone(),
             message,
         })?;
-        let img = super::Image {
-            width: w,
-            height: h,
-            rgb,
-            depth: Vec::new(),
-        };
-        let tmp = path.with_extension("partial");
-        std::fs::write(&tmp, super::files::png_bytes(&img)).map_err(|source| PreviewError::Io {
-            path: tmp.clone(),
-            source,
-        })?;
-        std::fs::rename(&tmp, &path).map_err(|source| PreviewError::Io {
-            path: path.clone(),
-            source,
-        })?;
+        super::files::write_atomic(&path, &super::files::rgb_png_bytes(w, h, &rgb))?;
         written.push(path);
     }
     Ok(written)
