@@ -3,7 +3,9 @@
 //! peak heap bytes per fluid particle (counted by a wrapping global allocator).
 //!
 //! `cargo bench --bench dam_break` runs all sizes; `cargo bench --bench dam_break -- 25000 50000`
-//! runs the sizes given. Each case: 5 warm-up steps after 0.05 s of collapse, then 10
+//! runs the sizes given; `-- scaling` runs the default DFSPH from 10k to 400k particles on
+//! 1 and 2 threads and prints the log-log slope and the parallel efficiency; `-- memory`
+//! runs 150k particles on 2 threads (the memory target). Each case: 5 warm-up steps after 0.05 s of collapse, then 10
 //! timed steps. DFSPH runs twice: with the per-pair gradient cache (the default) and
 //! without it (`performance: (cache_pair_gradients: false)`), the memory/speed trade.
 
@@ -116,33 +118,104 @@ fn case(particles: usize, solver: &'static str, threads: usize) -> Row {
     })
 }
 
-fn main() {
-    let mut sizes: Vec<usize> = std::env::args()
-        .skip(1)
-        .filter_map(|a| a.parse().ok())
-        .collect();
-    if sizes.is_empty() {
-        sizes = vec![25_000, 50_000, 100_000, 200_000];
-    }
+/// Least-squares slope of `ln y` against `ln x`.
+fn log_log_slope(points: &[(f64, f64)]) -> f64 {
+    let n = points.len() as f64;
+    let (lx, ly): (Vec<f64>, Vec<f64>) = points.iter().map(|(x, y)| (x.ln(), y.ln())).unzip();
+    let (mx, my) = (lx.iter().sum::<f64>() / n, ly.iter().sum::<f64>() / n);
+    let sxy: f64 = lx.iter().zip(&ly).map(|(x, y)| (x - mx) * (y - my)).sum();
+    let sxx: f64 = lx.iter().map(|x| (x - mx) * (x - mx)).sum();
+    sxy / sxx
+}
+
+fn print_row(r: &Row) {
+    println!(
+        "| {} | {} | {} | {:.1} | {:.1} | {:.4} | {:.1} | {:.0} |",
+        r.particles,
+        r.solver,
+        r.threads,
+        r.ms,
+        1e3 / r.ms,
+        r.sim_per_wall,
+        r.iterations,
+        r.bytes_per_particle
+    );
+}
+
+fn header() {
     println!(
         "| fluid particles | solver | threads | ms/step (median) | steps/s | sim s / wall s | solver iterations/step | peak heap B/particle |"
     );
     println!("|---|---|---|---|---|---|---|---|");
+}
+
+/// `scaling`: the default DFSPH from 10k to 400k particles on 1 and 2 threads, with the
+/// log-log slope of cost against particle count and the parallel efficiency.
+fn scaling(sizes: &[usize]) {
+    header();
+    let mut rows = Vec::new();
+    for &n in sizes {
+        let one = case(n, "DFSPH", 1);
+        print_row(&one);
+        let two = case(n, "DFSPH", 2);
+        print_row(&two);
+        rows.push((one, two));
+    }
+    println!();
+    println!(
+        "| fluid particles | ms/step, 1 thread | ms/step, 2 threads | speed-up | parallel efficiency | ns per particle-step (2 threads) |"
+    );
+    println!("|---|---|---|---|---|---|");
+    for (a, b) in &rows {
+        println!(
+            "| {} | {:.1} | {:.1} | {:.2} | {:.0} % | {:.0} |",
+            a.particles,
+            a.ms,
+            b.ms,
+            a.ms / b.ms,
+            50.0 * a.ms / b.ms,
+            1e6 * b.ms / b.particles as f64
+        );
+    }
+    let slope = |pick: fn(&(Row, Row)) -> &Row| {
+        log_log_slope(
+            &rows
+                .iter()
+                .map(|r| (pick(r).particles as f64, pick(r).ms))
+                .collect::<Vec<_>>(),
+        )
+    };
+    println!(
+        "\nlog-log slope of ms/step against particles: {:.3} (1 thread), {:.3} (2 threads)",
+        slope(|r| &r.0),
+        slope(|r| &r.1)
+    );
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut sizes: Vec<usize> = args.iter().filter_map(|a| a.parse().ok()).collect();
+    if args.iter().any(|a| a == "scaling") {
+        if sizes.is_empty() {
+            sizes = vec![10_000, 25_000, 50_000, 100_000, 200_000, 400_000];
+        }
+        scaling(&sizes);
+        return;
+    }
+    let memory = args.iter().any(|a| a == "memory");
+    if sizes.is_empty() {
+        sizes = if memory {
+            vec![150_000]
+        } else {
+            vec![25_000, 50_000, 100_000, 200_000]
+        };
+    }
+    let threads: &[usize] = if memory { &[2] } else { &[1, 2] };
+    header();
     for &n in &sizes {
         for solver in ["DFSPH", "DFSPH, no pair cache", "WCSPH"] {
-            for threads in [1, 2] {
-                let r = case(n, solver, threads);
-                println!(
-                    "| {} | {} | {} | {:.1} | {:.1} | {:.4} | {:.1} | {:.0} |",
-                    r.particles,
-                    r.solver,
-                    r.threads,
-                    r.ms,
-                    1e3 / r.ms,
-                    r.sim_per_wall,
-                    r.iterations,
-                    r.bytes_per_particle
-                );
+            for &t in threads {
+                print_row(&case(n, solver, t));
             }
         }
     }

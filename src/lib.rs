@@ -53,7 +53,7 @@ pub mod prelude {
     pub use crate::plugin::{
         ActiveFluidScene, FluidMorphPlugin, FluidSceneApplied, FluidSceneFailed,
     };
-    pub use crate::scene::{FluidScene, SceneError, SimulationLimits};
+    pub use crate::scene::{FluidScene, Quality, SceneError, SimulationLimits};
     pub use crate::schedule::{FluidStep, FluidSystems};
     pub use crate::setup::{FluidParams, SimulationClock, SimulationResources, StepStats};
 }

@@ -3,96 +3,43 @@
 
 mod common;
 use bevy_fluid_morph::prelude::*;
+use bevy_fluid_morph::scene::SolverSpec;
+use bevy_fluid_morph::validation::hydrostatic::{self, Settled, TankSetup};
 use common::*;
 
-fn tank(solver: &str) -> FluidScene {
-    scene(&format!(
-        "(
-            fluid: (spacing: 0.025, blocks: [(min: (0, 0, 0), max: (0.25, 0.3, 0.25))]),
-            container: (min: (0, 0, 0), max: (0.25, 0.45, 0.25)),
-            solver: {solver},
-            viscosity: Xsph(strength: 0.05),
-            time: (cfl: 0.4, dt_max: 0.004),
-        )"
-    ))
-}
-
-struct Settled {
-    density_error: f32,
-    pressure_slope_ratio: f32,
-    pressure_rms_error: f32,
-    kinetic_energy: f64,
-    corrections: u64,
+fn tank(solver: &str) -> TankSetup {
+    TankSetup {
+        solver: ron::from_str::<SolverSpec>(solver).unwrap(),
+        ..Default::default()
+    }
 }
 
 fn settle(solver: &str) -> Settled {
-    let s = tank(solver);
-    let mut app = app_with(&s);
-    let n = app.world().resource::<FluidParticles>().len();
-    run_until(&mut app, 2.0, |_| {});
-    let d = s.fluid.spacing;
-    // Free-surface height from the volume the particles stand for.
-    let height = n as f32 * d * d * d / (0.25 * 0.25);
-    let layers = (height / d).floor() as usize;
-    // Average the density error and the layer pressures over the last 0.25 s.
-    let mut errs = Vec::new();
-    let mut sum = vec![(0.0f32, 0.0f32, 0usize); layers];
-    run_until(&mut app, 2.25, |w| {
-        errs.push(w.resource::<StepStats>().density_error_avg);
-        let f = w.resource::<FluidParticles>();
-        for (x, pr) in f.position.iter().zip(&f.pressure) {
-            let l = (x.y / d).floor() as usize;
-            if l < layers {
-                sum[l].0 += height - x.y;
-                sum[l].1 += *pr;
-                sum[l].2 += 1;
-            }
+    let setup = tank(solver);
+    let s = setup.scene();
+    let mut n = None;
+    let mut steps = 0u64;
+    let r = hydrostatic::settle(&setup, &s, |w| {
+        let count = *n.get_or_insert(w.resource::<FluidParticles>().len());
+        steps += 1;
+        if steps % 50 == 0 {
+            assert_invariants(w, count);
         }
     });
-    let w = app.world();
-    assert_invariants(w, n);
-    let p = w.resource::<FluidParams>();
-    let g = 9.81f32;
-    // Layer-averaged pressure of the bulk (away from the floor layer and the surface).
-    let h = p.support_radius;
-    let bulk: Vec<(f32, f32)> = sum
-        .iter()
-        .filter(|s| s.2 > 0)
-        .map(|s| (s.0 / s.2 as f32, s.1 / s.2 as f32))
-        .filter(|(depth, _)| *depth > 2.0 * h && *depth < height - h)
-        .collect();
-    assert!(bulk.len() >= 5, "too few bulk layers");
-    // Deeper layers carry more pressure.
-    for w in bulk.windows(2) {
-        assert!(w[1].1 < w[0].1, "pressure not decreasing upwards: {bulk:?}");
-    }
-    // Least-squares slope of p against depth, through the data's centroid.
-    let m = bulk.len() as f32;
-    let (sx, sy) = bulk.iter().fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
-    let (mx, my) = (sx / m, sy / m);
-    let (sxy, sxx) = bulk.iter().fold((0.0, 0.0), |a, b| {
-        (a.0 + (b.0 - mx) * (b.1 - my), a.1 + (b.0 - mx) * (b.0 - mx))
-    });
-    let slope = sxy / sxx;
-    let rho_g = p.rest_density * g;
-    let rms = (bulk
-        .iter()
-        .map(|(depth, pr)| (pr - rho_g * depth).powi(2))
-        .sum::<f32>()
-        / m)
-        .sqrt();
     eprintln!(
-        "{solver}: slope {} rho g, rms {} rho g H, layers {bulk:?}",
-        slope / rho_g,
-        rms / (rho_g * height)
+        "{solver}: slope {} rho g, rms {} rho g H, layers {:?}",
+        r.pressure_slope_ratio, r.pressure_rms_error, r.bulk_layers
     );
-    Settled {
-        density_error: errs.iter().sum::<f32>() / errs.len() as f32,
-        pressure_slope_ratio: slope / rho_g,
-        pressure_rms_error: rms / (rho_g * height),
-        kinetic_energy: w.resource::<StepStats>().kinetic_energy,
-        corrections: w.resource::<StepStats>().boundary_corrections,
+    assert!(r.bulk_layers.len() >= 5, "too few bulk layers");
+    // Deeper layers carry more pressure.
+    for w in r.bulk_layers.windows(2) {
+        assert!(
+            w[1].1 < w[0].1,
+            "pressure not decreasing upwards: {:?}",
+            r.bulk_layers
+        );
     }
+    r
 }
 
 fn check(r: &Settled, density_limit: f32) {
@@ -140,7 +87,7 @@ fn dfsph_tank_settles_under_a_tenth_of_a_percent() {
 /// step does not kick the fluid off the walls.
 #[test]
 fn fresh_tank_starts_at_rest_density_on_the_walls() {
-    let s = tank("Dfsph()");
+    let s = tank("Dfsph()").scene();
     let mut app = app_with(&s);
     // One step computes the densities of the initial positions (before they move).
     app.world_mut().run_schedule(FluidStep);

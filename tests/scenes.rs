@@ -230,3 +230,53 @@ fn scenes_round_trip_through_ron() {
     .unwrap();
     assert_eq!(s, again);
 }
+
+/// `quality` fills the solver and the CFL factor; fields written beside it win; a
+/// misspelt setting is an error naming the field.
+#[test]
+fn quality_shorthand_sets_solver_and_cfl_unless_written() {
+    let with = |extra: &str| {
+        scene(&format!(
+            "(
+                fluid: (spacing: 0.05, blocks: [(min: (0, 0, 0), max: (0.2, 0.2, 0.2))]),
+                container: (min: (0, 0, 0), max: (0.4, 0.4, 0.4)),
+                {extra}
+            )"
+        ))
+    };
+    let plain = with("");
+    for q in Quality::ALL {
+        let s = with(&format!("quality: {q:?},"));
+        assert_eq!(s.solver, q.solver(), "{q:?}");
+        assert_eq!(s.time.cfl, q.cfl(), "{q:?}");
+        let mut code = plain.clone();
+        code.apply_quality(q);
+        assert_eq!(code, s, "in code and in a file, {q:?} is the same scene");
+    }
+    assert_ne!(
+        Quality::Preview.solver(),
+        Quality::Accurate.solver(),
+        "the settings differ"
+    );
+    // Written fields win over the shorthand.
+    let s = with("quality: Accurate, time: (cfl: 0.5), solver: Wcsph(),");
+    assert_eq!(s.time.cfl, 0.5);
+    assert!(matches!(
+        s.solver,
+        bevy_fluid_morph::scene::SolverSpec::Wcsph { .. }
+    ));
+    let s = with("quality: Preview, time: (duration: 1.0),");
+    assert_eq!(
+        s.time.cfl,
+        Quality::Preview.cfl(),
+        "a time block without cfl"
+    );
+    assert_eq!(s.time.duration, 1.0);
+    // A saved scene reloads to itself.
+    let again = scene(&ron::to_string(&with("quality: Preview,")).unwrap());
+    assert_eq!(again, with("quality: Preview,"));
+    assert_names(
+        &err(&GOOD.replace("container:", "quality: Fast, container:")),
+        "`Quality`",
+    );
+}

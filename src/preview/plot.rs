@@ -163,6 +163,130 @@ pub fn plot_run(dir: &Path) -> Result<Vec<PathBuf>, PreviewError> {
     Ok(written)
 }
 
+/// One curve of a trade-off plot: measured `(cost, error)` points of one solver.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TradeoffSeries {
+    /// Legend entry (the solver).
+    pub name: String,
+    /// Colour `(r, g, b)`.
+    pub colour: (u8, u8, u8),
+    /// `(cost, error)` points; both must be positive (the axes are logarithmic).
+    pub points: Vec<(f64, f64)>,
+}
+
+/// One panel of a trade-off plot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TradeoffPanel {
+    /// Title.
+    pub title: String,
+    /// Label of the cost (x) axis.
+    pub cost_label: String,
+    /// Label of the error (y) axis.
+    pub error_label: String,
+    /// One entry per solver.
+    pub series: Vec<TradeoffSeries>,
+}
+
+/// The Pareto front of `(cost, error)` points: those that no other point beats in both,
+/// sorted by cost. Non-finite or non-positive points are left out.
+pub fn pareto_front(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    let mut p: Vec<(f64, f64)> = points
+        .iter()
+        .copied()
+        .filter(|(c, e)| c.is_finite() && e.is_finite() && *c > 0.0 && *e > 0.0)
+        .collect();
+    p.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    let mut front: Vec<(f64, f64)> = Vec::new();
+    for q in p {
+        if front.last().is_none_or(|l| q.1 < l.1) {
+            front.push(q);
+        }
+    }
+    front
+}
+
+/// Draws trade-off panels side by side (log-log: cost across, error up; every point as a
+/// dot, each series' Pareto front as a line) as an RGB image of `width x height` pixels.
+pub fn tradeoff_rgb(panels: &[TradeoffPanel], width: u32, height: u32) -> Result<Vec<u8>, String> {
+    register_font();
+    let mut buf = vec![0u8; width as usize * height as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (width, height)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let areas = root.split_evenly((1, panels.len().max(1)));
+        for (panel, area) in panels.iter().zip(areas) {
+            let all: Vec<(f64, f64)> = panel
+                .series
+                .iter()
+                .flat_map(|s| s.points.iter().copied())
+                .filter(|(c, e)| c.is_finite() && e.is_finite() && *c > 0.0 && *e > 0.0)
+                .collect();
+            if all.is_empty() {
+                continue;
+            }
+            let range = |f: fn(&(f64, f64)) -> f64| {
+                let (lo, hi) = all
+                    .iter()
+                    .map(f)
+                    .fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
+                (lo / 1.5)..(hi * 1.5)
+            };
+            let mut chart = ChartBuilder::on(&area)
+                .caption(&panel.title, ("sans-serif", 18))
+                .margin(10)
+                .x_label_area_size(40)
+                .y_label_area_size(60)
+                .build_cartesian_2d(range(|p| p.0).log_scale(), range(|p| p.1).log_scale())
+                .map_err(|e| e.to_string())?;
+            chart
+                .configure_mesh()
+                .x_desc(panel.cost_label.as_str())
+                .y_desc(panel.error_label.as_str())
+                .label_style(("sans-serif", 12))
+                .draw()
+                .map_err(|e| e.to_string())?;
+            for s in &panel.series {
+                let c = RGBColor(s.colour.0, s.colour.1, s.colour.2);
+                let front = pareto_front(&s.points);
+                chart
+                    .draw_series(LineSeries::new(front, c.stroke_width(2)))
+                    .map_err(|e| e.to_string())?
+                    .label(s.name.as_str())
+                    .legend(move |(x, y)| {
+                        PathElement::new([(x, y), (x + 16, y)], c.stroke_width(2))
+                    });
+                chart
+                    .draw_series(
+                        s.points
+                            .iter()
+                            .filter(|(x, y)| x.is_finite() && y.is_finite() && *x > 0.0 && *y > 0.0)
+                            .map(|p| Circle::new(*p, 4, c.filled())),
+                    )
+                    .map_err(|e| e.to_string())?;
+            }
+            chart
+                .configure_series_labels()
+                .border_style(BLACK)
+                .background_style(WHITE.mix(0.8))
+                .label_font(("sans-serif", 13))
+                .draw()
+                .map_err(|e| e.to_string())?;
+        }
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(buf)
+}
+
+/// Writes [`tradeoff_rgb`] as a PNG at `path` (atomically), `400 px` wide per panel.
+pub fn write_tradeoff_png(path: &Path, panels: &[TradeoffPanel]) -> Result<(), PreviewError> {
+    let (w, h) = (400 * panels.len().max(1) as u32, 380);
+    let rgb = tradeoff_rgb(panels, w, h).map_err(|message| PreviewError::Invalid {
+        path: path.to_path_buf(),
+        message,
+    })?;
+    super::files::write_atomic(path, &super::files::rgb_png_bytes(w, h, &rgb))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -197,5 +321,33 @@ mod tests {
         let e = read_series(&csv).unwrap_err().to_string();
         assert!(e.contains("line 2") && e.contains("fill_ratio"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+    #[test]
+    fn pareto_front_keeps_only_undominated_points() {
+        let p = [
+            (1.0, 5.0),
+            (2.0, 3.0),
+            (2.5, 4.0),
+            (3.0, 1.0),
+            (4.0, 1.0),
+            (0.5, f64::NAN),
+        ];
+        assert_eq!(pareto_front(&p), vec![(1.0, 5.0), (2.0, 3.0), (3.0, 1.0)]);
+        let panel = TradeoffPanel {
+            title: "t".into(),
+            cost_label: "cost".into(),
+            error_label: "error".into(),
+            series: vec![TradeoffSeries {
+                name: "DFSPH".into(),
+                colour: (200, 0, 0),
+                points: p.to_vec(),
+            }],
+        };
+        let rgb = tradeoff_rgb(&[panel], 400, 300).unwrap();
+        let red = rgb
+            .chunks_exact(3)
+            .filter(|q| q[0] > 180 && q[1] < 40 && q[2] < 40)
+            .count();
+        assert!(red > 100, "{red} red pixels");
     }
 }

@@ -74,6 +74,11 @@ pub struct FluidScene {
     /// allocates no obstacle particles.
     #[serde(default)]
     pub obstacles: Vec<ObstacleSpec>,
+    /// Speed/accuracy shorthand (default: none): sets the solver and the CFL factor to
+    /// one of the measured settings of [`Quality`]. A `solver` or `time.cfl` written in
+    /// the same file wins over it.
+    #[serde(default)]
+    pub quality: Option<Quality>,
     /// Pressure solver: the speed/accuracy dial (default: DFSPH).
     #[serde(default)]
     pub solver: SolverSpec,
@@ -247,6 +252,65 @@ impl Default for SolverSpec {
     }
 }
 
+/// The recommended settings of the trade-off study (`cargo bench --bench tradeoff`; the
+/// README lists their measured cost and error). Each sets the pressure solver and the CFL
+/// factor; resolution stays the scene's (`fluid.spacing`), since it decides what a scene
+/// can show.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Quality {
+    /// Fastest setting that stays stable: DFSPH at 0.5 % density / 1 % divergence error,
+    /// at most 20 iterations, CFL 0.6.
+    Preview,
+    /// The default trade: DFSPH at 0.1 % / 0.2 %, CFL 0.4.
+    Balanced,
+    /// DFSPH at 0.01 % / 0.05 %, 200 iterations, CFL 0.25.
+    Accurate,
+}
+
+impl Quality {
+    /// All settings, fastest first.
+    pub const ALL: [Quality; 3] = [Quality::Preview, Quality::Balanced, Quality::Accurate];
+
+    /// The pressure solver this setting uses.
+    pub fn solver(self) -> SolverSpec {
+        let (density, divergence, max_iterations) = match self {
+            Quality::Preview => (0.5, 1.0, 20),
+            Quality::Balanced => (0.1, 0.2, 100),
+            Quality::Accurate => (0.01, 0.05, 200),
+        };
+        SolverSpec::Dfsph {
+            max_density_error: density,
+            max_divergence_error: divergence,
+            min_iterations: default_min_iterations(),
+            max_iterations,
+            divergence_solve: true,
+        }
+    }
+
+    /// The CFL factor this setting uses.
+    pub fn cfl(self) -> f32 {
+        match self {
+            Quality::Preview => 0.6,
+            Quality::Balanced => 0.4,
+            Quality::Accurate => 0.25,
+        }
+    }
+}
+
+/// Which of the fields a [`Quality`] sets a scene file writes itself.
+#[derive(Deserialize)]
+#[serde(rename = "FluidScene")]
+struct QualityProbe {
+    solver: Option<serde::de::IgnoredAny>,
+    time: Option<TimeProbe>,
+}
+
+#[derive(Deserialize)]
+#[serde(rename = "TimeSpec")]
+struct TimeProbe {
+    cfl: Option<serde::de::IgnoredAny>,
+}
+
 /// Viscosity model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -402,13 +466,36 @@ impl FluidScene {
     }
 
     /// Parses RON text without validating it or loading meshes.
+    /// A `quality` shorthand fills the solver and the CFL factor where the text does not
+    /// give them.
     pub fn parse(text: &str, file: &str) -> Result<Self, SceneError> {
         // `IMPLICIT_SOME`: optional values are written plainly (`size: 0.3`); `Some(0.3)`
         // and `None` are accepted too.
-        ron::Options::default()
-            .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
+        let options = ron::Options::default()
+            .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
+        let mut scene: Self = options
             .from_str(text)
-            .map_err(|e| SceneError::syntax(file, e))
+            .map_err(|e| SceneError::syntax(file, e))?;
+        if let Some(q) = scene.quality {
+            let probe: QualityProbe = options
+                .from_str(text)
+                .map_err(|e| SceneError::syntax(file, e))?;
+            if probe.solver.is_none() {
+                scene.solver = q.solver();
+            }
+            if probe.time.is_none_or(|t| t.cfl.is_none()) {
+                scene.time.cfl = q.cfl();
+            }
+        }
+        Ok(scene)
+    }
+
+    /// Sets `quality` and the solver and CFL factor it stands for (for scenes built in
+    /// code; in a file, fields written beside `quality` win).
+    pub fn apply_quality(&mut self, quality: Quality) {
+        self.quality = Some(quality);
+        self.solver = quality.solver();
+        self.time.cfl = quality.cfl();
     }
 
     /// Validates against `limits`, attaching `file` to the error.

@@ -229,9 +229,18 @@ impl SurgeRun {
 
 /// Runs the column and compares its surge front with the experiment. `each` sees the world
 /// after every step (for invariant checks).
-pub fn run(setup: &ColumnSetup, mut each: impl FnMut(&bevy::prelude::World)) -> SurgeRun {
-    let scene = setup.scene();
-    let sim = SimulationResources::from_scene(&scene, &SimulationLimits::default())
+pub fn run(setup: &ColumnSetup, each: impl FnMut(&bevy::prelude::World)) -> SurgeRun {
+    run_scene(setup, &setup.scene(), each)
+}
+
+/// Like [`run`], on `scene`: the column of `setup` with other dials changed (time step,
+/// kernel, ...). The width and the time scale come from `setup`.
+pub fn run_scene(
+    setup: &ColumnSetup,
+    scene: &FluidScene,
+    mut each: impl FnMut(&bevy::prelude::World),
+) -> SurgeRun {
+    let sim = SimulationResources::from_scene(scene, &SimulationLimits::default())
         .expect("the validation scene fits the default limits");
     let particles = sim.fluid.len();
     let mut app = headless_app(sim);

@@ -1,0 +1,460 @@
+//! The speed/accuracy trade-off study.
+//!
+//! `cargo bench --bench tradeoff` sweeps the dials a user has, one family at a time around
+//! the balanced setting (DFSPH at 0.05 % density error, CFL 0.4, cubic spline, column
+//! resolution a/24), and measures each point against references that are not ours:
+//!
+//! - **dam break**: the Martin & Moyce (1952) surge front (worst relative error over the
+//!   tabulated range, raw and with the release delay fitted), and the run's mean density
+//!   error;
+//! - **hydrostatic tank**: density error after settling, `dp/d depth` against `rho_0 g`, and
+//!   the rms deviation of the layer pressures from `rho_0 g depth`;
+//! - **morph** (`scenes/morph_quick.fluid.ron`, a ball becoming a torus): fill ratio of the
+//!   target, leaked particles and the Chamfer distance to the target shape.
+//!
+//! Cost of each: milliseconds per step, wall seconds per simulated second, and the peak
+//! heap per fluid particle (dam break; counted by a wrapping global allocator). The dials:
+//! solver (WCSPH / DFSPH), particle spacing, DFSPH tolerance and iteration cap, CFL factor,
+//! fixed time step (a 60 Hz frame cut into `n` substeps), kernel, and control particle
+//! spacing (morph only). Output: `out/tradeoff/tradeoff.csv` and `tradeoff.png` (Pareto
+//! plot: cost across, error up, one curve per solver), and a table on stdout. Arguments:
+//! `--out DIR`, and words that select cases whose label contains them (e.g. `cfl`).
+
+use bevy::prelude::*;
+use bevy_fluid_morph::kernel::KernelKind;
+use bevy_fluid_morph::prelude::*;
+use bevy_fluid_morph::preview::plot::{TradeoffPanel, TradeoffSeries, write_tradeoff_png};
+use bevy_fluid_morph::scene::SolverSpec;
+use bevy_fluid_morph::validation::{hydrostatic, martin_moyce};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+struct Counting;
+static CURRENT: AtomicUsize = AtomicUsize::new(0);
+static PEAK: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        let p = unsafe { System.alloc(l) };
+        if !p.is_null() {
+            let c = CURRENT.fetch_add(l.size(), Ordering::Relaxed) + l.size();
+            PEAK.fetch_max(c, Ordering::Relaxed);
+        }
+        p
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) };
+        CURRENT.fetch_sub(l.size(), Ordering::Relaxed);
+    }
+}
+
+#[global_allocator]
+static ALLOC: Counting = Counting;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Solver {
+    Wcsph,
+    Dfsph,
+}
+
+/// One point of the sweep.
+#[derive(Debug, Clone)]
+struct Dials {
+    label: String,
+    solver: Solver,
+    /// Column resolution: spacing `a / resolution` (a = 0.1 m); the tank uses
+    /// `0.6 m / resolution`, the morph `0.24 m / resolution`.
+    resolution: u32,
+    /// DFSPH density tolerance (%); the divergence tolerance is twice it.
+    tolerance: f32,
+    max_iterations: u32,
+    cfl: f32,
+    /// Substeps of a 60 Hz frame at a fixed time step (`None`: adaptive CFL step).
+    substeps: Option<u32>,
+    kernel: KernelKind,
+    /// Control particle spacing as a multiple of the fluid spacing.
+    control_factor: f32,
+    dam: bool,
+    tank: bool,
+    morph: bool,
+}
+
+impl Dials {
+    fn base(label: &str) -> Self {
+        Self {
+            label: label.into(),
+            solver: Solver::Dfsph,
+            resolution: 24,
+            tolerance: 0.05,
+            max_iterations: 100,
+            cfl: 0.4,
+            substeps: None,
+            kernel: KernelKind::CubicSpline,
+            control_factor: 2.0,
+            dam: true,
+            tank: true,
+            morph: false,
+        }
+    }
+
+    fn solver_spec(&self) -> SolverSpec {
+        match self.solver {
+            Solver::Wcsph => SolverSpec::Wcsph {
+                stiffness_exponent: 7.0,
+                speed_of_sound: None,
+            },
+            Solver::Dfsph => SolverSpec::Dfsph {
+                max_density_error: self.tolerance,
+                max_divergence_error: 2.0 * self.tolerance,
+                min_iterations: 2.min(self.max_iterations),
+                max_iterations: self.max_iterations,
+                divergence_solve: true,
+            },
+        }
+    }
+
+    fn apply(&self, s: &mut FluidScene) {
+        s.solver = self.solver_spec();
+        s.time.cfl = self.cfl;
+        if let Some(n) = self.substeps {
+            let dt = 1.0 / (60.0 * n as f32);
+            s.time.dt_min = dt;
+            s.time.dt_max = dt;
+        }
+        s.fluid.kernel = self.kernel;
+        let d = s.fluid.spacing;
+        if let Some(c) = s.control.as_mut() {
+            c.spacing = self.control_factor * d;
+        }
+    }
+
+    fn solver_name(&self) -> &'static str {
+        match self.solver {
+            Solver::Wcsph => "WCSPH",
+            Solver::Dfsph => "DFSPH",
+        }
+    }
+}
+
+fn cases() -> Vec<Dials> {
+    let mut v = Vec::new();
+    for solver in [Solver::Dfsph, Solver::Wcsph] {
+        for res in [12, 16, 24, 32] {
+            let mut d = Dials::base("");
+            d.solver = solver;
+            d.resolution = res;
+            d.label = format!("{} spacing a/{res}", d.solver_name());
+            d.morph = matches!(res, 16 | 24);
+            v.push(d);
+        }
+    }
+    for tol in [1.0, 0.3, 0.1, 0.01] {
+        let mut d = Dials::base(&format!("DFSPH tolerance {tol} %"));
+        d.tolerance = tol;
+        d.morph = tol == 1.0;
+        v.push(d);
+    }
+    for cap in [2, 5] {
+        let mut d = Dials::base(&format!("DFSPH tolerance 0.01 %, iteration cap {cap}"));
+        d.tolerance = 0.01;
+        d.max_iterations = cap;
+        v.push(d);
+    }
+    for cfl in [0.2, 0.6, 0.8] {
+        let mut d = Dials::base(&format!("DFSPH cfl {cfl}"));
+        d.cfl = cfl;
+        d.morph = cfl == 0.8;
+        v.push(d);
+    }
+    for cfl in [0.2, 0.6] {
+        let mut d = Dials::base(&format!("WCSPH cfl {cfl}"));
+        d.solver = Solver::Wcsph;
+        d.cfl = cfl;
+        v.push(d);
+    }
+    for n in [4, 8, 16] {
+        let mut d = Dials::base(&format!("DFSPH fixed dt 1/60 s / {n} substeps"));
+        d.substeps = Some(n);
+        v.push(d);
+    }
+    for solver in [Solver::Dfsph, Solver::Wcsph] {
+        let mut d = Dials::base("");
+        d.solver = solver;
+        d.kernel = KernelKind::WendlandC2;
+        d.label = format!("{} Wendland C2 kernel", d.solver_name());
+        v.push(d);
+    }
+    for f in [1.5, 3.0] {
+        let mut d = Dials::base(&format!("DFSPH control spacing {f} d"));
+        d.control_factor = f;
+        d.dam = false;
+        d.tank = false;
+        d.morph = true;
+        v.push(d);
+    }
+    v
+}
+
+#[derive(Default, Clone)]
+struct Cost {
+    particles: usize,
+    steps: u64,
+    ms_per_step: f64,
+    wall_per_sim: f64,
+}
+
+#[derive(Default, Clone)]
+struct Measured {
+    dam: Option<(Cost, f64, f64, f64, f64)>, // cost, front fitted, front raw, density error, B/particle
+    tank: Option<(Cost, hydrostatic::Settled)>,
+    morph: Option<(Cost, f32, usize, f32)>, // cost, fill, leaked, chamfer
+}
+
+fn dam(d: &Dials) -> (Cost, f64, f64, f64, f64) {
+    let setup = martin_moyce::ColumnSetup {
+        resolution: d.resolution,
+        solver: d.solver_spec(),
+        ..Default::default()
+    };
+    let mut s = setup.scene();
+    d.apply(&mut s);
+    let base = CURRENT.load(Ordering::Relaxed);
+    PEAK.store(base, Ordering::Relaxed);
+    let mut err = 0.0;
+    let mut dt = 0.0;
+    let t0 = Instant::now();
+    let r = martin_moyce::run_scene(&setup, &s, |w| {
+        let st = w.resource::<StepStats>();
+        err += st.density_error_avg as f64;
+        dt += st.dt as f64;
+    });
+    let wall = t0.elapsed().as_secs_f64();
+    let peak = PEAK.load(Ordering::Relaxed) - base;
+    let cost = Cost {
+        particles: r.particles,
+        steps: r.steps,
+        ms_per_step: 1e3 * wall / r.steps as f64,
+        wall_per_sim: wall / dt,
+    };
+    (
+        cost,
+        r.worst_fitted(),
+        r.worst(),
+        err / r.steps as f64,
+        peak as f64 / r.particles as f64,
+    )
+}
+
+fn tank(d: &Dials) -> (Cost, hydrostatic::Settled) {
+    let setup = hydrostatic::TankSetup {
+        spacing: 0.6 / d.resolution as f32,
+        solver: d.solver_spec(),
+        ..Default::default()
+    };
+    let mut s = setup.scene();
+    d.apply(&mut s);
+    let t0 = Instant::now();
+    let r = hydrostatic::settle(&setup, &s, |_| {});
+    let wall = t0.elapsed().as_secs_f64();
+    let sim = setup.settle_time + setup.average_time;
+    (
+        Cost {
+            particles: r.particles,
+            steps: r.steps,
+            ms_per_step: 1e3 * wall / r.steps as f64,
+            wall_per_sim: wall / sim,
+        },
+        r,
+    )
+}
+
+fn morph(d: &Dials) -> (Cost, f32, usize, f32) {
+    let path = format!(
+        "{}/scenes/morph_quick.fluid.ron",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let mut text = std::fs::read_to_string(&path).unwrap();
+    // The spacing dial: a/24 is the scene's own 0.01 m.
+    text = text.replace(
+        "spacing: 0.01,",
+        &format!("spacing: {},", 0.24 / d.resolution as f32),
+    );
+    let mut s = FluidScene::from_ron_str(&text, &path, &SimulationLimits::default()).unwrap();
+    d.apply(&mut s);
+    let sim = SimulationResources::from_scene(&s, &SimulationLimits::default()).unwrap();
+    let n = sim.fluid.len();
+    let mut app = bevy_fluid_morph::headless_app(sim);
+    let w = app.world_mut();
+    let t_end = s.time.duration as f64;
+    w.resource_mut::<SimulationClock>().stop_at = Some(t_end);
+    let t0 = Instant::now();
+    while w.resource::<SimulationClock>().time < t_end - 1e-9 {
+        w.run_schedule(FluidStep);
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    let steps = w.resource::<SimulationClock>().steps;
+    let m = bevy_fluid_morph::metrics::measure(w).unwrap();
+    (
+        Cost {
+            particles: n,
+            steps,
+            ms_per_step: 1e3 * wall / steps as f64,
+            wall_per_sim: wall / t_end,
+        },
+        m.fill_ratio,
+        m.leaked,
+        m.chamfer,
+    )
+}
+
+fn opt<T>(v: Option<T>, f: impl Fn(T) -> String) -> String {
+    v.map_or(String::new(), f)
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut out = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/out/tradeoff"));
+    let mut words = Vec::new();
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        if a == "--out" {
+            out = it.next().expect("--out needs a folder").into();
+        } else if !a.starts_with('-') {
+            words.push(a.to_lowercase());
+        }
+    }
+    let cases: Vec<Dials> = cases()
+        .into_iter()
+        .filter(|c| words.is_empty() || words.iter().any(|w| c.label.to_lowercase().contains(w)))
+        .collect();
+    std::fs::create_dir_all(&out).unwrap();
+    let mut csv = String::from(
+        "case,solver,resolution,tolerance_percent,max_iterations,cfl,substeps,kernel,control_spacing_factor,\
+         dam_particles,dam_steps,dam_ms_per_step,dam_wall_per_sim,dam_heap_bytes_per_particle,\
+         front_error_fitted,front_error_raw,dam_density_error_percent,\
+         tank_particles,tank_steps,tank_ms_per_step,tank_wall_per_sim,tank_density_error_percent,\
+         tank_pressure_slope_ratio,tank_pressure_rms,\
+         morph_particles,morph_steps,morph_ms_per_step,morph_wall_per_sim,morph_fill_ratio,morph_leaked,morph_chamfer\n",
+    );
+    println!(
+        "| case | dam ms/step | dam wall s / sim s | B/particle | front error (fitted) | front error (raw) | dam density error % | tank wall s / sim s | tank density error % | dp/ddepth / rho g | morph wall s / sim s | fill | leaked | Chamfer (m) |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut results: Vec<(Dials, Measured)> = Vec::new();
+    for c in cases {
+        let m = Measured {
+            dam: c.dam.then(|| dam(&c)),
+            tank: c.tank.then(|| tank(&c)),
+            morph: c.morph.then(|| morph(&c)),
+        };
+        println!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            c.label,
+            opt(m.dam.as_ref(), |d| format!("{:.2}", d.0.ms_per_step)),
+            opt(m.dam.as_ref(), |d| format!("{:.1}", d.0.wall_per_sim)),
+            opt(m.dam.as_ref(), |d| format!("{:.0}", d.4)),
+            opt(m.dam.as_ref(), |d| format!("{:.1} %", 100.0 * d.1)),
+            opt(m.dam.as_ref(), |d| format!("{:.1} %", 100.0 * d.2)),
+            opt(m.dam.as_ref(), |d| format!("{:.3}", d.3)),
+            opt(m.tank.as_ref(), |t| format!("{:.1}", t.0.wall_per_sim)),
+            opt(m.tank.as_ref(), |t| format!("{:.3}", t.1.density_error)),
+            opt(m.tank.as_ref(), |t| format!(
+                "{:.2}",
+                t.1.pressure_slope_ratio
+            )),
+            opt(m.morph.as_ref(), |t| format!("{:.1}", t.0.wall_per_sim)),
+            opt(m.morph.as_ref(), |t| format!("{:.3}", t.1)),
+            opt(m.morph.as_ref(), |t| t.2.to_string()),
+            opt(m.morph.as_ref(), |t| format!("{:.4}", t.3)),
+        );
+        let cost = |c: &Cost| {
+            format!(
+                "{},{},{:.4},{:.4}",
+                c.particles, c.steps, c.ms_per_step, c.wall_per_sim
+            )
+        };
+        let _ = writeln!(
+            csv,
+            "\"{}\",{},{},{},{},{},{},{:?},{},{},{},{}",
+            c.label,
+            c.solver_name(),
+            c.resolution,
+            c.tolerance,
+            c.max_iterations,
+            c.cfl,
+            opt(c.substeps, |n| n.to_string()),
+            c.kernel,
+            c.control_factor,
+            m.dam.as_ref().map_or(",,,,,,,".into(), |d| format!(
+                "{},{:.1},{:.5},{:.5},{:.5}",
+                cost(&d.0),
+                d.4,
+                d.1,
+                d.2,
+                d.3
+            )),
+            m.tank.as_ref().map_or(",,,,,,".into(), |t| format!(
+                "{},{:.5},{:.4},{:.4}",
+                cost(&t.0),
+                t.1.density_error,
+                t.1.pressure_slope_ratio,
+                t.1.pressure_rms_error
+            )),
+            m.morph.as_ref().map_or(",,,,,,".into(), |t| format!(
+                "{},{:.4},{},{:.5}",
+                cost(&t.0),
+                t.1,
+                t.2,
+                t.3
+            )),
+        );
+        results.push((c, m));
+    }
+    let csv_path = out.join("tradeoff.csv");
+    std::fs::write(&csv_path, csv).unwrap();
+    // Pareto plot: one panel per reference, one series per solver.
+    let series = |pick: &dyn Fn(&Measured) -> Option<(f64, f64)>| -> Vec<TradeoffSeries> {
+        [("WCSPH", (220, 60, 30)), ("DFSPH", (30, 90, 200))]
+            .into_iter()
+            .map(|(name, colour)| TradeoffSeries {
+                name: name.into(),
+                colour,
+                points: results
+                    .iter()
+                    .filter(|(c, _)| c.solver_name() == name)
+                    .filter_map(|(_, m)| pick(m))
+                    .collect(),
+            })
+            .collect()
+    };
+    let panels = vec![
+        TradeoffPanel {
+            title: "dam break vs Martin & Moyce".into(),
+            cost_label: "wall s per simulated s".into(),
+            error_label: "worst front error (fitted delay)".into(),
+            series: series(&|m| m.dam.as_ref().map(|d| (d.0.wall_per_sim, d.1))),
+        },
+        TradeoffPanel {
+            title: "hydrostatic tank".into(),
+            cost_label: "wall s per simulated s".into(),
+            error_label: "density error (%)".into(),
+            series: series(&|m| {
+                m.tank
+                    .as_ref()
+                    .map(|t| (t.0.wall_per_sim, t.1.density_error as f64))
+            }),
+        },
+        TradeoffPanel {
+            title: "morph: ball to torus".into(),
+            cost_label: "wall s per simulated s".into(),
+            error_label: "Chamfer distance to target (m)".into(),
+            series: series(&|m| m.morph.as_ref().map(|t| (t.0.wall_per_sim, t.3 as f64))),
+        },
+    ];
+    let png = out.join("tradeoff.png");
+    write_tradeoff_png(&png, &panels).unwrap();
+    println!("\nwrote {} and {}", csv_path.display(), png.display());
+}
