@@ -5,7 +5,7 @@
 //! `cargo bench --bench dam_break` runs all sizes; `cargo bench --bench dam_break -- 25000 50000`
 //! runs the sizes given; `-- scaling` runs the default DFSPH from 10k to 400k particles on
 //! 1 and 2 threads and prints the log-log slope and the parallel efficiency; `-- memory`
-//! runs 150k particles on 2 threads (the memory target). Each case: 5 warm-up steps after 0.05 s of collapse, then 10
+//! runs about 150k particles on 2 threads (the memory target). Each case: 5 warm-up steps after 0.05 s of collapse, then 10
 //! timed steps. DFSPH runs twice: with the per-pair gradient cache (the default) and
 //! without it (`performance: (cache_pair_gradients: false)`), the memory/speed trade.
 
@@ -205,7 +205,7 @@ fn main() {
     let memory = args.iter().any(|a| a == "memory");
     if sizes.is_empty() {
         sizes = if memory {
-            vec![150_000]
+            vec![156_000]
         } else {
             vec![25_000, 50_000, 100_000, 200_000]
         };

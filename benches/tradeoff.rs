@@ -75,6 +75,8 @@ struct Dials {
     /// Substeps of a 60 Hz frame at a fixed time step (`None`: adaptive CFL step).
     substeps: Option<u32>,
     kernel: KernelKind,
+    /// A `quality` shorthand applied last (sets solver and CFL).
+    quality: Option<Quality>,
     /// Control particle spacing as a multiple of the fluid spacing.
     control_factor: f32,
     dam: bool,
@@ -93,6 +95,7 @@ impl Dials {
             cfl: 0.4,
             substeps: None,
             kernel: KernelKind::CubicSpline,
+            quality: None,
             control_factor: 2.0,
             dam: true,
             tank: true,
@@ -129,9 +132,15 @@ impl Dials {
         if let Some(c) = s.control.as_mut() {
             c.spacing = self.control_factor * d;
         }
+        if let Some(q) = self.quality {
+            s.apply_quality(q);
+        }
     }
 
     fn solver_name(&self) -> &'static str {
+        if self.quality.is_some() {
+            return "DFSPH";
+        }
         match self.solver {
             Solver::Wcsph => "WCSPH",
             Solver::Dfsph => "DFSPH",
@@ -141,6 +150,12 @@ impl Dials {
 
 fn cases() -> Vec<Dials> {
     let mut v = Vec::new();
+    for q in Quality::ALL {
+        let mut d = Dials::base(&format!("quality {q:?}"));
+        d.quality = Some(q);
+        d.morph = true;
+        v.push(d);
+    }
     for solver in [Solver::Dfsph, Solver::Wcsph] {
         for res in [12, 16, 24, 32] {
             let mut d = Dials::base("");

@@ -3,28 +3,28 @@
 use super::NeighbourGrid;
 use glam::Vec3;
 
-/// Neighbour lists in compressed-sparse-row form: the neighbours of particle `i` are
-/// `indices[offsets[i]..offsets[i + 1]]`, in cell order. Buffers are reused between steps.
+/// Neighbour lists in compressed-sparse-row form, in cell order: `offsets[i]..offsets[i +
+/// 1]` is particle `i`'s range in the flat pair order (per-pair arrays use it), and the
+/// indices are stored per chunk of [`CHUNK`] query points, in the buffer that chunk's
+/// search filled (no second copy). Buffers are reused between steps.
 #[derive(Debug, Clone, Default)]
 pub struct NeighbourLists {
     offsets: Vec<u32>,
-    indices: Vec<u32>,
-    /// Per-chunk scratch of the single search pass, kept between steps.
+    /// The indices of chunk `c` (query points `c * CHUNK ..`), starting at flat position
+    /// `offsets[c * CHUNK]`.
     chunks: Vec<Vec<u32>>,
 }
 
-struct SharedSlice(*mut u32);
-// SAFETY: used only to write disjoint index ranges from different threads.
-unsafe impl Sync for SharedSlice {}
-unsafe impl Send for SharedSlice {}
-
-const CHUNK: usize = 512;
+/// Query points per chunk of the search (a power of two).
+pub const CHUNK: usize = 512;
 
 impl NeighbourLists {
     /// Neighbours of particle `i`.
     #[inline]
     pub fn of(&self, i: usize) -> &[u32] {
-        &self.indices[self.offsets[i] as usize..self.offsets[i + 1] as usize]
+        let c = i / CHUNK;
+        let base = self.offsets[c * CHUNK];
+        &self.chunks[c][(self.offsets[i] - base) as usize..(self.offsets[i + 1] - base) as usize]
     }
 
     /// Positions of particle `i`'s neighbours in the flat pair order (for arrays kept per
@@ -44,7 +44,11 @@ impl NeighbourLists {
     pub fn set_empty(&mut self, n: usize) {
         self.offsets.clear();
         self.offsets.resize(n + 1, 0);
-        self.indices.clear();
+        let nchunks = n.div_ceil(CHUNK);
+        if self.chunks.len() < nchunks {
+            self.chunks.resize_with(nchunks, Vec::new);
+        }
+        self.chunks.iter_mut().for_each(Vec::clear);
     }
 
     /// Number of query points the lists are for.
@@ -59,21 +63,21 @@ impl NeighbourLists {
 
     /// Total number of stored pairs.
     pub fn pairs(&self) -> usize {
-        self.indices.len()
+        self.offsets.last().map_or(0, |&t| t as usize)
     }
 
     /// Bytes held by the buffers (capacity).
     pub fn heap_bytes(&self) -> usize {
-        (self.offsets.capacity() + self.indices.capacity()) * 4 + self.scratch_bytes()
+        self.offsets.capacity() * 4 + self.scratch_bytes()
     }
 
     /// For each query point `queries[i]`, lists the points of `grid` (positions `points`)
     /// within `radius`. With `exclude_self`, queries and points are the same set and `i`
     /// is not its own neighbour.
     ///
-    /// One search pass: chunks of queries fill their own scratch lists in parallel (and
-    /// their counts), then a prefix sum places every chunk and the lists are copied into
-    /// the compact array. The scratch is kept, so a step allocates nothing once warm.
+    /// One search pass: chunks of queries fill their own lists in parallel (and their
+    /// counts), then a prefix sum gives the flat offsets. The chunk buffers are kept, so a
+    /// step allocates nothing once warm.
     pub fn build(
         &mut self,
         grid: &NeighbourGrid,
@@ -95,7 +99,8 @@ impl NeighbourLists {
             for (k, count) in counts.iter_mut().enumerate() {
                 let i = start + k;
                 let before = buf.len();
-                grid.for_each_within(points, queries[i], radius, |j, _, _| {
+                let q = queries[i];
+                grid.for_each_within(points, q, radius, |j, _, _| {
                     if !(exclude_self && j as usize == i) {
                         buf.push(j);
                     }
@@ -125,26 +130,9 @@ impl NeighbourLists {
         for i in 1..=n {
             self.offsets[i] += self.offsets[i - 1];
         }
-        let total = self.offsets[n] as usize;
-        crate::parallel::resize_with_headroom(&mut self.indices, total, 0);
-        let out = SharedSlice(self.indices.as_mut_ptr());
-        let out = &out;
-        let offsets = &self.offsets;
-        let chunks = &self.chunks;
-        crate::parallel::for_each_chunk(nchunks, 1, |range| {
-            for c in range {
-                let at = offsets[c * CHUNK] as usize;
-                let buf = &chunks[c];
-                debug_assert_eq!(at + buf.len(), offsets[((c + 1) * CHUNK).min(n)] as usize);
-                // SAFETY: chunk `c` owns `offsets[c * CHUNK]..offsets[min((c + 1) * CHUNK, n)]`,
-                // a range of exactly `buf.len()` entries (the counts it wrote), disjoint
-                // from every other chunk's and inside `indices` (length `total`).
-                unsafe { std::ptr::copy_nonoverlapping(buf.as_ptr(), out.0.add(at), buf.len()) };
-            }
-        });
     }
 
-    /// Bytes held by the search scratch (capacity).
+    /// Bytes held by the chunk buffers (capacity).
     pub fn scratch_bytes(&self) -> usize {
         self.chunks.iter().map(|c| c.capacity() * 4).sum()
     }

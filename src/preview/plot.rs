@@ -266,6 +266,7 @@ pub fn tradeoff_rgb(panels: &[TradeoffPanel], width: u32, height: u32) -> Result
             }
             chart
                 .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
                 .border_style(BLACK)
                 .background_style(WHITE.mix(0.8))
                 .label_font(("sans-serif", 13))

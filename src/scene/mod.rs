@@ -253,17 +253,17 @@ impl Default for SolverSpec {
 }
 
 /// The recommended settings of the trade-off study (`cargo bench --bench tradeoff`; the
-/// README lists their measured cost and error). Each sets the pressure solver and the CFL
-/// factor; resolution stays the scene's (`fluid.spacing`), since it decides what a scene
-/// can show.
+/// README lists their measured cost and error). Each sets the pressure solver (DFSPH in
+/// all three: in the study WCSPH costs 7 to 10 times more per simulated second for a
+/// larger density error) and the CFL factor; resolution stays the scene's
+/// (`fluid.spacing`), since it decides what a scene can show.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Quality {
-    /// Fastest setting that stays stable: DFSPH at 0.5 % density / 1 % divergence error,
-    /// at most 20 iterations, CFL 0.6.
+    /// DFSPH at 1 % density / 2 % divergence error, CFL 0.8.
     Preview,
-    /// The default trade: DFSPH at 0.1 % / 0.2 %, CFL 0.4.
+    /// The defaults: DFSPH at 0.05 % / 0.1 %, CFL 0.4.
     Balanced,
-    /// DFSPH at 0.01 % / 0.05 %, 200 iterations, CFL 0.25.
+    /// DFSPH at 0.01 % / 0.02 %, at most 200 iterations, CFL 0.3.
     Accurate,
 }
 
@@ -274,9 +274,13 @@ impl Quality {
     /// The pressure solver this setting uses.
     pub fn solver(self) -> SolverSpec {
         let (density, divergence, max_iterations) = match self {
-            Quality::Preview => (0.5, 1.0, 20),
-            Quality::Balanced => (0.1, 0.2, 100),
-            Quality::Accurate => (0.01, 0.05, 200),
+            Quality::Preview => (1.0, 2.0, default_max_iterations()),
+            Quality::Balanced => (
+                default_density_tolerance(),
+                default_divergence_tolerance(),
+                default_max_iterations(),
+            ),
+            Quality::Accurate => (0.01, 0.02, 200),
         };
         SolverSpec::Dfsph {
             max_density_error: density,
@@ -290,9 +294,9 @@ impl Quality {
     /// The CFL factor this setting uses.
     pub fn cfl(self) -> f32 {
         match self {
-            Quality::Preview => 0.6,
-            Quality::Balanced => 0.4,
-            Quality::Accurate => 0.25,
+            Quality::Preview => 0.8,
+            Quality::Balanced => default_cfl(),
+            Quality::Accurate => 0.3,
         }
     }
 }
