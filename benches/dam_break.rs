@@ -18,6 +18,8 @@ use std::time::Instant;
 struct Counting;
 static CURRENT: AtomicUsize = AtomicUsize::new(0);
 static PEAK: AtomicUsize = AtomicUsize::new(0);
+/// Print where the memory is (the `memory` mode).
+static BREAKDOWN: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
@@ -36,6 +38,9 @@ unsafe impl GlobalAlloc for Counting {
 
 #[global_allocator]
 static ALLOC: Counting = Counting;
+
+/// The DFSPH variant with a fixed iteration count.
+const FIXED: &str = "DFSPH, 4 + 4 iterations";
 
 fn scene(particles: usize, solver: &str, cache: bool) -> FluidScene {
     // Column 0.4 x 0.8 x 0.25 m (a = 0.4 m, depth 0.25 m); spacing from the count.
@@ -73,10 +78,14 @@ fn case(particles: usize, solver: &'static str, threads: usize) -> Row {
         PEAK.store(base, Ordering::Relaxed);
         let s = scene(
             particles,
-            if solver == "WCSPH" {
-                "Wcsph()"
-            } else {
-                "Dfsph()"
+            match solver {
+                "WCSPH" => "Wcsph()",
+                // Fixed work per step (4 constant-density and 4 divergence iterations): the
+                // scaling rows compare sizes at the same iteration count.
+                FIXED => {
+                    "Dfsph(max_density_error: 0.000001, max_divergence_error: 0.000001, min_iterations: 4, max_iterations: 4)"
+                }
+                _ => "Dfsph()",
             },
             solver != "DFSPH, no pair cache",
         );
@@ -106,6 +115,26 @@ fn case(particles: usize, solver: &'static str, threads: usize) -> Row {
         let wall: f64 = times.iter().sum();
         times.sort_by(|a, b| a.partial_cmp(b).unwrap());
         let peak = PEAK.load(Ordering::Relaxed) - base;
+        if BREAKDOWN.load(Ordering::Relaxed) {
+            let nb = w.resource::<bevy_fluid_morph::setup::FluidNeighbours>();
+            let b = w.resource::<BoundaryParticles>();
+            let per = |bytes: usize| bytes as f64 / n as f64;
+            let dfsph = w
+                .get_resource::<bevy_fluid_morph::pressure::dfsph::DfsphState>()
+                .map_or(0, |d| d.heap_bytes());
+            println!(
+                "  {solver}: B/particle held after the steps: fluid arrays {:.0}, fluid grid {:.0}, fluid lists {:.0} ({:.1} pairs/particle), boundary lists {:.0}, reorder scratch {:.0}, DFSPH state {:.0}, boundary particles ({}) {:.0}",
+                per(w.resource::<FluidParticles>().heap_bytes()),
+                per(nb.grid.heap_bytes()),
+                per(nb.fluid.heap_bytes()),
+                nb.fluid.pairs() as f64 / n as f64,
+                per(nb.boundary.heap_bytes()),
+                per(nb.heap_bytes() - nb.grid.heap_bytes() - nb.fluid.heap_bytes() - nb.boundary.heap_bytes()),
+                per(dfsph),
+                b.position.len(),
+                per(b.position.capacity() * 16 + b.grid.heap_bytes()),
+            );
+        }
         Row {
             particles: n,
             solver,
@@ -149,19 +178,25 @@ fn header() {
     println!("|---|---|---|---|---|---|---|---|");
 }
 
-/// `scaling`: the default DFSPH from 10k to 400k particles on 1 and 2 threads, with the
-/// log-log slope of cost against particle count and the parallel efficiency.
+/// `scaling`: DFSPH from 10k to 400k particles on 1 and 2 threads, at its default
+/// tolerance (the iteration count then differs with the flow) and at a fixed 4 + 4
+/// iterations, whose rows give the log-log slope of cost against particle count and the
+/// parallel efficiency.
 fn scaling(sizes: &[usize]) {
     header();
     let mut rows = Vec::new();
     for &n in sizes {
-        let one = case(n, "DFSPH", 1);
-        print_row(&one);
-        let two = case(n, "DFSPH", 2);
-        print_row(&two);
-        rows.push((one, two));
+        for solver in ["DFSPH", FIXED] {
+            let one = case(n, solver, 1);
+            print_row(&one);
+            let two = case(n, solver, 2);
+            print_row(&two);
+            if solver == FIXED {
+                rows.push((one, two));
+            }
+        }
     }
-    println!();
+    println!("\nFixed work per step ({FIXED}):\n");
     println!(
         "| fluid particles | ms/step, 1 thread | ms/step, 2 threads | speed-up | parallel efficiency | ns per particle-step (2 threads) |"
     );
@@ -203,6 +238,7 @@ fn main() {
         return;
     }
     let memory = args.iter().any(|a| a == "memory");
+    BREAKDOWN.store(memory, Ordering::Relaxed);
     if sizes.is_empty() {
         sizes = if memory {
             vec![156_000]

@@ -376,10 +376,13 @@ fn main() {
             opt(m.dam.as_ref(), |d| format!("{:.3}", d.3)),
             opt(m.tank.as_ref(), |t| format!("{:.1}", t.0.wall_per_sim)),
             opt(m.tank.as_ref(), |t| format!("{:.3}", t.1.density_error)),
-            opt(m.tank.as_ref(), |t| format!(
-                "{:.2}",
-                t.1.pressure_slope_ratio
-            )),
+            opt(m.tank.as_ref(), |t| {
+                if t.1.pressure_slope_ratio.is_finite() {
+                    format!("{:.2}", t.1.pressure_slope_ratio)
+                } else {
+                    "n/a (too few layers)".into()
+                }
+            }),
             opt(m.morph.as_ref(), |t| format!("{:.1}", t.0.wall_per_sim)),
             opt(m.morph.as_ref(), |t| format!("{:.3}", t.1)),
             opt(m.morph.as_ref(), |t| t.2.to_string()),

@@ -118,7 +118,8 @@ pub struct FluidNeighbours {
 impl FluidNeighbours {
     /// Bytes held (capacity).
     pub fn heap_bytes(&self) -> usize {
-        self.fluid.heap_bytes()
+        self.grid.heap_bytes()
+            + self.fluid.heap_bytes()
             + self.boundary.heap_bytes()
             + self.scratch_vec.capacity() * 12
             + (self.scratch_u32.capacity()

@@ -42,6 +42,8 @@ options for run:
   --max-particles N    particle budget (default: 4000000)
   --quiet              no progress bar
   --preview            afterwards render and plot the run (as `render DIR` and `plot DIR`)
+  --quality Q          preview | balanced | accurate: solver tolerance and CFL factor of the
+                       trade-off study, instead of the scene's own
 
 options for render:
   --width W, --height H  frame size in pixels (default: 800 x 450)
@@ -69,6 +71,7 @@ struct RunArgs {
     limits: SimulationLimits,
     quiet: bool,
     preview: bool,
+    quality: Option<Quality>,
 }
 
 fn parse_value<T: std::str::FromStr>(flag: &str, v: Option<String>) -> Result<T, String> {
@@ -86,6 +89,7 @@ fn parse_run(mut args: impl Iterator<Item = String>) -> Result<RunArgs, String> 
         limits: SimulationLimits::default(),
         quiet: false,
         preview: false,
+        quality: None,
     };
     let mut scene = None;
     while let Some(a) = args.next() {
@@ -104,6 +108,19 @@ fn parse_run(mut args: impl Iterator<Item = String>) -> Result<RunArgs, String> 
             }
             "--quiet" => r.quiet = true,
             "--preview" => r.preview = true,
+            "--quality" => {
+                let v: String = parse_value("--quality", args.next())?;
+                r.quality = Some(match v.to_lowercase().as_str() {
+                    "preview" => Quality::Preview,
+                    "balanced" => Quality::Balanced,
+                    "accurate" => Quality::Accurate,
+                    _ => {
+                        return Err(format!(
+                            "--quality: `{v}` is not preview, balanced or accurate"
+                        ));
+                    }
+                });
+            }
             s if s.starts_with("--") => return Err(format!("unknown option {s}")),
             s => {
                 if scene.replace(PathBuf::from(s)).is_some() {
@@ -136,6 +153,7 @@ fn main() -> ExitCode {
             limits: SimulationLimits::default(),
             quiet: false,
             preview: cfg!(feature = "pictures"),
+            quality: None,
         }),
         Some("run") => parse_run(args).and_then(run),
         Some("check") => match (args.next(), args.next()) {
@@ -335,7 +353,10 @@ fn validate(mut args: impl Iterator<Item = String>) -> Result<(), String> {
 }
 
 fn run(args: RunArgs) -> Result<(), String> {
-    let scene = FluidScene::load(&args.scene, &args.limits).map_err(|e| e.to_string())?;
+    let mut scene = FluidScene::load(&args.scene, &args.limits).map_err(|e| e.to_string())?;
+    if let Some(q) = args.quality {
+        scene.apply_quality(q);
+    }
     if let Some(t) = args.threads {
         rayon_threads(t)?;
     }

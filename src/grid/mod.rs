@@ -142,6 +142,11 @@ impl NeighbourGrid {
         cs[0] = 0;
     }
 
+    /// Bytes held by the cell table and the per-particle arrays (capacity).
+    pub fn heap_bytes(&self) -> usize {
+        (self.cell_start.capacity() + self.entries.capacity() + self.cell_of.capacity()) * 4
+    }
+
     /// Particle indices in cell order: `sorted_indices()[k]` is the particle in slot `k`.
     pub fn sorted_indices(&self) -> &[u32] {
         &self.entries

@@ -30,9 +30,11 @@ pub struct DfsphState {
     /// `sum_b V_b grad W_ib` per particle for the step (the boundary is static, so its
     /// whole contribution to a solve is this one vector).
     pub boundary_gradient: Vec<Vec3>,
-    /// `V grad W_ij` per fluid pair, aligned with the fluid neighbour lists; empty unless
-    /// the scene caches pair gradients.
-    pub pair_gradient: Vec<Vec3>,
+    /// `s_ij` per fluid pair with `V grad W_ij = s_ij (x_i - x_j)` (the gradient of a
+    /// radial kernel is its offset scaled), aligned with the fluid neighbour lists; empty
+    /// unless the scene caches pair gradients. One `f32` per pair instead of a vector: 4
+    /// bytes, and the solver reads `x_j` beside `v_j` anyway.
+    pub pair_gradient: Vec<f32>,
 }
 
 impl DfsphState {
@@ -52,9 +54,10 @@ impl DfsphState {
             + self.density_adv.capacity()
             + self.kappa.capacity()
             + self.kappa_sum.capacity()
-            + self.kappa_v_sum.capacity())
+            + self.kappa_v_sum.capacity()
+            + self.pair_gradient.capacity())
             * 4
-            + (self.boundary_gradient.capacity() + self.pair_gradient.capacity()) * 12
+            + self.boundary_gradient.capacity() * 12
     }
 }
 
@@ -108,21 +111,23 @@ pub fn compute_factor<K: SphKernel>(
         pair_gradient.clear();
         return;
     }
-    crate::parallel::resize_with_headroom(pair_gradient, ctx.fluid_nb.pairs(), Vec3::ZERO);
+    crate::parallel::resize_with_headroom(pair_gradient, ctx.fluid_nb.pairs(), 0.0);
     crate::parallel::for_each_segment(pair_gradient, ctx.fluid_nb, |i, out| {
         let xi = ctx.position[i];
         for (o, &j) in out.iter_mut().zip(ctx.fluid_nb.of(i)) {
-            let x = xi - ctx.position[j as usize];
-            *o = v * k.grad_w(x, x.length());
+            let r = (xi - ctx.position[j as usize]).length();
+            *o = v * k.grad_w(Vec3::X, r).x;
         }
     });
-    let (pg, gbs): (&[Vec3], &[Vec3]) = (pair_gradient, boundary_gradient);
+    let (pg, gbs): (&[f32], &[Vec3]) = (pair_gradient, boundary_gradient);
     crate::parallel::for_each_mut(factor, |i, a| {
         let mut sum_sq = 0.0f32;
         let mut grad_f = gbs[i];
-        for g in &pg[ctx.fluid_nb.range(i)] {
+        let xi = ctx.position[i];
+        for (s, &j) in pg[ctx.fluid_nb.range(i)].iter().zip(ctx.fluid_nb.of(i)) {
+            let g = *s * (xi - ctx.position[j as usize]);
             sum_sq += g.length_squared();
-            grad_f += *g;
+            grad_f += g;
         }
         *a = factor_of(sum_sq + grad_f.length_squared());
     });
@@ -132,7 +137,7 @@ pub fn compute_factor<K: SphKernel>(
 #[derive(Clone, Copy)]
 struct Gradients<'a> {
     boundary: &'a [Vec3],
-    pairs: &'a [Vec3],
+    pairs: &'a [f32],
 }
 
 /// `sum_j V (v_i - v_j) . grad W_ij + sum_b V_b v_i . grad W_ib` (1/s): the rate of
@@ -152,8 +157,10 @@ fn density_rate<K: SphKernel>(
         ctx.for_fluid(i, |j, x, r| s += v * (vi - velocity[j]).dot(k.grad_w(x, r)));
     } else {
         let nb = ctx.fluid_nb.of(i);
+        let xi = ctx.position[i];
         for (g, &j) in grads.pairs[ctx.fluid_nb.range(i)].iter().zip(nb) {
-            s += (vi - velocity[j as usize]).dot(*g);
+            let j = j as usize;
+            s += *g * (vi - velocity[j]).dot(xi - ctx.position[j]);
         }
     }
     s
@@ -181,8 +188,10 @@ fn apply_kappa<K: SphKernel>(
             });
         } else {
             let nb = ctx.fluid_nb.of(i);
+            let xi = ctx.position[i];
             for (g, &j) in grads.pairs[ctx.fluid_nb.range(i)].iter().zip(nb) {
-                dv -= (ki + kappa[j as usize]) * *g;
+                let j = j as usize;
+                dv -= ((ki + kappa[j]) * *g) * (xi - ctx.position[j]);
             }
         }
         *vel += dt * dv;

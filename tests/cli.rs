@@ -1,0 +1,89 @@
+//! `fluid-morph run --quality`: the study's settings reach a run from the command line.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn temp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("fm_cli_{name}_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Mean of a metrics.csv column.
+fn mean(csv: &Path, column: &str) -> f64 {
+    let text = std::fs::read_to_string(csv).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let k = header.iter().position(|h| *h == column).unwrap();
+    let v: Vec<f64> = lines
+        .map(|l| l.split(',').nth(k).unwrap().parse().unwrap())
+        .collect();
+    assert!(!v.is_empty());
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+fn run(scene: &Path, out: &Path, quality: &str) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_fluid-morph"))
+        .args([
+            "run",
+            scene.to_str().unwrap(),
+            "--quiet",
+            "--quality",
+            quality,
+        ])
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn quality_option_sets_tolerance_and_time_step() {
+    let dir = temp("quality");
+    let scene = dir.join("collapse.fluid.ron");
+    // A small column thrown sideways at 1.5 m/s; dt_max high enough that the CFL factor
+    // (not the cap or the acceleration bound) decides the step from the start.
+    std::fs::write(
+        &scene,
+        "(
+            fluid: (spacing: 0.02, blocks: [(min: (0, 0, 0), max: (0.2, 0.4, 0.1), velocity: (1.5, 0, 0))]),
+            container: (min: (0, 0, 0), max: (0.8, 0.5, 0.1)),
+            solver: Dfsph(max_density_error: 0.05),
+            time: (cfl: 0.4, dt_max: 0.05, duration: 0.3, frame_rate: 10.0),
+        )",
+    )
+    .unwrap();
+    let (fast, slow) = (dir.join("preview"), dir.join("accurate"));
+    for (out, q) in [(&fast, "preview"), (&slow, "Accurate")] {
+        let o = run(&scene, out, q);
+        assert!(
+            o.status.success(),
+            "{q}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    let (m_fast, m_slow) = (fast.join("metrics.csv"), slow.join("metrics.csv"));
+    let (dt_fast, dt_slow) = (mean(&m_fast, "dt"), mean(&m_slow, "dt"));
+    // CFL 0.8 against 0.3.
+    assert!(
+        dt_fast > 1.5 * dt_slow,
+        "mean dt {dt_fast} (preview) against {dt_slow} (accurate)"
+    );
+    let err_fast = mean(&m_fast, "density_error_avg_percent");
+    let err_slow = mean(&m_slow, "density_error_avg_percent");
+    assert!(
+        err_slow < err_fast,
+        "density error {err_slow} % (accurate) against {err_fast} % (preview)"
+    );
+    // A misspelt setting: non-zero exit, message names the option and the value.
+    let o = run(&scene, &dir.join("bad"), "fast");
+    assert!(!o.status.success());
+    let msg = String::from_utf8_lossy(&o.stderr);
+    assert!(msg.contains("--quality") && msg.contains("fast"), "{msg}");
+    assert!(
+        !dir.join("bad").exists(),
+        "nothing written for a bad option"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
