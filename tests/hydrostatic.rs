@@ -22,7 +22,7 @@ fn settle(solver: &str) -> Settled {
     let r = hydrostatic::settle(&setup, &s, |w| {
         let count = *n.get_or_insert(w.resource::<FluidParticles>().len());
         steps += 1;
-        if steps % 50 == 0 {
+        if steps.is_multiple_of(50) {
             assert_invariants(w, count);
         }
     });
