@@ -6,43 +6,27 @@
 //! runs the sizes given; `-- scaling` runs the default DFSPH from 10k to 400k particles on
 //! 1 and 2 threads and prints the log-log slope and the parallel efficiency; `-- memory`
 //! runs about 150k particles on 2 threads (the memory target). Each case: 5 warm-up steps after 0.05 s of collapse, then 10
-//! timed steps. DFSPH runs twice: with the per-pair gradient cache (the default) and
-//! without it (`performance: (cache_pair_gradients: false)`), the memory/speed trade.
+//! timed steps. DFSPH runs with each `performance.pair_cache` (`Vector`, the default;
+//! `Radial`; `Off`): the memory/speed trade of the solver.
 
 use bevy::prelude::*;
 use bevy_fluid_morph::prelude::*;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::Instant;
 
-struct Counting;
-static CURRENT: AtomicUsize = AtomicUsize::new(0);
-static PEAK: AtomicUsize = AtomicUsize::new(0);
-/// Print where the memory is (the `memory` mode).
-static BREAKDOWN: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        let p = unsafe { System.alloc(l) };
-        if !p.is_null() {
-            let c = CURRENT.fetch_add(l.size(), Ordering::Relaxed) + l.size();
-            PEAK.fetch_max(c, Ordering::Relaxed);
-        }
-        p
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) };
-        CURRENT.fetch_sub(l.size(), Ordering::Relaxed);
-    }
-}
+#[path = "common/counting_alloc.rs"]
+mod counting_alloc;
 
 #[global_allocator]
-static ALLOC: Counting = Counting;
+static ALLOC: counting_alloc::Counting = counting_alloc::Counting;
+
+/// Print where the memory is (the `memory` mode).
+static BREAKDOWN: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
 /// The DFSPH variant with a fixed iteration count.
 const FIXED: &str = "DFSPH, 4 + 4 iterations";
 
-fn scene(particles: usize, solver: &str, cache: bool) -> FluidScene {
+fn scene(particles: usize, solver: &str, cache: &str) -> FluidScene {
     // Column 0.4 x 0.8 x 0.25 m (a = 0.4 m, depth 0.25 m); spacing from the count.
     let volume = 0.4 * 0.8 * 0.25f32;
     let d = (volume / particles as f32).cbrt();
@@ -52,7 +36,7 @@ fn scene(particles: usize, solver: &str, cache: bool) -> FluidScene {
             container: (min: (0, 0, 0), max: (2.0, 1.0, 0.25)),
             solver: {solver},
             viscosity: Xsph(strength: 0.01),
-            performance: (cache_pair_gradients: {cache}),
+            performance: (pair_cache: {cache}),
         )"
     );
     FluidScene::from_ron_str(&text, "bench.fluid.ron", &SimulationLimits::default()).unwrap()
@@ -74,8 +58,7 @@ fn case(particles: usize, solver: &'static str, threads: usize) -> Row {
         .build()
         .unwrap();
     pool.install(|| {
-        let base = CURRENT.load(Ordering::Relaxed);
-        PEAK.store(base, Ordering::Relaxed);
+        let base = counting_alloc::reset_peak();
         let s = scene(
             particles,
             match solver {
@@ -87,7 +70,11 @@ fn case(particles: usize, solver: &'static str, threads: usize) -> Row {
                 }
                 _ => "Dfsph()",
             },
-            solver != "DFSPH, no pair cache",
+            match solver {
+                "DFSPH, radial pair cache" => "Radial",
+                "DFSPH, no pair cache" => "Off",
+                _ => "Vector",
+            },
         );
         let mut app = App::new();
         app.add_plugins(FluidMorphPlugin::new());
@@ -114,7 +101,7 @@ fn case(particles: usize, solver: &'static str, threads: usize) -> Row {
         }
         let wall: f64 = times.iter().sum();
         times.sort_by(|a, b| a.partial_cmp(b).unwrap());
-        let peak = PEAK.load(Ordering::Relaxed) - base;
+        let peak = counting_alloc::peak_since(base);
         if BREAKDOWN.load(Ordering::Relaxed) {
             let nb = w.resource::<bevy_fluid_morph::setup::FluidNeighbours>();
             let b = w.resource::<BoundaryParticles>();
@@ -249,7 +236,12 @@ fn main() {
     let threads: &[usize] = if memory { &[2] } else { &[1, 2] };
     header();
     for &n in &sizes {
-        for solver in ["DFSPH", "DFSPH, no pair cache", "WCSPH"] {
+        for solver in [
+            "DFSPH",
+            "DFSPH, radial pair cache",
+            "DFSPH, no pair cache",
+            "WCSPH",
+        ] {
             for &t in threads {
                 print_row(&case(n, solver, t));
             }

@@ -26,33 +26,15 @@ use bevy_fluid_morph::prelude::*;
 use bevy_fluid_morph::preview::plot::{TradeoffPanel, TradeoffSeries, write_tradeoff_png};
 use bevy_fluid_morph::scene::SolverSpec;
 use bevy_fluid_morph::validation::{hydrostatic, martin_moyce};
-use std::alloc::{GlobalAlloc, Layout, System};
 use std::fmt::Write as _;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
-struct Counting;
-static CURRENT: AtomicUsize = AtomicUsize::new(0);
-static PEAK: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        let p = unsafe { System.alloc(l) };
-        if !p.is_null() {
-            let c = CURRENT.fetch_add(l.size(), Ordering::Relaxed) + l.size();
-            PEAK.fetch_max(c, Ordering::Relaxed);
-        }
-        p
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) };
-        CURRENT.fetch_sub(l.size(), Ordering::Relaxed);
-    }
-}
+#[path = "common/counting_alloc.rs"]
+mod counting_alloc;
 
 #[global_allocator]
-static ALLOC: Counting = Counting;
+static ALLOC: counting_alloc::Counting = counting_alloc::Counting;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Solver {
@@ -236,8 +218,7 @@ fn dam(d: &Dials) -> (Cost, f64, f64, f64, f64) {
     };
     let mut s = setup.scene();
     d.apply(&mut s);
-    let base = CURRENT.load(Ordering::Relaxed);
-    PEAK.store(base, Ordering::Relaxed);
+    let base = counting_alloc::reset_peak();
     let mut err = 0.0;
     let mut dt = 0.0;
     let t0 = Instant::now();
@@ -247,7 +228,7 @@ fn dam(d: &Dials) -> (Cost, f64, f64, f64, f64) {
         dt += st.dt as f64;
     });
     let wall = t0.elapsed().as_secs_f64();
-    let peak = PEAK.load(Ordering::Relaxed) - base;
+    let peak = counting_alloc::peak_since(base);
     let cost = Cost {
         particles: r.particles,
         steps: r.steps,

@@ -106,11 +106,7 @@ pub fn compute_dfsph_factors(
     state.resize(fluid.len());
     with_kernel!(params.kernel, params.support_radius, |k| {
         let ctx = ctx!(k, params, &fluid.position, nb, boundary);
-        dfsph::compute_factor(
-            &ctx,
-            &mut state,
-            params.scene.performance.cache_pair_gradients,
-        );
+        dfsph::compute_factor(&ctx, &mut state, params.scene.performance.pair_cache);
     });
 }
 

@@ -188,23 +188,21 @@ fn result_does_not_depend_on_the_thread_count() {
     assert_eq!(a, b);
 }
 
-/// The per-pair gradient cache is a speed/memory knob, not physics: with and without it a
-/// collapsing column takes the same solver iterations and ends within rounding of the
-/// same state (the sums are only associated differently).
+/// The per-pair gradient cache is a speed/memory knob, not physics: with the vector cache,
+/// the radial-factor cache and none, a collapsing column takes the same solver iterations
+/// and ends within rounding of the same state (the sums are only associated differently).
 #[test]
 fn pair_gradient_cache_does_not_change_the_physics() {
-    let run = |cache: bool| {
-        let s = small(
-            "Dfsph()",
-            &format!("performance: (cache_pair_gradients: {cache}),"),
-        );
+    let run = |cache: &str| {
+        let s = small("Dfsph()", &format!("performance: (pair_cache: {cache}),"));
         let mut app = app_with(&s);
         let mut iterations = Vec::new();
         run_until(&mut app, 0.1, |w| {
             let st = w.resource::<StepStats>();
             iterations.push(st.pressure_iterations + st.divergence_iterations);
         });
-        let pairs = app.world().resource::<DfsphState>().pair_gradient.len();
+        let st = app.world().resource::<DfsphState>();
+        let pairs = (st.pair_gradient.len(), st.pair_radial.len());
         let mut by_id = app.world().resource::<FluidParticles>().position.clone();
         let ids = app.world().resource::<FluidParticles>().id.clone();
         for (k, &id) in ids.iter().enumerate() {
@@ -212,19 +210,25 @@ fn pair_gradient_cache_does_not_change_the_physics() {
         }
         (by_id, iterations, pairs)
     };
-    let (a, ia, pa) = run(true);
-    let (b, ib, pb) = run(false);
-    assert!(pa > 0 && pb == 0, "cache sizes {pa} / {pb}");
-    assert_eq!(ia.len(), ib.len(), "different step counts");
-    let same_its = ia.iter().zip(&ib).filter(|(x, y)| x == y).count();
-    assert!(
-        same_its * 10 >= ia.len() * 9,
-        "iterations differ in more than 10 % of the steps"
-    );
-    let worst = a
-        .iter()
-        .zip(&b)
-        .map(|(x, y)| (*x - *y).length())
-        .fold(0.0f32, f32::max);
-    assert!(worst < 1e-3 * 0.02, "positions differ by {worst} m");
+    let (a, ia, pa) = run("Vector");
+    assert!(pa.0 > 0 && pa.1 == 0, "vector cache sizes {pa:?}");
+    for (cache, sizes) in [("Radial", (0, pa.0)), ("Off", (0, 0))] {
+        let (b, ib, pb) = run(cache);
+        assert_eq!(pb, sizes, "{cache}: cache sizes");
+        assert_eq!(ia.len(), ib.len(), "{cache}: different step counts");
+        let same_its = ia.iter().zip(&ib).filter(|(x, y)| x == y).count();
+        assert!(
+            same_its * 10 >= ia.len() * 9,
+            "{cache}: iterations differ in more than 10 % of the steps"
+        );
+        let worst = a
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (*x - *y).length())
+            .fold(0.0f32, f32::max);
+        assert!(
+            worst < 1e-3 * 0.02,
+            "{cache}: positions differ by {worst} m"
+        );
+    }
 }

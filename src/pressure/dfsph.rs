@@ -10,6 +10,7 @@
 //! boundary term) was tried and pumps energy into a resting tank; it is not used.
 
 use crate::kernel::SphKernel;
+pub use crate::scene::PairCache;
 use crate::sph::SphContext;
 use glam::Vec3;
 
@@ -30,11 +31,13 @@ pub struct DfsphState {
     /// `sum_b V_b grad W_ib` per particle for the step (the boundary is static, so its
     /// whole contribution to a solve is this one vector).
     pub boundary_gradient: Vec<Vec3>,
+    /// `V grad W_ij` per fluid pair, aligned with the fluid neighbour lists
+    /// ([`PairCache::Vector`]; empty otherwise).
+    pub pair_gradient: Vec<Vec3>,
     /// `s_ij` per fluid pair with `V grad W_ij = s_ij (x_i - x_j)` (the gradient of a
-    /// radial kernel is its offset scaled), aligned with the fluid neighbour lists; empty
-    /// unless the scene caches pair gradients. One `f32` per pair instead of a vector: 4
-    /// bytes, and the solver reads `x_j` beside `v_j` anyway.
-    pub pair_gradient: Vec<f32>,
+    /// radial kernel is its offset scaled), aligned with the fluid neighbour lists
+    /// ([`PairCache::Radial`]; empty otherwise).
+    pub pair_radial: Vec<f32>,
 }
 
 impl DfsphState {
@@ -55,9 +58,9 @@ impl DfsphState {
             + self.kappa.capacity()
             + self.kappa_sum.capacity()
             + self.kappa_v_sum.capacity()
-            + self.pair_gradient.capacity())
+            + self.pair_radial.capacity())
             * 4
-            + self.boundary_gradient.capacity() * 12
+            + (self.boundary_gradient.capacity() + self.pair_gradient.capacity()) * 12
     }
 }
 
@@ -75,12 +78,8 @@ pub struct SolveReport {
 
 /// The DFSPH factor `alpha_i = 1 / (|sum_j V grad W_ij + sum_b V_b grad W_ib|^2 + sum_j |V grad W_ij|^2)`,
 /// and the step's gradient data: `sum_b V_b grad W_ib` per particle always, `V grad W_ij`
-/// per pair when `cache_pairs` (positions do not move during the solves).
-pub fn compute_factor<K: SphKernel>(
-    ctx: &SphContext<K>,
-    state: &mut DfsphState,
-    cache_pairs: bool,
-) {
+/// or its radial factor per pair as `cache` says (positions do not move during the solves).
+pub fn compute_factor<K: SphKernel>(ctx: &SphContext<K>, state: &mut DfsphState, cache: PairCache) {
     let k = ctx.kernel;
     let v = ctx.rest_volume();
     let tiny = 1e-6 / (k.support() * k.support());
@@ -90,13 +89,15 @@ pub fn compute_factor<K: SphKernel>(
         factor,
         boundary_gradient,
         pair_gradient,
+        pair_radial,
         ..
     } = state;
+    let off = cache == PairCache::Off;
     crate::parallel::for_each_mut2(boundary_gradient, factor, |i, gb, a| {
         let mut g = Vec3::ZERO;
         ctx.for_boundary(i, |_, x, r, vb| g += vb * k.grad_w(x, r));
         *gb = g;
-        if !cache_pairs {
+        if off {
             let mut sum_sq = 0.0f32;
             let mut grad_f = g;
             ctx.for_fluid(i, |_, x, r| {
@@ -107,37 +108,69 @@ pub fn compute_factor<K: SphKernel>(
             *a = factor_of(sum_sq + grad_f.length_squared());
         }
     });
-    if !cache_pairs {
+    if cache != PairCache::Vector {
         pair_gradient.clear();
-        return;
     }
-    crate::parallel::resize_with_headroom(pair_gradient, ctx.fluid_nb.pairs(), 0.0);
-    crate::parallel::for_each_segment(pair_gradient, ctx.fluid_nb, |i, out| {
-        let xi = ctx.position[i];
-        for (o, &j) in out.iter_mut().zip(ctx.fluid_nb.of(i)) {
-            let r = (xi - ctx.position[j as usize]).length();
-            *o = v * k.grad_w(Vec3::X, r).x;
+    if cache != PairCache::Radial {
+        pair_radial.clear();
+    }
+    let pairs = ctx.fluid_nb.pairs();
+    let gbs: &[Vec3] = boundary_gradient;
+    match cache {
+        PairCache::Off => {}
+        PairCache::Vector => {
+            crate::parallel::resize_with_headroom(pair_gradient, pairs, Vec3::ZERO);
+            crate::parallel::for_each_segment(pair_gradient, ctx.fluid_nb, |i, out| {
+                let xi = ctx.position[i];
+                for (o, &j) in out.iter_mut().zip(ctx.fluid_nb.of(i)) {
+                    let x = xi - ctx.position[j as usize];
+                    *o = v * k.grad_w(x, x.length());
+                }
+            });
+            let pg: &[Vec3] = pair_gradient;
+            crate::parallel::for_each_mut(factor, |i, a| {
+                let mut sum_sq = 0.0f32;
+                let mut grad_f = gbs[i];
+                for g in &pg[ctx.fluid_nb.range(i)] {
+                    sum_sq += g.length_squared();
+                    grad_f += *g;
+                }
+                *a = factor_of(sum_sq + grad_f.length_squared());
+            });
         }
-    });
-    let (pg, gbs): (&[f32], &[Vec3]) = (pair_gradient, boundary_gradient);
-    crate::parallel::for_each_mut(factor, |i, a| {
-        let mut sum_sq = 0.0f32;
-        let mut grad_f = gbs[i];
-        let xi = ctx.position[i];
-        for (s, &j) in pg[ctx.fluid_nb.range(i)].iter().zip(ctx.fluid_nb.of(i)) {
-            let g = *s * (xi - ctx.position[j as usize]);
-            sum_sq += g.length_squared();
-            grad_f += g;
+        PairCache::Radial => {
+            crate::parallel::resize_with_headroom(pair_radial, pairs, 0.0);
+            crate::parallel::for_each_segment(pair_radial, ctx.fluid_nb, |i, out| {
+                let xi = ctx.position[i];
+                for (o, &j) in out.iter_mut().zip(ctx.fluid_nb.of(i)) {
+                    let r = (xi - ctx.position[j as usize]).length();
+                    *o = v * k.grad_w(Vec3::X, r).x;
+                }
+            });
+            let pr: &[f32] = pair_radial;
+            crate::parallel::for_each_mut(factor, |i, a| {
+                let mut sum_sq = 0.0f32;
+                let mut grad_f = gbs[i];
+                let xi = ctx.position[i];
+                for (s, &j) in pr[ctx.fluid_nb.range(i)].iter().zip(ctx.fluid_nb.of(i)) {
+                    let g = *s * (xi - ctx.position[j as usize]);
+                    sum_sq += g.length_squared();
+                    grad_f += g;
+                }
+                *a = factor_of(sum_sq + grad_f.length_squared());
+            });
         }
-        *a = factor_of(sum_sq + grad_f.length_squared());
-    });
+    }
 }
 
 /// The step's gradient data (see [`compute_factor`]).
 #[derive(Clone, Copy)]
 struct Gradients<'a> {
     boundary: &'a [Vec3],
-    pairs: &'a [f32],
+    /// `V grad W_ij` per pair (empty unless cached as vectors).
+    pairs: &'a [Vec3],
+    /// `s_ij` per pair (empty unless cached as radial factors).
+    radial: &'a [f32],
 }
 
 /// `sum_j V (v_i - v_j) . grad W_ij + sum_b V_b v_i . grad W_ib` (1/s): the rate of
@@ -151,17 +184,21 @@ fn density_rate<K: SphKernel>(
 ) -> f32 {
     let vi = velocity[i];
     let mut s = vi.dot(grads.boundary[i]);
-    if grads.pairs.is_empty() {
-        let k = ctx.kernel;
-        let v = ctx.rest_volume();
-        ctx.for_fluid(i, |j, x, r| s += v * (vi - velocity[j]).dot(k.grad_w(x, r)));
-    } else {
-        let nb = ctx.fluid_nb.of(i);
-        let xi = ctx.position[i];
+    let nb = ctx.fluid_nb.of(i);
+    if !grads.pairs.is_empty() {
         for (g, &j) in grads.pairs[ctx.fluid_nb.range(i)].iter().zip(nb) {
+            s += (vi - velocity[j as usize]).dot(*g);
+        }
+    } else if !grads.radial.is_empty() {
+        let xi = ctx.position[i];
+        for (g, &j) in grads.radial[ctx.fluid_nb.range(i)].iter().zip(nb) {
             let j = j as usize;
             s += *g * (vi - velocity[j]).dot(xi - ctx.position[j]);
         }
+    } else {
+        let k = ctx.kernel;
+        let v = ctx.rest_volume();
+        ctx.for_fluid(i, |j, x, r| s += v * (vi - velocity[j]).dot(k.grad_w(x, r)));
     }
     s
 }
@@ -177,7 +214,18 @@ fn apply_kappa<K: SphKernel>(
     crate::parallel::for_each_mut(velocity, |i, vel| {
         let ki = kappa[i];
         let mut dv = -ki * grads.boundary[i];
-        if grads.pairs.is_empty() {
+        let nb = ctx.fluid_nb.of(i);
+        if !grads.pairs.is_empty() {
+            for (g, &j) in grads.pairs[ctx.fluid_nb.range(i)].iter().zip(nb) {
+                dv -= (ki + kappa[j as usize]) * *g;
+            }
+        } else if !grads.radial.is_empty() {
+            let xi = ctx.position[i];
+            for (g, &j) in grads.radial[ctx.fluid_nb.range(i)].iter().zip(nb) {
+                let j = j as usize;
+                dv -= ((ki + kappa[j]) * *g) * (xi - ctx.position[j]);
+            }
+        } else {
             let k = ctx.kernel;
             let v = ctx.rest_volume();
             ctx.for_fluid(i, |j, x, r| {
@@ -186,13 +234,6 @@ fn apply_kappa<K: SphKernel>(
                     dv -= (v * ks) * k.grad_w(x, r);
                 }
             });
-        } else {
-            let nb = ctx.fluid_nb.of(i);
-            let xi = ctx.position[i];
-            for (g, &j) in grads.pairs[ctx.fluid_nb.range(i)].iter().zip(nb) {
-                let j = j as usize;
-                dv -= ((ki + kappa[j]) * *g) * (xi - ctx.position[j]);
-            }
         }
         *vel += dt * dv;
     });
@@ -226,11 +267,13 @@ pub fn pressure_solve<K: SphKernel>(
         kappa_sum,
         boundary_gradient,
         pair_gradient,
+        pair_radial,
         ..
     } = state;
     let grads = Gradients {
         boundary: boundary_gradient,
         pairs: pair_gradient,
+        radial: pair_radial,
     };
     let predict = |velocity: &[Vec3], adv: &mut [f32]| {
         crate::parallel::for_each_mut(adv, |i, a| {
@@ -284,11 +327,13 @@ pub fn divergence_solve<K: SphKernel>(
         kappa_v_sum,
         boundary_gradient,
         pair_gradient,
+        pair_radial,
         ..
     } = state;
     let grads = Gradients {
         boundary: boundary_gradient,
         pairs: pair_gradient,
+        radial: pair_radial,
     };
     let rate = |velocity: &[Vec3], adv: &mut [f32]| {
         crate::parallel::for_each_mut(adv, |i, a| {

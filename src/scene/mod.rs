@@ -383,19 +383,34 @@ pub struct PerformanceSpec {
     /// Reorder particle arrays by grid cell every this many steps (default 1, 0 = never).
     #[serde(default = "default_reorder_interval")]
     pub reorder_interval: u32,
-    /// DFSPH only: keep the kernel gradient's radial factor of every neighbour pair for
-    /// the step (4 bytes per pair, about 130 bytes per particle at `h = 2 d`) so the solver
-    /// iterations read it instead of re-evaluating the kernel (default true). Same physics
-    /// either way; measured at 150k particles, the solve is about 2x faster with it.
-    #[serde(default = "default_true")]
-    pub cache_pair_gradients: bool,
+    /// DFSPH only: what the solver keeps per neighbour pair for the step (default
+    /// `Vector`). Same physics in all three; the trade is memory against speed.
+    #[serde(default)]
+    pub pair_cache: PairCache,
+}
+
+/// What the DFSPH solver keeps per fluid neighbour pair for one step, so that its
+/// iterations read the kernel gradient instead of re-evaluating it (positions do not move
+/// during the solves). Measured by `cargo bench --bench dam_break -- memory` (150k
+/// particles, 2 threads; README, "Memory").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum PairCache {
+    /// `V grad W_ij` (12 bytes a pair): fastest.
+    #[default]
+    Vector,
+    /// The gradient's radial factor `s_ij`, `V grad W_ij = s_ij (x_i - x_j)` (4 bytes a
+    /// pair): about 250 bytes per particle less than `Vector`, the step 5-15 % slower.
+    Radial,
+    /// Nothing: the solver re-evaluates every gradient in every iteration, about 2x
+    /// slower than `Vector` for 380 bytes per particle less.
+    Off,
 }
 
 impl Default for PerformanceSpec {
     fn default() -> Self {
         Self {
             reorder_interval: default_reorder_interval(),
-            cache_pair_gradients: true,
+            pair_cache: PairCache::Vector,
         }
     }
 }
