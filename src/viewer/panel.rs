@@ -8,7 +8,7 @@ use crate::control::state::MorphState;
 use crate::control::systems::MorphTo;
 use crate::control::transfer::TransferSpec;
 use crate::morph::mover::MoverSpec;
-use crate::scene::{FluidScene, SimulationLimits, SolverSpec, ViscositySpec};
+use crate::scene::{FluidScene, Quality, SimulationLimits, SolverSpec, ViscositySpec};
 use crate::setup::{FluidParams, SimulationClock, SimulationResources, StepStats};
 use bevy::prelude::*;
 use bevy_egui::{EguiContexts, EguiPrimaryContextPass, egui};
@@ -308,6 +308,7 @@ fn panel(
                 });
                 if let Some(p) = params.as_deref_mut() {
                     ui.collapsing("Solver, viscosity, gravity, time (live)", |ui| {
+                        let mut quality = None;
                         match &mut p.scene.solver {
                             SolverSpec::Dfsph {
                                 max_density_error,
@@ -315,7 +316,15 @@ fn panel(
                                 max_iterations,
                                 ..
                             } => {
-                                ui.label("DFSPH");
+                                ui.horizontal(|ui| {
+                                    ui.label("DFSPH, quality:")
+                                        .on_hover_text("the measured settings of the trade-off study: solver tolerances and CFL factor");
+                                    for q in Quality::ALL {
+                                        if ui.button(format!("{q:?}")).clicked() {
+                                            quality = Some(q);
+                                        }
+                                    }
+                                });
                                 slider(ui, max_density_error, 0.001..=5.0, "max density error (%)");
                                 slider(
                                     ui,
@@ -331,6 +340,9 @@ fn panel(
                             SolverSpec::Wcsph { .. } => {
                                 ui.label("WCSPH (stiffness: Reset to apply)");
                             }
+                        }
+                        if let Some(q) = quality {
+                            p.scene.apply_quality(q);
                         }
                         // Viscosity and gravity are read every step too.
                         match &mut p.scene.viscosity {
