@@ -109,10 +109,7 @@ pub struct FluidNeighbours {
     pub fluid: NeighbourLists,
     /// Fluid-boundary lists.
     pub boundary: NeighbourLists,
-    pub(crate) scratch_vec: Vec<Vec3>,
     pub(crate) scratch_u32: Vec<u32>,
-    pub(crate) scratch_f32: Vec<f32>,
-    pub(crate) permutation: Vec<u32>,
 }
 
 impl FluidNeighbours {
@@ -121,11 +118,7 @@ impl FluidNeighbours {
         self.grid.heap_bytes()
             + self.fluid.heap_bytes()
             + self.boundary.heap_bytes()
-            + self.scratch_vec.capacity() * 12
-            + (self.scratch_u32.capacity()
-                + self.scratch_f32.capacity()
-                + self.permutation.capacity())
-                * 4
+            + self.scratch_u32.capacity() * 4
     }
 }
 

@@ -44,19 +44,26 @@ pub fn update_neighbours(
     nb.grid.build(&fluid.position);
     let every = params.scene.performance.reorder_interval as u64;
     if every > 0 && clock.steps.is_multiple_of(every) {
-        nb.permutation.clear();
-        nb.permutation.extend_from_slice(nb.grid.sorted_indices());
-        let p = &nb.permutation;
-        permute(&mut fluid.position, p, &mut nb.scratch_vec);
-        permute(&mut fluid.velocity, p, &mut nb.scratch_vec);
-        permute(&mut fluid.id, p, &mut nb.scratch_u32);
+        // density, pressure and acceleration are recomputed every step before use, so
+        // they serve as the permutation's scratch (no buffers of their own).
+        let FluidParticles {
+            position,
+            velocity,
+            acceleration,
+            density,
+            id,
+            ..
+        } = fluid;
+        let p = nb.grid.sorted_indices();
+        permute(position, p, acceleration);
+        permute(velocity, p, acceleration);
+        permute(id, p, &mut nb.scratch_u32);
         if let Some(mut st) = dfsph_state {
             // The warm-start stiffness is carried between steps.
             st.resize(p.len());
-            permute(&mut st.kappa_sum, p, &mut nb.scratch_f32);
-            permute(&mut st.kappa_v_sum, p, &mut nb.scratch_f32);
+            permute(&mut st.kappa_sum, p, density);
+            permute(&mut st.kappa_v_sum, p, density);
         }
-        // density, pressure and acceleration are recomputed every step before use.
         nb.grid.mark_reordered();
     }
     nb.fluid
