@@ -5,7 +5,7 @@ use glam::Vec3;
 
 /// Neighbour lists in compressed-sparse-row form, in cell order: `offsets[i]..offsets[i +
 /// 1]` is particle `i`'s range in the flat pair order (per-pair arrays use it), and the
-/// indices are stored per chunk of [`CHUNK`] query points, in the buffer that chunk's
+/// indices are stored per chunk of `CHUNK` (512) query points, in the buffer that chunk's
 /// search filled (no second copy). Buffers are reused between steps.
 #[derive(Debug, Clone, Default)]
 pub struct NeighbourLists {
