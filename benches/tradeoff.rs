@@ -18,7 +18,8 @@
 //! fixed time step (a 60 Hz frame cut into `n` substeps), kernel, and control particle
 //! spacing (morph only). Output: `out/tradeoff/tradeoff.csv` and `tradeoff.png` (Pareto
 //! plot: cost across, error up, one curve per solver), and a table on stdout. Arguments:
-//! `--out DIR`, and words that select cases whose label contains them (e.g. `cfl`).
+//! `--out DIR`, `--repeat N` (cost as the median of N runs of each case; the accuracy is
+//! deterministic), and words that select cases whose label contains them (e.g. `cfl`).
 
 use bevy::prelude::*;
 use bevy_fluid_morph::kernel::KernelKind;
@@ -306,6 +307,13 @@ fn morph(d: &Dials) -> (Cost, f32, usize, f32) {
     )
 }
 
+/// The run with the median wall time per simulated second.
+fn median_cost(costs: impl Iterator<Item = Cost>) -> Cost {
+    let mut v: Vec<Cost> = costs.collect();
+    v.sort_by(|a, b| a.wall_per_sim.total_cmp(&b.wall_per_sim));
+    v.swap_remove(v.len() / 2)
+}
+
 fn opt<T>(v: Option<T>, f: impl Fn(T) -> String) -> String {
     v.map_or(String::new(), f)
 }
@@ -314,10 +322,17 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let mut out = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/out/tradeoff"));
     let mut words = Vec::new();
+    let mut repeat = 1usize;
     let mut it = args.iter();
     while let Some(a) = it.next() {
         if a == "--out" {
             out = it.next().expect("--out needs a folder").into();
+        } else if a == "--repeat" {
+            repeat = it
+                .next()
+                .and_then(|n| n.parse().ok())
+                .filter(|&n: &usize| n >= 1)
+                .expect("--repeat needs a count of at least 1");
         } else if !a.starts_with('-') {
             words.push(a.to_lowercase());
         }
@@ -341,11 +356,24 @@ fn main() {
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut results: Vec<(Dials, Measured)> = Vec::new();
     for c in cases {
-        let m = Measured {
-            dam: c.dam.then(|| dam(&c)),
-            tank: c.tank.then(|| tank(&c)),
-            morph: c.morph.then(|| morph(&c)),
-        };
+        // Accuracy is deterministic; the cost is the median over `repeat` runs.
+        let runs: Vec<Measured> = (0..repeat)
+            .map(|_| Measured {
+                dam: c.dam.then(|| dam(&c)),
+                tank: c.tank.then(|| tank(&c)),
+                morph: c.morph.then(|| morph(&c)),
+            })
+            .collect();
+        let mut m = runs[0].clone();
+        if let Some(d) = m.dam.as_mut() {
+            d.0 = median_cost(runs.iter().map(|r| r.dam.as_ref().unwrap().0.clone()));
+        }
+        if let Some(t) = m.tank.as_mut() {
+            t.0 = median_cost(runs.iter().map(|r| r.tank.as_ref().unwrap().0.clone()));
+        }
+        if let Some(t) = m.morph.as_mut() {
+            t.0 = median_cost(runs.iter().map(|r| r.morph.as_ref().unwrap().0.clone()));
+        }
         println!(
             "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             c.label,
