@@ -254,7 +254,7 @@ impl Default for SolverSpec {
 
 /// The recommended settings of the trade-off study (`cargo bench --bench tradeoff`; the
 /// README lists their measured cost and error). Each sets the pressure solver (DFSPH in
-/// all three: in the study WCSPH costs 7 to 10 times more per simulated second for a
+/// all three: in the study WCSPH costs 7 to 8 times more per simulated second for a
 /// larger density error) and the CFL factor; resolution stays the scene's
 /// (`fluid.spacing`), since it decides what a scene can show.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
