@@ -7,10 +7,8 @@
 //! `rho_0 g H`), the kinetic energy left and the wall corrections counted.
 
 use crate::particles::FluidParticles;
-use crate::plugin::headless_app;
 use crate::scene::{FluidScene, SimulationLimits, SolverSpec};
-use crate::schedule::FluidStep;
-use crate::setup::{FluidParams, SimulationClock, SimulationResources, StepStats};
+use crate::setup::{FluidParams, SimulationClock, StepStats};
 
 /// The tank: `0.25 x 0.3 x 0.25` m of fluid in a `0.25 x 0.45 x 0.25` m box.
 #[derive(Debug, Clone, PartialEq)]
@@ -91,25 +89,15 @@ pub fn settle(
     scene: &FluidScene,
     mut each: impl FnMut(&bevy::prelude::World),
 ) -> Settled {
-    let sim = SimulationResources::from_scene(scene, &SimulationLimits::default())
-        .expect("the validation scene fits the default limits");
-    let n = sim.fluid.len();
-    let mut app = headless_app(sim);
-    let mut run_until = |t: f64, each: &mut dyn FnMut(&bevy::prelude::World)| {
-        app.world_mut().resource_mut::<SimulationClock>().stop_at = Some(t);
-        while app.world().resource::<SimulationClock>().time < t - 1e-9 {
-            app.world_mut().run_schedule(FluidStep);
-            each(app.world());
-        }
-    };
-    run_until(setup.settle_time, &mut each);
+    let (mut app, n) = super::app_for(scene);
+    super::run_until(&mut app, setup.settle_time, &mut each);
     let d = scene.fluid.spacing;
     // Free-surface height from the volume the particles stand for.
     let height = n as f32 * d * d * d / (WIDTH * WIDTH);
     let layers = (height / d).floor() as usize;
     let mut errs = Vec::new();
     let mut sum = vec![(0.0f32, 0.0f32, 0usize); layers];
-    run_until(setup.settle_time + setup.average_time, &mut |w| {
+    super::run_until(&mut app, setup.settle_time + setup.average_time, |w| {
         each(w);
         errs.push(w.resource::<StepStats>().density_error_avg);
         let f = w.resource::<FluidParticles>();

@@ -12,10 +12,8 @@
 //! curve's shape and speed are judged.
 
 use crate::particles::FluidParticles;
-use crate::plugin::headless_app;
 use crate::scene::{FluidScene, SimulationLimits, SolverSpec};
-use crate::schedule::FluidStep;
-use crate::setup::{FluidParams, SimulationClock, SimulationResources};
+use crate::setup::{FluidParams, SimulationClock};
 
 const CSV: &str = include_str!("../../assets/validation/martin_moyce_1952_surge_front.csv");
 
@@ -240,24 +238,17 @@ pub fn run_scene(
     scene: &FluidScene,
     mut each: impl FnMut(&bevy::prelude::World),
 ) -> SurgeRun {
-    let sim = SimulationResources::from_scene(scene, &SimulationLimits::default())
-        .expect("the validation scene fits the default limits");
-    let particles = sim.fluid.len();
-    let mut app = headless_app(sim);
+    let (mut app, particles) = super::app_for(scene);
     let scale = setup.time_scale();
-    let t_end = setup.duration();
-    app.world_mut().resource_mut::<SimulationClock>().stop_at = Some(t_end);
     let mut series = Vec::new();
     let mut bins = Vec::new();
-    while app.world().resource::<SimulationClock>().time < t_end - 1e-9 {
-        app.world_mut().run_schedule(FluidStep);
-        let w = app.world();
+    super::run_until(&mut app, setup.duration(), |w| {
         let d = w.resource::<FluidParams>().spacing;
         let t = w.resource::<SimulationClock>().time;
         let z = surge_front(w.resource::<FluidParticles>(), d, &mut bins) / setup.width;
         series.push((t * scale, z as f64));
         each(w);
-    }
+    });
     let rows = compare(&series, 0.0);
     let (time_origin, _) = fit_time_origin(&series);
     let fitted_rows = compare(&series, time_origin);

@@ -3,3 +3,28 @@
 
 pub mod hydrostatic;
 pub mod martin_moyce;
+
+use crate::plugin::headless_app;
+use crate::scene::{FluidScene, SimulationLimits};
+use crate::schedule::FluidStep;
+use crate::setup::{SimulationClock, SimulationResources};
+use bevy::prelude::{App, World};
+
+/// A headless app running `scene`, and its fluid particle count. The validation scenes
+/// are built by this crate, so they fit the default limits.
+fn app_for(scene: &FluidScene) -> (App, usize) {
+    let sim = SimulationResources::from_scene(scene, &SimulationLimits::default())
+        .expect("the validation scene fits the default limits");
+    let n = sim.fluid.len();
+    (headless_app(sim), n)
+}
+
+/// Runs fluid steps until the simulated time reaches `t` (the last step shortened to land
+/// on it), calling `each` after every step.
+fn run_until(app: &mut App, t: f64, mut each: impl FnMut(&World)) {
+    app.world_mut().resource_mut::<SimulationClock>().stop_at = Some(t);
+    while app.world().resource::<SimulationClock>().time < t - 1e-9 {
+        app.world_mut().run_schedule(FluidStep);
+        each(app.world());
+    }
+}
