@@ -40,8 +40,8 @@ pub mod validation;
 pub mod viewer;
 
 pub use plugin::{
-    ActiveFluidScene, FluidMorphPlugin, FluidSceneApplied, FluidSceneFailed, FluidStepConfig,
-    headless_app,
+    ActiveFluidScene, FluidMorphPlugin, FluidSceneApplied, FluidSceneFailed, FluidSimulationHalted,
+    FluidStepConfig, headless_app,
 };
 pub use schedule::{FluidStep, FluidSystems};
 
@@ -52,6 +52,7 @@ pub mod prelude {
     };
     pub use crate::plugin::{
         ActiveFluidScene, FluidMorphPlugin, FluidSceneApplied, FluidSceneFailed,
+        FluidSimulationHalted,
     };
     pub use crate::scene::{FluidScene, Quality, SceneError, SimulationLimits};
     pub use crate::schedule::{FluidStep, FluidSystems};

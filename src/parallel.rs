@@ -20,6 +20,19 @@ pub fn for_each_mut<T: Send>(out: &mut [T], f: impl Fn(usize, &mut T) + Sync + S
     out.iter_mut().enumerate().for_each(|(i, x)| f(i, x));
 }
 
+/// Whether `f` holds for every element (a pure predicate: the answer does not depend on
+/// the thread count).
+#[inline]
+pub fn all<T: Sync>(data: &[T], f: impl Fn(&T) -> bool + Sync + Send) -> bool {
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        data.par_iter().with_min_len(4096).all(f)
+    }
+    #[cfg(not(feature = "parallel"))]
+    data.iter().all(f)
+}
+
 /// Runs `f(i, &mut a[i], &mut b[i])` for every index; `a` and `b` have equal length.
 #[inline]
 pub fn for_each_mut2<A: Send, B: Send>(

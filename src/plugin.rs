@@ -7,6 +7,7 @@ use crate::schedule::{FluidStep, FluidSystems};
 use crate::setup::{FluidParams, SimulationClock, SimulationResources, WcsphParams};
 use crate::systems::*;
 use bevy::app::FixedUpdate;
+use bevy::ecs::message::MessageCursor;
 use bevy::ecs::schedule::{InternedScheduleLabel, ScheduleLabel, SingleThreadedExecutor};
 use bevy::prelude::*;
 
@@ -83,6 +84,19 @@ pub struct FluidSceneFailed {
     pub error: String,
 }
 
+/// Sent when the simulation stopped itself (see [`SimulationClock::halted`]): a step
+/// produced a non-finite value, or a system of the step panicked. The host app keeps
+/// running; the fluid stays as it was after the last good step until a scene is applied.
+#[derive(Message, Debug, Clone, PartialEq)]
+pub struct FluidSimulationHalted {
+    /// Steps completed before the halt.
+    pub step: u64,
+    /// Simulated time of the last good step (s).
+    pub time: f64,
+    /// What went wrong, with the step and the particle where known.
+    pub reason: String,
+}
+
 impl FluidMorphPlugin {
     /// Runs in [`FixedUpdate`], one step per tick, default [`SimulationLimits`].
     pub fn new() -> Self {
@@ -120,15 +134,20 @@ impl Plugin for FluidMorphPlugin {
             })
             .add_message::<FluidSceneApplied>()
             .add_message::<FluidSceneFailed>()
+            .add_message::<FluidSimulationHalted>()
             .add_message::<crate::control::systems::MorphStarted>()
             .add_message::<crate::control::systems::MorphFinished>()
-            .add_message::<crate::control::systems::MorphTo>();
+            .add_message::<crate::control::systems::MorphTo>()
+            .add_message::<crate::control::systems::MorphRejected>();
 
         let mut step = Schedule::new(FluidStep);
         // The stages are a chain; parallelism lives inside each system (rayon).
         step.set_executor(SingleThreadedExecutor::default());
         for pair in FluidSystems::ALL.windows(2) {
             step.configure_sets(pair[1].after(pair[0]));
+        }
+        for set in FluidSystems::ALL {
+            step.configure_sets(set.run_if(not_halted));
         }
         step.add_systems(update_neighbours.in_set(FluidSystems::NeighbourGrid));
         step.add_systems(
@@ -165,7 +184,8 @@ impl Plugin for FluidMorphPlugin {
                     .in_set(FluidSystems::TransferBlend),
             );
             step.add_systems(
-                morph_mover
+                (queue_morph_requests, morph_mover)
+                    .chain()
                     .run_if(control_enabled)
                     .in_set(FluidSystems::MorphMover),
             );
@@ -183,38 +203,99 @@ impl Plugin for FluidMorphPlugin {
     }
 }
 
-/// Runs [`FluidStep`] `substeps` times, if a simulation exists and is not paused.
+/// Runs [`FluidStep`] `substeps` times, if a simulation exists and is neither paused nor
+/// halted. A panic inside a step does not reach the host: it is caught here, the
+/// simulation halts ([`SimulationClock::halted`], [`FluidSimulationHalted`]) and the
+/// step schedule is kept, ready for the next scene.
 pub fn run_fluid_steps(world: &mut World) {
     if !world.contains_resource::<FluidParams>() {
         return;
     }
     if world
         .get_resource::<SimulationClock>()
-        .is_none_or(|c| c.paused)
+        .is_none_or(|c| c.paused || c.halted.is_some())
     {
         return;
     }
     let n = world.resource::<FluidStepConfig>().substeps;
-    for _ in 0..n {
-        world.run_schedule(FluidStep);
+    let caught = world.try_schedule_scope(FluidStep, |world, schedule| {
+        for _ in 0..n {
+            let run =
+                std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| schedule.run(world)));
+            if let Err(payload) = run {
+                // The executor keeps which systems already ran when one unwinds: a new one
+                // starts the next run from the first stage.
+                schedule.set_executor(SingleThreadedExecutor::default());
+                return Some(panic_text(payload.as_ref()));
+            }
+            if world
+                .get_resource::<SimulationClock>()
+                .is_none_or(|c| c.halted.is_some())
+            {
+                break;
+            }
+        }
+        None
+    });
+    if let Ok(Some(panic)) = caught {
+        let (step, time) = world
+            .get_resource::<SimulationClock>()
+            .map_or((0, 0.0), |c| (c.steps, c.time));
+        let reason = format!("fluid step {step} at t = {time:.6} s panicked: {panic}");
+        tracing::error!("simulation halted: {reason}");
+        if let Some(mut clock) = world.get_resource_mut::<SimulationClock>() {
+            clock.halted = Some(reason.clone());
+        }
+        world.write_message(FluidSimulationHalted { step, time, reason });
     }
 }
 
-/// Builds the simulation when the active scene asset (re)loads or the handle changes.
-fn apply_active_scene(world: &mut World) {
+/// The message of a panic payload (`&str` or `String`, as `panic!` makes them).
+fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = payload.downcast_ref::<&str>() {
+        (*s).to_string()
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "a panic without a message".to_string()
+    }
+}
+
+/// Builds the simulation when the active scene asset (re)loads or the handle changes, and
+/// forwards a failed load of it as [`FluidSceneFailed`]. Reads the asset messages with its
+/// own cursors, so the host's readers still see them.
+fn apply_active_scene(
+    world: &mut World,
+    mut events: Local<MessageCursor<AssetEvent<FluidScene>>>,
+    mut failed: Local<MessageCursor<bevy::asset::AssetLoadFailedEvent<FluidScene>>>,
+) {
     let Some(active) = world.get_resource_ref::<ActiveFluidScene>() else {
         return;
     };
     let id = active.0.id();
     let mut rebuild = active.is_changed();
-    let events: Vec<AssetEvent<FluidScene>> = world
-        .resource_mut::<Messages<AssetEvent<FluidScene>>>()
-        .drain()
-        .collect();
-    for e in events {
-        if e.is_loaded_with_dependencies(id) || e.is_modified(id) {
-            rebuild = true;
+    if let Some(m) = world.get_resource::<Messages<AssetEvent<FluidScene>>>() {
+        for e in events.read(m) {
+            if e.is_loaded_with_dependencies(id) || e.is_modified(id) {
+                rebuild = true;
+            }
         }
+    }
+    let failures: Vec<String> = world
+        .get_resource::<Messages<bevy::asset::AssetLoadFailedEvent<FluidScene>>>()
+        .map(|m| {
+            failed
+                .read(m)
+                .filter(|e| e.id == id)
+                .map(|e| format!("{}: {}", e.path, e.error))
+                .collect()
+        })
+        .unwrap_or_default();
+    for error in failures {
+        // The asset server logs it too; the host gets it as a message. A simulation that
+        // is running keeps running.
+        tracing::error!("fluid scene not loaded: {error}");
+        world.write_message(FluidSceneFailed { scene: id, error });
     }
     if !rebuild {
         return;

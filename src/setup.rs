@@ -70,6 +70,11 @@ pub struct SimulationClock {
     pub stop_at: Option<f64>,
     /// While true the plugin runs no steps.
     pub paused: bool,
+    /// Set when the simulation stopped itself: a step produced a non-finite value (the
+    /// positions are then left at the last good step) or panicked. No stage runs while it
+    /// is set; applying a scene again starts a fresh clock. The same text is sent as a
+    /// [`crate::plugin::FluidSimulationHalted`] message and logged as an error.
+    pub halted: Option<String>,
 }
 
 /// Statistics of the last step, and running counters.

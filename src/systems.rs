@@ -136,6 +136,15 @@ pub fn choose_time_step(
     let step = cfl_time_step(&s, &fluid.velocity, &fluid.acceleration, clock.dt);
     let mut dt = step.dt;
     if step.violated {
+        if stats.cfl_violations == 0 {
+            tracing::warn!(
+                "fluid step {}: the CFL condition wants a step below dt_min = {} s; steps are \
+                 taken at dt_min and counted in StepStats::cfl_violations (lower time.dt_min \
+                 or raise time.cfl's margin if the run becomes unstable)",
+                clock.steps,
+                t.dt_min
+            );
+        }
         stats.cfl_violations += 1;
     }
     if let Some(stop) = clock.stop_at {
@@ -312,6 +321,7 @@ pub fn advance_positions(
     mut clock: ResMut<SimulationClock>,
     mut fluid: ResMut<FluidParticles>,
     mut stats: ResMut<StepStats>,
+    mut halted: MessageWriter<crate::plugin::FluidSimulationHalted>,
 ) {
     let FluidParticles {
         position,
@@ -319,6 +329,21 @@ pub fn advance_positions(
         density,
         ..
     } = &mut *fluid;
+    if let Some(reason) = non_finite_state(velocity, clock.dt) {
+        let reason = format!(
+            "fluid step {} at t = {:.6} s: {reason}; the positions are those of the last good \
+             step ({} CFL violations so far)",
+            clock.steps, clock.time, stats.cfl_violations
+        );
+        tracing::error!("simulation halted: {reason}");
+        halted.write(crate::plugin::FluidSimulationHalted {
+            step: clock.steps,
+            time: clock.time,
+            reason: reason.clone(),
+        });
+        clock.halted = Some(reason);
+        return;
+    }
     let (min, max) = params.container;
     let corrected = advance_position(position, velocity, clock.dt, min, max, &params.solids);
     stats.boundary_corrections += corrected as u64;
@@ -336,6 +361,27 @@ pub fn advance_positions(
     stats.max_speed = vmax.sqrt();
     clock.time += clock.dt as f64;
     clock.steps += 1;
+}
+
+/// What is wrong with a step about to be integrated, if anything: a non-finite or
+/// non-positive `dt`, or the first particle with a non-finite velocity.
+pub fn non_finite_state(velocity: &[Vec3], dt: f32) -> Option<String> {
+    if !(dt.is_finite() && dt > 0.0) {
+        return Some(format!("the time step is {dt} s"));
+    }
+    if crate::parallel::all(velocity, |v| v.is_finite()) {
+        return None;
+    }
+    let k = velocity.iter().position(|v| !v.is_finite())?;
+    Some(format!(
+        "particle {k} (in the current order) has the non-finite velocity {}",
+        velocity[k]
+    ))
+}
+
+/// Run condition of every stage: the simulation has not halted itself.
+pub fn not_halted(clock: Option<Res<SimulationClock>>) -> bool {
+    clock.is_some_and(|c| c.halted.is_none())
 }
 
 /// Run condition: the scene uses DFSPH with the divergence solve on.

@@ -425,6 +425,16 @@ fn run(args: RunArgs) -> Result<(), String> {
         app.world_mut().resource_mut::<SimulationClock>().stop_at = Some(stop);
         while app.world().resource::<SimulationClock>().time < stop - 1e-9 {
             app.world_mut().run_schedule(FluidStep);
+            if let Some(reason) = &app.world().resource::<SimulationClock>().halted {
+                metrics.flush().map_err(|e| e.to_string())?;
+                return Err(format!(
+                    "{}: the simulation halted: {reason} (frames 0..={} and metrics.csv up to \
+                     the halt are in {})",
+                    args.scene.display(),
+                    f - 1,
+                    out.display()
+                ));
+            }
             steps += 1;
             let w = app.world();
             let clock = w.resource::<SimulationClock>();

@@ -66,6 +66,14 @@ pub struct MorphTo {
     pub mesh: Option<std::sync::Arc<crate::io::mesh::TriMesh>>,
 }
 
+/// A [`MorphTo`] request was refused (its shape is invalid, holds no control particle or
+/// is over the particle budget); the current morph goes on. Also logged as an error.
+#[derive(Message, Debug, Clone, PartialEq)]
+pub struct MorphRejected {
+    /// Why, naming the field of the shape.
+    pub reason: String,
+}
+
 /// Run condition: the scene has control.
 pub fn control_enabled(state: Option<Res<MorphState>>) -> bool {
     state.is_some()
@@ -183,6 +191,45 @@ pub fn transfer_blend(state: Res<MorphState>, mut fluid: ResMut<FluidParticles>)
     });
 }
 
+/// MorphMover, first: voxelizes each [`MorphTo`] request into the morph sequence, or
+/// refuses it with a [`MorphRejected`] message (checked shape, particle budget).
+pub fn queue_morph_requests(
+    mut state: ResMut<MorphState>,
+    mut requests: MessageReader<MorphTo>,
+    mut rejected: MessageWriter<MorphRejected>,
+    limits: Option<Res<crate::scene::SimulationLimits>>,
+) {
+    let st = &mut *state;
+    let budget = limits.map_or(
+        crate::scene::SimulationLimits::default().max_particles,
+        |l| l.max_particles,
+    );
+    for r in requests.read() {
+        if let Err((field, why)) = r.shape.check() {
+            let reason = format!("MorphTo: field `shape.{field}`: {why}");
+            tracing::error!("{reason}");
+            rejected.write(MorphRejected { reason });
+            continue;
+        }
+        let shape = r.shape.prepare_with(r.mesh.as_deref());
+        let reason = match shape
+            .map(|s| crate::morph::voxelize::voxelize(&s, st.params.spacing, budget))
+        {
+            Some(Ok(points)) if !points.is_empty() => {
+                st.sequence.push(points);
+                continue;
+            }
+            Some(Ok(_)) => "MorphTo: field `shape`: the shape holds no control particle at the \
+                            control spacing"
+                .to_string(),
+            Some(Err(e)) => format!("MorphTo: {e}"),
+            None => "MorphTo: field `mesh`: a mesh shape needs its mesh".to_string(),
+        };
+        tracing::error!("{reason}");
+        rejected.write(MorphRejected { reason });
+    }
+}
+
 /// MorphMover: moves the source control particles, tracks progress, and moves on to the
 /// next target of the sequence when the current one is reached.
 pub fn morph_mover(
@@ -190,21 +237,11 @@ pub fn morph_mover(
     mut state: ResMut<MorphState>,
     mut source: ResMut<SourceControlParticles>,
     mut target: ResMut<TargetControlParticles>,
-    mut requests: MessageReader<MorphTo>,
     mut started: MessageWriter<MorphStarted>,
     mut finished: MessageWriter<MorphFinished>,
 ) {
     let st = &mut *state;
     let dt = clock.dt;
-    for r in requests.read() {
-        let shape = r.shape.prepare_with(r.mesh.as_deref());
-        match shape.map(|s| crate::morph::voxelize::voxelize(&s, st.params.spacing, 50_000_000)) {
-            Some(Ok(points)) if !points.is_empty() => st.sequence.push(points),
-            Some(Ok(_)) => tracing::error!("MorphTo: the shape holds no control particle"),
-            Some(Err(e)) => tracing::error!("MorphTo: {e}"),
-            None => tracing::error!("MorphTo: a mesh shape needs its mesh"),
-        }
-    }
     {
         let cp = &mut source.0;
         match st.params.mover {

@@ -20,11 +20,15 @@ fn app_for(scene: &FluidScene) -> (App, usize) {
 }
 
 /// Runs fluid steps until the simulated time reaches `t` (the last step shortened to land
-/// on it), calling `each` after every step.
+/// on it), calling `each` after every step. Stops early if the simulation halts (the
+/// reason is logged; the measurement then covers the good steps only).
 fn run_until(app: &mut App, t: f64, mut each: impl FnMut(&World)) {
     app.world_mut().resource_mut::<SimulationClock>().stop_at = Some(t);
     while app.world().resource::<SimulationClock>().time < t - 1e-9 {
         app.world_mut().run_schedule(FluidStep);
+        if app.world().resource::<SimulationClock>().halted.is_some() {
+            return;
+        }
         each(app.world());
     }
 }

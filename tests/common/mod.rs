@@ -45,6 +45,9 @@ pub fn run_until(app: &mut App, t: f64, mut each: impl FnMut(&World)) {
     app.world_mut().resource_mut::<SimulationClock>().stop_at = Some(t);
     while app.world().resource::<SimulationClock>().time < t - 1e-9 {
         app.world_mut().run_schedule(FluidStep);
+        if let Some(reason) = &app.world().resource::<SimulationClock>().halted {
+            panic!("the simulation halted: {reason}");
+        }
         each(app.world());
     }
 }
