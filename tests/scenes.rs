@@ -6,6 +6,7 @@ use bevy::asset::{AssetServer, LoadState};
 use bevy::prelude::*;
 use bevy_fluid_morph::prelude::*;
 use common::*;
+use std::path::PathBuf;
 
 const GOOD: &str = "(
     fluid: (spacing: 0.05, blocks: [(min: (0, 0, 0), max: (0.2, 0.2, 0.2))]),
@@ -279,4 +280,110 @@ fn quality_shorthand_sets_solver_and_cfl_unless_written() {
         &err(&GOOD.replace("container:", "quality: Fast, container:")),
         "`Quality`",
     );
+}
+
+/// A scene folder `root/scenes` with one mesh inside the root and one outside it.
+fn mesh_tree(name: &str) -> (PathBuf, PathBuf) {
+    let base = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("paths_{name}"));
+    let _ = std::fs::remove_dir_all(&base);
+    let root = base.join("project");
+    std::fs::create_dir_all(root.join("scenes")).unwrap();
+    std::fs::create_dir_all(root.join("assets")).unwrap();
+    let bunny = std::fs::read("assets/meshes/bunny.obj").unwrap();
+    std::fs::write(root.join("assets/bunny.obj"), &bunny).unwrap();
+    std::fs::write(base.join("outside.obj"), &bunny).unwrap();
+    (root, base)
+}
+
+fn mesh_scene(path: &str) -> String {
+    GOOD.replace(
+        "blocks: [(min: (0, 0, 0), max: (0.2, 0.2, 0.2))]",
+        &format!(
+            "shapes: [(shape: (kind: Mesh(path: \"{path}\", size: 0.2), translation: (0.2, 0.2, 0.2)))]"
+        ),
+    )
+}
+
+#[test]
+fn mesh_paths_cannot_leave_the_asset_folder() {
+    let (root, base) = mesh_tree("escape");
+    let file = root.join("scenes/s.fluid.ron");
+    let limits = SimulationLimits::default();
+    let load = |mesh: &str| FluidScene::from_ron_str_in(&mesh_scene(mesh), &file, &root, &limits);
+    // Inside: fine.
+    let ok = load("../assets/bunny.obj").unwrap();
+    assert_eq!(ok.meshes.0.len(), 1);
+    // `..` past the root, an absolute path, and a link that points outside: refused.
+    let outside = base.join("outside.obj");
+    #[cfg(unix)]
+    std::os::unix::fs::symlink(&outside, root.join("assets/link.obj")).unwrap();
+    let mut bad = vec![
+        "../../outside.obj".to_string(),
+        outside.display().to_string(),
+    ];
+    if cfg!(unix) {
+        bad.push("../assets/link.obj".into());
+    }
+    for mesh in bad {
+        let e = load(&mesh).unwrap_err();
+        let msg = e.to_string();
+        assert_eq!(e.field(), Some("fluid.shapes[0].shape.kind.path"), "{msg}");
+        assert!(
+            msg.contains("outside the asset folder") || msg.contains("absolute path"),
+            "{msg}"
+        );
+        assert!(msg.contains("s.fluid.ron"), "{msg}");
+    }
+    // Through the asset server too: the loader refuses `..` out of its folder.
+    let scene_text = mesh_scene("../../outside.obj");
+    std::fs::write(root.join("scenes/escape.fluid.ron"), scene_text).unwrap();
+    let mut app = App::new();
+    app.add_plugins((
+        MinimalPlugins,
+        bevy::asset::AssetPlugin {
+            file_path: root.join("scenes").display().to_string(),
+            ..default()
+        },
+        FluidMorphPlugin::new(),
+    ));
+    let handle: Handle<FluidScene> = app
+        .world()
+        .resource::<AssetServer>()
+        .load("escape.fluid.ron");
+    let mut failed = None;
+    for _ in 0..500 {
+        app.update();
+        if let LoadState::Failed(e) = app.world().resource::<AssetServer>().load_state(&handle) {
+            failed = Some(e.to_string());
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    let msg = failed.expect("the load should fail");
+    assert!(msg.contains("outside the asset folder"), "{msg}");
+}
+
+#[test]
+fn mesh_files_over_the_budget_are_refused_before_reading() {
+    let (root, _) = mesh_tree("budget");
+    let file = root.join("scenes/s.fluid.ron");
+    let size = std::fs::metadata(root.join("assets/bunny.obj"))
+        .unwrap()
+        .len();
+    let limits = SimulationLimits {
+        max_mesh_bytes: size - 1,
+        ..Default::default()
+    };
+    let e = FluidScene::from_ron_str_in(&mesh_scene("../assets/bunny.obj"), &file, &root, &limits)
+        .unwrap_err();
+    let msg = e.to_string();
+    assert_eq!(e.field(), Some("fluid.shapes[0].shape.kind.path"));
+    assert!(msg.contains(&format!("{size} bytes")), "{msg}");
+    assert!(msg.contains(&format!("budget of {}", size - 1)), "{msg}");
+    // At the budget exactly it loads.
+    let limits = SimulationLimits {
+        max_mesh_bytes: size,
+        ..Default::default()
+    };
+    FluidScene::from_ron_str_in(&mesh_scene("../assets/bunny.obj"), &file, &root, &limits).unwrap();
 }

@@ -26,7 +26,8 @@ const USAGE: &str = "usage:
   fluid-morph                         run the bundled default scene (scenes/bunny_morph.fluid.ron) into
                                       out/default, then render and plot it (as run --preview)
   fluid-morph run SCENE [options]     run a scene headless
-  fluid-morph check SCENE             validate a scene and print its particle counts
+  fluid-morph check SCENE [options]   validate a scene and print its particle counts
+                                      (--max-particles, --asset-root as for run)
   fluid-morph voxelize SHAPE [options] lattice points inside a mesh (.obj/.stl) or an
                                       analytic shape, e.g. 'Torus(major_radius: 0.2, minor_radius: 0.05)'
   fluid-morph validate [options]      collapse a water column and compare its surge front
@@ -40,6 +41,8 @@ options for run:
   --frames N           number of frames after frame 0 (default: scene duration x frame rate)
   --threads T          worker threads (default: all cores)
   --max-particles N    particle budget (default: 4000000)
+  --asset-root DIR     folder the scene's mesh files must lie in (default: the current
+                       folder); an absolute mesh path or one leading outside it is refused
   --quiet              no progress bar
   --preview            afterwards render and plot the run (as `render DIR` and `plot DIR`)
   --quality Q          preview | balanced | accurate: solver tolerance and CFL factor of the
@@ -72,6 +75,7 @@ struct RunArgs {
     quiet: bool,
     preview: bool,
     quality: Option<Quality>,
+    asset_root: PathBuf,
 }
 
 fn parse_value<T: std::str::FromStr>(flag: &str, v: Option<String>) -> Result<T, String> {
@@ -90,6 +94,7 @@ fn parse_run(mut args: impl Iterator<Item = String>) -> Result<RunArgs, String> 
         quiet: false,
         preview: false,
         quality: None,
+        asset_root: PathBuf::from("."),
     };
     let mut scene = None;
     while let Some(a) = args.next() {
@@ -105,6 +110,9 @@ fn parse_run(mut args: impl Iterator<Item = String>) -> Result<RunArgs, String> 
             }
             "--max-particles" => {
                 r.limits.max_particles = parse_value("--max-particles", args.next())?
+            }
+            "--asset-root" => {
+                r.asset_root = PathBuf::from(parse_value::<String>("--asset-root", args.next())?)
             }
             "--quiet" => r.quiet = true,
             "--preview" => r.preview = true,
@@ -154,12 +162,10 @@ fn main() -> ExitCode {
             quiet: false,
             preview: cfg!(feature = "pictures"),
             quality: None,
+            asset_root: PathBuf::from("."),
         }),
         Some("run") => parse_run(args).and_then(run),
-        Some("check") => match (args.next(), args.next()) {
-            (Some(s), None) => check(Path::new(&s)),
-            _ => Err("check needs exactly one SCENE file".into()),
-        },
+        Some("check") => parse_run(args).and_then(|a| check(&a)),
         Some("validate") => validate(args),
         Some("voxelize") => voxelize(args),
         Some("render") => render(args),
@@ -182,9 +188,9 @@ fn main() -> ExitCode {
     }
 }
 
-fn check(path: &Path) -> Result<(), String> {
-    let limits = SimulationLimits::default();
-    let scene = FluidScene::load(path, &limits).map_err(|e| e.to_string())?;
+fn check(args: &RunArgs) -> Result<(), String> {
+    let (path, limits) = (args.scene.as_path(), args.limits);
+    let scene = FluidScene::load_in(path, &args.asset_root, &limits).map_err(|e| e.to_string())?;
     let sim = SimulationResources::from_scene(&scene, &limits)
         .map_err(|e| format!("{}: field `{}`: {}", path.display(), e.field, e.reason))?;
     println!(
@@ -353,7 +359,8 @@ fn validate(mut args: impl Iterator<Item = String>) -> Result<(), String> {
 }
 
 fn run(args: RunArgs) -> Result<(), String> {
-    let mut scene = FluidScene::load(&args.scene, &args.limits).map_err(|e| e.to_string())?;
+    let mut scene = FluidScene::load_in(&args.scene, &args.asset_root, &args.limits)
+        .map_err(|e| e.to_string())?;
     if let Some(q) = args.quality {
         scene.apply_quality(q);
     }

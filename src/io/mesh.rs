@@ -49,15 +49,37 @@ pub enum MeshError {
     },
 }
 
+/// Refuses a mesh file of `size` bytes when it is over `max_bytes`.
+pub fn check_size(size: u64, max_bytes: u64, file: &str) -> Result<(), MeshError> {
+    if size > max_bytes {
+        return Err(MeshError::Invalid {
+            file: file.to_string(),
+            message: format!(
+                "the file has {size} bytes, over the mesh budget of {max_bytes} \
+                 (SimulationLimits::max_mesh_bytes)"
+            ),
+        });
+    }
+    Ok(())
+}
+
 impl TriMesh {
-    /// Reads an `.obj` or `.stl` file (by extension, case-insensitive).
+    /// Reads an `.obj` or `.stl` file (by extension, case-insensitive), of any size.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, MeshError> {
+        Self::load_limited(path, u64::MAX)
+    }
+
+    /// Like [`TriMesh::load`], but refuses a file larger than `max_bytes` before reading it.
+    pub fn load_limited(path: impl AsRef<Path>, max_bytes: u64) -> Result<Self, MeshError> {
         let path = path.as_ref();
         let file = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|source| MeshError::Io {
+        let io = |source| MeshError::Io {
             file: file.clone(),
             source,
-        })?;
+        };
+        let size = std::fs::metadata(path).map_err(io)?.len();
+        check_size(size, max_bytes, &file)?;
+        let bytes = std::fs::read(path).map_err(io)?;
         Self::from_bytes(&bytes, &file)
     }
 

@@ -48,6 +48,16 @@ impl AssetLoader for FluidSceneLoader {
                 })?;
             let asset = load_context.path().resolve_embed(&relative);
             let name = asset.to_string();
+            if escapes(asset.path()) {
+                return Err(SceneError::Invalid {
+                    file: file.clone(),
+                    field: field.clone(),
+                    reason: format!(
+                        "`{mesh}` resolves to `{name}`, outside the asset folder (mesh paths \
+                         are relative and stay inside it)"
+                    ),
+                });
+            }
             let bytes =
                 load_context
                     .read_asset_bytes(asset)
@@ -60,6 +70,12 @@ impl AssetLoader for FluidSceneLoader {
                             message: format!("cannot read the mesh: {e}"),
                         },
                     })?;
+            crate::io::mesh::check_size(bytes.len() as u64, self.limits.max_mesh_bytes, &name)
+                .map_err(|source| SceneError::Mesh {
+                    file: file.clone(),
+                    field: field.clone(),
+                    source,
+                })?;
             let m = crate::io::mesh::TriMesh::from_bytes(&bytes, &name).map_err(|source| {
                 SceneError::Mesh {
                     file: file.clone(),
@@ -76,4 +92,15 @@ impl AssetLoader for FluidSceneLoader {
     fn extensions(&self) -> &[&str] {
         &["fluid.ron"]
     }
+}
+
+/// Whether a resolved asset path leaves its source's root: absolute, or climbing with `..`.
+fn escapes(path: &std::path::Path) -> bool {
+    use std::path::Component;
+    path.components().any(|c| {
+        matches!(
+            c,
+            Component::ParentDir | Component::RootDir | Component::Prefix(_)
+        )
+    })
 }

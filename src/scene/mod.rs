@@ -40,7 +40,7 @@ use bevy::asset::Asset;
 use bevy::reflect::TypePath;
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// A fluid scene, as stored in a `*.fluid.ron` file; also a Bevy asset (load it with the
 /// `AssetServer` and insert [`crate::ActiveFluidScene`]). Bad input is an error that
@@ -461,12 +461,53 @@ fn default_reorder_interval() -> u32 {
     1
 }
 
+/// Why a mesh path of a scene was not resolved.
+enum MeshPathError {
+    /// The file (or the asset folder) does not exist.
+    Missing(std::io::Error),
+    /// The path is absolute or leads outside the asset folder.
+    Outside(String),
+}
+
+/// `dir/mesh` as a canonical path inside the canonical `root`, or why not.
+fn resolve_mesh_path(root: &Path, dir: &Path, mesh: &str) -> Result<PathBuf, MeshPathError> {
+    let m = Path::new(mesh);
+    if m.has_root() || m.is_absolute() {
+        return Err(MeshPathError::Outside(format!(
+            "`{mesh}` is an absolute path: mesh paths are relative to the scene file"
+        )));
+    }
+    let full = dir.join(m).canonicalize().map_err(MeshPathError::Missing)?;
+    let root = root.canonicalize().map_err(MeshPathError::Missing)?;
+    if !full.starts_with(&root) {
+        return Err(MeshPathError::Outside(format!(
+            "`{mesh}` resolves to {}, outside the asset folder {} (the current folder \
+             unless another is given, e.g. `--asset-root`)",
+            full.display(),
+            root.display()
+        )));
+    }
+    Ok(full)
+}
+
 impl FluidScene {
     /// Parses and validates RON text. `file` names the source in error messages; mesh
-    /// paths are resolved against its folder.
+    /// paths are resolved against its folder and must stay inside the current folder (see
+    /// [`FluidScene::from_ron_str_in`]).
     pub fn from_ron_str(
         text: &str,
         file: impl AsRef<Path>,
+        limits: &SimulationLimits,
+    ) -> Result<Self, SceneError> {
+        Self::from_ron_str_in(text, file, Path::new("."), limits)
+    }
+
+    /// Like [`FluidScene::from_ron_str`], with the asset folder `root`: every mesh path is
+    /// relative, and the file it names (symbolic links followed) lies inside `root`.
+    pub fn from_ron_str_in(
+        text: &str,
+        file: impl AsRef<Path>,
+        root: &Path,
         limits: &SimulationLimits,
     ) -> Result<Self, SceneError> {
         let path = file.as_ref();
@@ -474,11 +515,23 @@ impl FluidScene {
         let mut scene = Self::parse(text, &file)?;
         let dir = path.parent().unwrap_or(Path::new(""));
         for (field, mesh) in scene.mesh_paths() {
-            let m = TriMesh::load(dir.join(&mesh)).map_err(|source| SceneError::Mesh {
+            let mesh_error = |source| SceneError::Mesh {
                 file: file.clone(),
                 field: field.clone(),
                 source,
+            };
+            let full = resolve_mesh_path(root, dir, &mesh).map_err(|reason| match reason {
+                MeshPathError::Missing(source) => mesh_error(crate::io::mesh::MeshError::Io {
+                    file: dir.join(&mesh).display().to_string(),
+                    source,
+                }),
+                MeshPathError::Outside(reason) => SceneError::Invalid {
+                    file: file.clone(),
+                    field: field.clone(),
+                    reason,
+                },
             })?;
+            let m = TriMesh::load_limited(&full, limits.max_mesh_bytes).map_err(mesh_error)?;
             scene.meshes.0.insert(mesh, std::sync::Arc::new(m));
         }
         scene.check(&file, limits)?;
@@ -558,12 +611,22 @@ impl FluidScene {
     /// Reads, parses and validates a scene file from any path; meshes are read relative to
     /// the scene file's folder.
     pub fn load(path: impl AsRef<Path>, limits: &SimulationLimits) -> Result<Self, SceneError> {
+        Self::load_in(path, Path::new("."), limits)
+    }
+
+    /// Like [`FluidScene::load`], with the asset folder `root` the scene's meshes must lie
+    /// in (see [`FluidScene::from_ron_str_in`]).
+    pub fn load_in(
+        path: impl AsRef<Path>,
+        root: &Path,
+        limits: &SimulationLimits,
+    ) -> Result<Self, SceneError> {
         let path = path.as_ref();
         let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
             file: path.display().to_string(),
             source,
         })?;
-        Self::from_ron_str(&text, path, limits)
+        Self::from_ron_str_in(&text, path, root, limits)
     }
 
     /// Serialises the scene as pretty RON.

@@ -13,6 +13,9 @@ pub struct SimulationLimits {
     pub max_particles: u64,
     /// Most cells of the neighbour grid (default 50,000,000, about 200 MB of cell table).
     pub max_grid_cells: u64,
+    /// Largest mesh file a scene may name (bytes, default 512 MiB); a larger one is
+    /// refused before it is read.
+    pub max_mesh_bytes: u64,
 }
 
 impl Default for SimulationLimits {
@@ -20,6 +23,7 @@ impl Default for SimulationLimits {
         Self {
             max_particles: 4_000_000,
             max_grid_cells: 50_000_000,
+            max_mesh_bytes: 512 << 20,
         }
     }
 }
