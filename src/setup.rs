@@ -167,7 +167,10 @@ impl SimulationResources {
         // Fluid lattice, centred in each block, minus sites inside obstacles.
         let mut position = Vec::with_capacity(counts.fluid as usize);
         let mut velocity = Vec::with_capacity(counts.fluid as usize);
-        for b in &scene.fluid.blocks {
+        // Blocks fill their union: sites inside an earlier block are skipped, so
+        // overlapping blocks never put two particles on one spot.
+        for (bi, b) in scene.fluid.blocks.iter().enumerate() {
+            let earlier = &scene.fluid.blocks[..bi];
             let e = b.max - b.min;
             let n = [
                 lattice_count(e.x, d),
@@ -180,7 +183,10 @@ impl SimulationResources {
                 for j in 0..n[1] {
                     for i in 0..n[0] {
                         let p = start + Vec3::new(i as f32, j as f32, k as f32) * d;
-                        if solids.iter().all(|s| s.signed_distance(p) > 0.5 * d) {
+                        let covered = earlier
+                            .iter()
+                            .any(|o| p.cmpge(o.min).all() && p.cmplt(o.max).all());
+                        if !covered && solids.iter().all(|s| s.signed_distance(p) > 0.5 * d) {
                             position.push(p);
                             velocity.push(b.velocity);
                         }
@@ -210,6 +216,15 @@ impl SimulationResources {
                 })?;
             let sites = crate::morph::voxelize::voxelize(&shape, d, limits.max_grid_cells)
                 .map_err(|e| FieldError::new(field.clone(), e.to_string()))?;
+            if sites.is_empty() {
+                return Err(FieldError::new(
+                    field,
+                    format!(
+                        "holds no fluid particle at spacing {d} m (a flat or open mesh, or a \
+                         shape smaller than the spacing)"
+                    ),
+                ));
+            }
             let lo = cmin + Vec3::splat(0.5 * d);
             let hi = cmax - Vec3::splat(0.5 * d);
             for p in sites {

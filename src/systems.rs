@@ -123,6 +123,7 @@ pub fn choose_time_step(
     fluid: Res<FluidParticles>,
     mut clock: ResMut<SimulationClock>,
     mut stats: ResMut<StepStats>,
+    morph: Option<Res<crate::control::state::MorphState>>,
 ) {
     let t = &params.scene.time;
     let s = CflSettings {
@@ -133,7 +134,15 @@ pub fn choose_time_step(
         support: params.support_radius,
         sound_speed: params.sound_speed,
     };
-    let step = cfl_time_step(&s, &fluid.velocity, &fluid.acceleration, clock.dt);
+    let mut step = cfl_time_step(&s, &fluid.velocity, &fluid.acceleration, clock.dt);
+    if let Some(m) = morph {
+        // The control terms' own stability limit (stiff velocity terms, springs).
+        let limit = m.params.time_step_limit();
+        if step.dt > limit {
+            step.violated |= limit < t.dt_min;
+            step.dt = limit.max(t.dt_min);
+        }
+    }
     let mut dt = step.dt;
     if step.violated {
         if stats.cfl_violations == 0 {

@@ -160,6 +160,34 @@ pub struct ControlParams {
     pub finish_progress: f32,
 }
 
+impl ControlParams {
+    /// The longest step the explicit integration of the control terms stays stable at (s).
+    ///
+    /// The velocity terms relax a fluid velocity at the rate
+    /// `k = |zeta w_v| S + |eta|` (1/s), with `S = 1.5 (pi / 8) (H / s)^3` a bound on the
+    /// sum of the normalised kernel `W~` over control particles at spacing `s` within `H`
+    /// (`W~(0) = 1`, `integral W~ = pi H^3 / 8` for the cubic spline); explicit Euler needs
+    /// `k dt < 2` and both control sets may act at once, so `dt <= 1 / (2 k)`. The spring
+    /// is a stiffness of at most `psi delta / 2` per set (`d/dd psi (2 f(d) - 1)`), an
+    /// angular frequency `sqrt(psi delta)` for both sets, held at `dt <= 1 / omega`. The
+    /// attraction is a bounded acceleration, which the CFL condition's acceleration term
+    /// already limits. With the presets' constants this is far above `dt_max`.
+    pub fn time_step_limit(&self) -> f32 {
+        let s = self.spacing.min(self.source_spacing);
+        let sum_w = 1.5 * std::f32::consts::PI / 8.0 * (self.radius / s).powi(3);
+        let k = (self.coarse_scale * self.velocity_correction.unwrap_or(0.0)).abs() * sum_w
+            + self.velocity_constraint.unwrap_or(0.0).abs();
+        let mut dt = if k > 0.0 { 0.5 / k } else { f32::INFINITY };
+        if let Some(sp) = self.spring {
+            let omega2 = (sp.strength * sp.delta).abs();
+            if omega2 > 0.0 {
+                dt = dt.min(1.0 / omega2.sqrt());
+            }
+        }
+        dt
+    }
+}
+
 fn term<T: Copy>(t: Option<Term<T>>, default: Option<T>) -> Option<T> {
     match t {
         None => default,
