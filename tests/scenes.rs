@@ -59,15 +59,9 @@ fn scene_loads_through_the_asset_server_and_builds_the_simulation() {
     assert!(app.world().resource::<SimulationClock>().steps >= 1);
 }
 
-#[test]
-fn malformed_scene_fails_to_load_without_panicking() {
-    let dir = std::env::temp_dir().join(format!("bfm_scene_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    std::fs::write(
-        dir.join("broken.fluid.ron"),
-        "(fluid: (spacing: -1.0, blocks: []), container: (min: (0,0,0), max: (1,1,1)))",
-    )
-    .unwrap();
+/// Loads `file` from the asset folder `dir` through the AssetServer and polls until the
+/// load fails (panics if it does not within 1 s); the app and the error text.
+fn load_failure(dir: &std::path::Path, file: &str) -> (App, String) {
     let mut app = App::new();
     app.add_plugins((
         MinimalPlugins,
@@ -77,20 +71,28 @@ fn malformed_scene_fails_to_load_without_panicking() {
         },
         FluidMorphPlugin::new(),
     ));
-    let handle: Handle<FluidScene> = app
-        .world()
-        .resource::<AssetServer>()
-        .load("broken.fluid.ron");
-    let mut failed = None;
+    let handle: Handle<FluidScene> = app.world().resource::<AssetServer>().load(file.to_string());
     for _ in 0..500 {
         app.update();
         if let LoadState::Failed(e) = app.world().resource::<AssetServer>().load_state(&handle) {
-            failed = Some(e.to_string());
-            break;
+            let msg = e.to_string();
+            return (app, msg);
         }
         std::thread::sleep(std::time::Duration::from_millis(2));
     }
-    let msg = failed.expect("the load should fail");
+    panic!("{file}: the load should fail");
+}
+
+#[test]
+fn malformed_scene_fails_to_load_without_panicking() {
+    let dir = std::env::temp_dir().join(format!("bfm_scene_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("broken.fluid.ron"),
+        "(fluid: (spacing: -1.0, blocks: []), container: (min: (0,0,0), max: (1,1,1)))",
+    )
+    .unwrap();
+    let (app, msg) = load_failure(&dir, "broken.fluid.ron");
     assert!(msg.contains("fluid.spacing"), "{msg}");
     assert!(!app.world().contains_resource::<FluidParams>());
 }
@@ -337,29 +339,7 @@ fn mesh_paths_cannot_leave_the_asset_folder() {
     // Through the asset server too: the loader refuses `..` out of its folder.
     let scene_text = mesh_scene("../../outside.obj");
     std::fs::write(root.join("scenes/escape.fluid.ron"), scene_text).unwrap();
-    let mut app = App::new();
-    app.add_plugins((
-        MinimalPlugins,
-        bevy::asset::AssetPlugin {
-            file_path: root.join("scenes").display().to_string(),
-            ..default()
-        },
-        FluidMorphPlugin::new(),
-    ));
-    let handle: Handle<FluidScene> = app
-        .world()
-        .resource::<AssetServer>()
-        .load("escape.fluid.ron");
-    let mut failed = None;
-    for _ in 0..500 {
-        app.update();
-        if let LoadState::Failed(e) = app.world().resource::<AssetServer>().load_state(&handle) {
-            failed = Some(e.to_string());
-            break;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(2));
-    }
-    let msg = failed.expect("the load should fail");
+    let (_, msg) = load_failure(&root.join("scenes"), "escape.fluid.ron");
     assert!(msg.contains("outside the asset folder"), "{msg}");
 }
 
