@@ -39,7 +39,7 @@ pub enum CorrespondenceSpec {
     },
     /// Capacity-constrained nearest assignment in the centroid-aligned frame: each source
     /// takes `floor(r)` or `ceil(r)` of the targets nearest to it (each target once), or, for
-    /// `r < 1`, each target is shared by at most `ceil(1 / r)` sources.
+    /// `r < 1`, each target is shared by `floor(1 / r)` or `ceil(1 / r)` sources.
     Transport,
 }
 
@@ -189,7 +189,19 @@ fn transport(rel_s: &[Vec3], rel_t: &[Vec3], cell: f32) -> Vec<Vec<u32>> {
     let (ns, nt) = (rel_s.len(), rel_t.len());
     // Capacity of each source (targets it takes) and of each target (sources sharing it).
     let src_cap: Vec<usize> = (0..ns).map(|i| cluster(i, ns, nt).len()).collect();
-    let tgt_cap = if nt >= ns { 1 } else { ns.div_ceil(nt) };
+    // With more sources than targets, the `ns` shares are spread as evenly as eq. 4 spreads
+    // them (`floor` or `ceil` of `ns / nt` per target, summing to `ns`), so every target is
+    // claimed: a flat `ceil` cap left up to a third of the targets unclaimed (found by the
+    // property test in tests/properties.rs).
+    let tgt_cap: Vec<usize> = (0..nt)
+        .map(|j| {
+            if nt >= ns {
+                1
+            } else {
+                cluster(j, nt, ns).len()
+            }
+        })
+        .collect();
     let mut groups: Vec<Vec<u32>> = vec![Vec::new(); ns];
     let mut tgt_used = vec![0usize; nt];
     let (lo, hi) = rel_s
@@ -206,7 +218,7 @@ fn transport(rel_s: &[Vec3], rel_t: &[Vec3], cell: f32) -> Vec<Vec<u32>> {
         let mut pairs: Vec<(f32, u32, u32)> = Vec::new();
         for &i in &open {
             grid.for_each_within(rel_t, rel_s[i], radius, |j, _, r2| {
-                if tgt_used[j as usize] < tgt_cap {
+                if tgt_used[j as usize] < tgt_cap[j as usize] {
                     pairs.push((r2, i as u32, j));
                 }
             });
@@ -214,7 +226,7 @@ fn transport(rel_s: &[Vec3], rel_t: &[Vec3], cell: f32) -> Vec<Vec<u32>> {
         pairs.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
         for (_, i, j) in pairs {
             let (i, j) = (i as usize, j as usize);
-            if groups[i].len() < src_cap[i] && tgt_used[j] < tgt_cap {
+            if groups[i].len() < src_cap[i] && tgt_used[j] < tgt_cap[j] {
                 groups[i].push(j as u32);
                 tgt_used[j] += 1;
             }
@@ -225,7 +237,7 @@ fn transport(rel_s: &[Vec3], rel_t: &[Vec3], cell: f32) -> Vec<Vec<u32>> {
             for &i in &open {
                 while groups[i].len() < src_cap[i] {
                     let j = nearest(rel_s[i], rel_t, |j| {
-                        tgt_used[j] < tgt_cap && !groups[i].contains(&(j as u32))
+                        tgt_used[j] < tgt_cap[j] && !groups[i].contains(&(j as u32))
                     });
                     match j {
                         Some(j) => {
