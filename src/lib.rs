@@ -52,7 +52,7 @@ pub mod prelude {
     };
     pub use crate::plugin::{
         ActiveFluidScene, FluidMorphPlugin, FluidSceneApplied, FluidSceneFailed,
-        FluidSimulationHalted,
+        FluidSimulationHalted, FluidStepWarning,
     };
     pub use crate::scene::{FluidScene, Quality, SceneError, SimulationLimits};
     pub use crate::schedule::{FluidStep, FluidSystems};

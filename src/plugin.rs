@@ -97,6 +97,19 @@ pub struct FluidSimulationHalted {
     pub reason: String,
 }
 
+/// Sent once per simulation when a step is taken over its stability limit (the CFL
+/// condition or the control terms' own limit wanted less than `time.dt_min`, e.g. a fixed
+/// step that is too long). The run goes on; `StepStats::cfl_violations` counts the steps.
+#[derive(Message, Debug, Clone, PartialEq)]
+pub struct FluidStepWarning {
+    /// Steps completed before the first violating step.
+    pub step: u64,
+    /// Simulated time then (s).
+    pub time: f64,
+    /// What happened and what to change.
+    pub reason: String,
+}
+
 impl FluidMorphPlugin {
     /// Runs in [`FixedUpdate`], one step per tick, default [`SimulationLimits`].
     pub fn new() -> Self {
@@ -135,6 +148,7 @@ impl Plugin for FluidMorphPlugin {
             .add_message::<FluidSceneApplied>()
             .add_message::<FluidSceneFailed>()
             .add_message::<FluidSimulationHalted>()
+            .add_message::<FluidStepWarning>()
             .add_message::<crate::control::systems::MorphStarted>()
             .add_message::<crate::control::systems::MorphFinished>()
             .add_message::<crate::control::systems::MorphTo>()

@@ -124,6 +124,7 @@ pub fn choose_time_step(
     mut clock: ResMut<SimulationClock>,
     mut stats: ResMut<StepStats>,
     morph: Option<Res<crate::control::state::MorphState>>,
+    mut warn: MessageWriter<crate::plugin::FluidStepWarning>,
 ) {
     let t = &params.scene.time;
     let s = CflSettings {
@@ -146,13 +147,19 @@ pub fn choose_time_step(
     let mut dt = step.dt;
     if step.violated {
         if stats.cfl_violations == 0 {
-            tracing::warn!(
-                "fluid step {}: the CFL condition wants a step below dt_min = {} s; steps are \
-                 taken at dt_min and counted in StepStats::cfl_violations (lower time.dt_min \
-                 or raise time.cfl's margin if the run becomes unstable)",
-                clock.steps,
-                t.dt_min
+            let reason = format!(
+                "fluid step {} at t = {:.6} s: the stability limit wants a step below \
+                 time.dt_min = {} s; steps are taken at dt_min and counted in \
+                 StepStats::cfl_violations (lower dt_min, or for a fixed step lower dt_max, \
+                 if the run becomes unstable)",
+                clock.steps, clock.time, t.dt_min
             );
+            tracing::warn!("{reason}");
+            warn.write(crate::plugin::FluidStepWarning {
+                step: clock.steps,
+                time: clock.time,
+                reason,
+            });
         }
         stats.cfl_violations += 1;
     }

@@ -143,9 +143,27 @@ fn adaptive_step_stays_stable_and_fixed_steps_over_the_limit_are_reported() {
             // Checked up to the halt, if any: never a NaN, never outside.
             let halted = r.run(0.3, 100_000);
             let violations = r.stats().cfl_violations;
+            let warnings: Vec<FluidStepWarning> = r
+                .app
+                .world()
+                .resource::<Messages<FluidStepWarning>>()
+                .iter_current_update_messages()
+                .cloned()
+                .collect();
             if factor > 1.5 {
-                // Over the limit: reported in the statistics (and logged) however it ends.
+                // Over the limit: reported in the statistics, once as a message to the
+                // host (and logged), however it ends.
                 assert!(violations > 0, "{solver} at {factor}x: not reported");
+                assert_eq!(warnings.len(), 1, "{solver} at {factor}x");
+                assert!(
+                    warnings[0].reason.contains("dt_min"),
+                    "{}",
+                    warnings[0].reason
+                );
+            } else {
+                // At the limit a run may touch it (the trajectory differs from the adaptive
+                // one): still one message at most.
+                assert!(warnings.len() <= 1, "{solver} at {factor}x: {warnings:?}");
             }
             if factor <= 1.0 {
                 assert!(halted.is_none(), "{solver} at the limit halted: {halted:?}");
