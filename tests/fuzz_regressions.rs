@@ -1,6 +1,7 @@
 //! The fuzz target's check (`fuzz/check.rs`) on hostile scenes written by hand and on
-//! every input the fuzzer found crashing (`tests/data/fuzz/`, one file per case), so a
-//! fixed crash stays fixed without nightly or cargo-fuzz.
+//! inputs from the fuzzer (`tests/data/fuzz/`: `gen_*` are corpus entries of a 300 s run,
+//! 15,205 inputs, no crash; a crash it finds goes there as `crash_*`), so they keep
+//! passing without nightly or cargo-fuzz.
 
 #[path = "../fuzz/check.rs"]
 mod check;
@@ -70,16 +71,15 @@ fn bundled_scenes_pass_the_fuzz_check_and_their_mutations_too() {
 }
 
 #[test]
-fn inputs_the_fuzzer_found_stay_fixed() {
-    let dir = std::path::Path::new("tests/data/fuzz");
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return; // no crash found yet
-    };
-    for e in entries.flatten() {
+fn inputs_from_the_fuzzer_still_pass() {
+    let mut n = 0;
+    for e in std::fs::read_dir("tests/data/fuzz").unwrap().flatten() {
         let bytes = std::fs::read(e.path()).unwrap();
         if let Ok(text) = std::str::from_utf8(&bytes) {
             eprintln!("{}", e.path().display());
             check::check(text);
+            n += 1;
         }
     }
+    assert!(n >= 10, "only {n} fuzzer inputs in tests/data/fuzz");
 }
