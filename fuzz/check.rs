@@ -10,6 +10,7 @@ pub fn check(text: &str) {
         max_particles: 20_000,
         max_grid_cells: 200_000,
         max_mesh_bytes: 1 << 20,
+        max_memory_bytes: 256 << 20,
     };
     // An empty asset folder: any mesh path is missing or outside it.
     let root = std::env::temp_dir().join("bfm_fuzz_empty_root");

@@ -406,6 +406,10 @@ fn mover_and_sigmoid_extremes_stay_stable() {
             "mover: Geometric(time_constant: 0.5, match_distance: 0.0000001),",
         ),
         (
+            "eps = 0",
+            "mover: Geometric(time_constant: 0.5, match_distance: 0.0),",
+        ),
+        (
             "mu tiny",
             "attraction: On((weight: 40.0, scaling: FillDensity(mu: 0.000001))),",
         ),

@@ -367,3 +367,67 @@ fn mesh_files_over_the_budget_are_refused_before_reading() {
     };
     FluidScene::from_ron_str_in(&mesh_scene("../assets/bunny.obj"), &file, &root, &limits).unwrap();
 }
+
+/// Heap held by a built simulation after a few steps (the parts the estimate counts).
+fn held_bytes(app: &App) -> u64 {
+    use bevy_fluid_morph::pressure::dfsph::DfsphState;
+    use bevy_fluid_morph::setup::FluidNeighbours;
+    let w = app.world();
+    let b = w.resource::<BoundaryParticles>();
+    (w.resource::<FluidParticles>().heap_bytes()
+        + w.resource::<FluidNeighbours>().heap_bytes()
+        + w.get_resource::<DfsphState>().map_or(0, |d| d.heap_bytes())
+        + b.position.capacity() * 16
+        + b.grid.heap_bytes()) as u64
+}
+
+#[test]
+fn the_memory_estimate_bounds_what_is_held_and_the_budget_refuses_before_allocation() {
+    use bevy_fluid_morph::scene::{PairCache, SolverSpec};
+    let dam = FluidScene::load("scenes/dam_break.fluid.ron", &SimulationLimits::default()).unwrap();
+    for label in [
+        "DFSPH, Vector cache",
+        "DFSPH, Radial cache",
+        "DFSPH, no cache",
+        "WCSPH",
+    ] {
+        let mut s = dam.clone();
+        match label {
+            "DFSPH, Radial cache" => s.performance.pair_cache = PairCache::Radial,
+            "DFSPH, no cache" => s.performance.pair_cache = PairCache::Off,
+            "WCSPH" => {
+                s.solver = SolverSpec::Wcsph {
+                    stiffness_exponent: 7.0,
+                    speed_of_sound: None,
+                }
+            }
+            _ => {}
+        }
+        let estimate = s
+            .validate(&SimulationLimits::default())
+            .unwrap()
+            .estimated_bytes;
+        let mut app = app_with(&s);
+        for _ in 0..5 {
+            app.world_mut().run_schedule(FluidStep);
+        }
+        let held = held_bytes(&app);
+        assert!(
+            held <= estimate && estimate <= held * 5 / 2,
+            "{label}: estimate {estimate} B against {held} B held"
+        );
+        // A budget just under the estimate refuses the scene, with the numbers.
+        let limits = SimulationLimits {
+            max_memory_bytes: estimate - 1,
+            ..Default::default()
+        };
+        let e = s.check("dam.fluid.ron", &limits).unwrap_err();
+        let msg = e.to_string();
+        assert_eq!(e.field(), Some("fluid.spacing"));
+        assert!(msg.contains(&format!("about {estimate} bytes")), "{msg}");
+        assert!(
+            msg.contains(&format!("budget of {} bytes", estimate - 1)),
+            "{msg}"
+        );
+    }
+}

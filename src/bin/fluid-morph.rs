@@ -194,12 +194,14 @@ fn check(args: &RunArgs) -> Result<(), String> {
     let sim = SimulationResources::from_scene(&scene, &limits)
         .map_err(|e| format!("{}: field `{}`: {}", path.display(), e.field, e.reason))?;
     println!(
-        "{}: ok: {} fluid particles, {} boundary particles ({} of them on obstacles), {} grid cells",
+        "{}: ok: {} fluid particles, {} boundary particles ({} of them on obstacles), {} grid cells, about {:.1} MiB of heap (estimate; budget {:.0} MiB)",
         path.display(),
         sim.fluid.len(),
         sim.boundary.position.len(),
         sim.counts.obstacle_boundary,
-        sim.counts.grid_cells
+        sim.counts.grid_cells,
+        sim.counts.estimated_bytes as f64 / (1 << 20) as f64,
+        limits.max_memory_bytes as f64 / (1 << 20) as f64
     );
     if let Some((state, source, target)) = &sim.control {
         let (mean, max) = state.matching.travel(&source.0.position);

@@ -303,7 +303,14 @@ impl ControlSpec {
         }) = self.mover
         {
             pos("mover.time_constant", time_constant)?;
-            pos("mover.match_distance", match_distance)?;
+            // Zero is allowed: the paper's `eps = 0`, the particles never stop (they close
+            // the remaining distance geometrically).
+            if !(match_distance.is_finite() && match_distance >= 0.0) {
+                return Err((
+                    "mover.match_distance".to_string(),
+                    format!("must be a finite number >= 0, got {match_distance}"),
+                ));
+            }
         }
         if let Some(MoverSpec::ConstantSpeed { duration }) = self.mover {
             pos("mover.duration", duration)?;

@@ -25,7 +25,8 @@ pub enum MoverSpec {
         /// `3 tau` 95 %. Default 0.5 s.
         #[serde(default = "default_tau")]
         time_constant: f32,
-        /// Stop moving within this distance of the target (m). Default 1 mm.
+        /// Stop moving within this distance of the target (m, 0 allowed: never stop).
+        /// Default 1 mm.
         #[serde(default = "default_match")]
         match_distance: f32,
     },

@@ -16,6 +16,9 @@ pub struct SimulationLimits {
     /// Largest mesh file a scene may name (bytes, default 512 MiB); a larger one is
     /// refused before it is read.
     pub max_mesh_bytes: u64,
+    /// Most heap a simulation may hold, as estimated from the scene before anything is
+    /// allocated ([`SceneCounts::estimated_bytes`]; default 8 GiB).
+    pub max_memory_bytes: u64,
 }
 
 impl Default for SimulationLimits {
@@ -24,6 +27,7 @@ impl Default for SimulationLimits {
             max_particles: 4_000_000,
             max_grid_cells: 50_000_000,
             max_mesh_bytes: 512 << 20,
+            max_memory_bytes: 8 << 30,
         }
     }
 }
@@ -40,6 +44,46 @@ pub struct SceneCounts {
     pub obstacle_boundary: u64,
     /// Cells of the fluid neighbour grid.
     pub grid_cells: u64,
+    /// Upper bound on the control particles of all control shapes (0 without control).
+    pub control: u64,
+    /// Heap the simulation will hold, estimated from the counts above (bytes): see
+    /// [`estimate_bytes`].
+    pub estimated_bytes: u64,
+}
+
+/// Heap bytes a simulation holds, estimated before anything is allocated, per fluid
+/// particle from its neighbour count in a full support ball (`P = 4/3 pi (h / d)^3`, 33.5
+/// at `h = 2 d`): 48 for the particle arrays, 12 for the grid, `5 P + 4` for the fluid
+/// lists (with the buffers' growth), 16 for the boundary lists, and for DFSPH 32 plus the
+/// pair cache (`Vector` 13.5 P, `Radial` 4.5 P); 24 per fluid particle and 64 per control
+/// particle for control; 20 per boundary particle; 8 per grid cell. The memory bench
+/// (`cargo bench --bench dam_break -- memory`) measures the same parts; the test in
+/// `tests/scenes.rs` holds the estimate between 1x and 2.5x of what is held.
+pub fn estimate_bytes(
+    scene: &FluidScene,
+    fluid: u64,
+    boundary: u64,
+    control: u64,
+    grid_cells: u64,
+) -> u64 {
+    let p = 4.0 / 3.0 * std::f64::consts::PI * (scene.fluid.support_factor as f64).powi(3);
+    let mut per = 48.0 + 12.0 + 5.0 * p + 4.0 + 16.0;
+    if let SolverSpec::Dfsph { .. } = scene.solver {
+        per += 32.0
+            + match scene.performance.pair_cache {
+                crate::scene::PairCache::Vector => 13.5 * p,
+                crate::scene::PairCache::Radial => 4.5 * p,
+                crate::scene::PairCache::Off => 0.0,
+            };
+    }
+    if control > 0 {
+        per += 24.0;
+    }
+    let total = fluid as f64 * per
+        + control as f64 * 64.0
+        + boundary as f64 * 20.0
+        + grid_cells as f64 * 8.0;
+    total.min(u64::MAX as f64 / 2.0) as u64
 }
 
 /// Lattice sites per axis for an extent at spacing `d`: `floor(extent / d)`, tolerant to
@@ -243,6 +287,7 @@ impl FluidScene {
                 ),
             ));
         }
+        let mut control = 0u64;
         if let Some(c) = &self.control {
             c.check()
                 .map_err(|(sub, why)| FieldError::new(format!("control.{sub}"), why))?;
@@ -252,7 +297,6 @@ impl FluidScene {
                     .enumerate()
                     .map(|(i, t)| (format!("control.targets[{i}]"), t)),
             );
-            let mut control = 0u64;
             for (field, shape) in named {
                 let (lo, hi) = shape_bounds(&field, shape, &self.meshes, (cmin, cmax))?;
                 let e = (hi - lo) / c.spacing.min(c.source_spacing.unwrap_or(c.spacing));
@@ -414,11 +458,26 @@ impl FluidScene {
         }
         positive("time.duration", t.duration)?;
         positive("time.frame_rate", t.frame_rate)?;
+        let estimated_bytes = estimate_bytes(self, fluid, boundary, control, grid_cells);
+        if estimated_bytes > limits.max_memory_bytes {
+            return Err(FieldError::new(
+                "fluid.spacing",
+                format!(
+                    "the simulation would hold about {estimated_bytes} bytes ({fluid} fluid, \
+                     {boundary} boundary and {control} control particles, {grid_cells} grid \
+                     cells), over the memory budget of {} bytes (raise the spacing or \
+                     SimulationLimits::max_memory_bytes)",
+                    limits.max_memory_bytes
+                ),
+            ));
+        }
         Ok(SceneCounts {
             fluid,
             container_boundary,
             obstacle_boundary,
             grid_cells,
+            control,
+            estimated_bytes,
         })
     }
 }
