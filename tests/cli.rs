@@ -1,4 +1,5 @@
-//! `fluid-morph run --quality`: the study's settings reach a run from the command line.
+//! The CLI: `fluid-morph run --quality` (the study's settings reach a run) and `--asset-root`
+//! (mesh paths stay inside it).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -86,4 +87,36 @@ fn quality_option_sets_tolerance_and_time_step() {
         "nothing written for a bad option"
     );
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `--asset-root`: a scene's meshes must lie inside it; a mesh outside is refused naming
+/// the field, with a non-zero exit, before anything runs.
+#[test]
+fn asset_root_bounds_the_mesh_paths() {
+    let check = |root: &str| {
+        Command::new(env!("CARGO_BIN_EXE_fluid-morph"))
+            .args([
+                "check",
+                "scenes/water_bunny.fluid.ron",
+                "--asset-root",
+                root,
+            ])
+            .output()
+            .unwrap()
+    };
+    let ok = check(".");
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    assert!(String::from_utf8_lossy(&ok.stdout).contains("fluid particles"));
+    // `../assets/meshes/bunny.obj` from scenes/ leaves scenes/.
+    let bad = check("scenes");
+    assert_eq!(bad.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("fluid.shapes[0].shape.kind.path"), "{err}");
+    assert!(err.contains("outside the asset folder"), "{err}");
+    let missing = check("no/such/folder");
+    assert_eq!(missing.status.code(), Some(2));
 }
