@@ -135,15 +135,7 @@ fn asset_dir(name: &str) -> PathBuf {
 }
 
 fn app_in(dir: &std::path::Path) -> App {
-    let mut app = App::new();
-    app.add_plugins((
-        MinimalPlugins,
-        bevy::asset::AssetPlugin {
-            file_path: dir.display().to_string(),
-            ..default()
-        },
-        FluidMorphPlugin::new(),
-    ));
+    let mut app = asset_app(dir, FluidMorphPlugin::new());
     app.insert_resource(bevy::time::TimeUpdateStrategy::FixedTimesteps(1));
     app.world_mut()
         .resource_mut::<Time<Virtual>>()

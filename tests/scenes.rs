@@ -62,15 +62,7 @@ fn scene_loads_through_the_asset_server_and_builds_the_simulation() {
 /// Loads `file` from the asset folder `dir` through the AssetServer and polls until the
 /// load fails (panics if it does not within 1 s); the app and the error text.
 fn load_failure(dir: &std::path::Path, file: &str) -> (App, String) {
-    let mut app = App::new();
-    app.add_plugins((
-        MinimalPlugins,
-        bevy::asset::AssetPlugin {
-            file_path: dir.display().to_string(),
-            ..default()
-        },
-        FluidMorphPlugin::new(),
-    ));
+    let mut app = asset_app(dir, FluidMorphPlugin::new());
     let handle: Handle<FluidScene> = app.world().resource::<AssetServer>().load(file.to_string());
     for _ in 0..500 {
         app.update();

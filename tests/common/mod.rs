@@ -7,18 +7,27 @@ use bevy::time::TimeUpdateStrategy;
 use bevy_fluid_morph::prelude::*;
 use std::time::Duration;
 
-/// MinimalPlugins + AssetPlugin (rooted at the crate) + FluidMorphPlugin, stepping
-/// `substeps` fluid steps per fixed tick, one fixed tick per update.
-pub fn create_app(substeps: u32) -> App {
+/// MinimalPlugins + AssetPlugin rooted at `dir` + `plugin`, nothing else.
+pub fn asset_app(dir: &std::path::Path, plugin: FluidMorphPlugin) -> App {
     let mut app = App::new();
     app.add_plugins((
         MinimalPlugins,
         bevy::asset::AssetPlugin {
-            file_path: env!("CARGO_MANIFEST_DIR").to_string(),
+            file_path: dir.display().to_string(),
             ..default()
         },
-        FluidMorphPlugin::new().with_substeps(substeps),
+        plugin,
     ));
+    app
+}
+
+/// MinimalPlugins + AssetPlugin (rooted at the crate) + FluidMorphPlugin, stepping
+/// `substeps` fluid steps per fixed tick, one fixed tick per update.
+pub fn create_app(substeps: u32) -> App {
+    let mut app = asset_app(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")),
+        FluidMorphPlugin::new().with_substeps(substeps),
+    );
     app.insert_resource(TimeUpdateStrategy::FixedTimesteps(1));
     app.world_mut()
         .resource_mut::<Time<Virtual>>()
