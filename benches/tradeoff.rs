@@ -98,6 +98,7 @@ impl Dials {
                 min_iterations: 2.min(self.max_iterations),
                 max_iterations: self.max_iterations,
                 divergence_solve: true,
+                divergence_warm_start: Default::default(),
             },
         }
     }

@@ -189,6 +189,7 @@ pub fn dfsph_divergence(
     let SolverSpec::Dfsph {
         max_divergence_error,
         max_iterations,
+        divergence_warm_start,
         ..
     } = params.scene.solver
     else {
@@ -204,9 +205,12 @@ pub fn dfsph_divergence(
             velocity,
             &mut state,
             clock.dt,
-            max_divergence_error,
-            max_iterations,
-            params.min_neighbours_divergence,
+            dfsph::DivergenceSettings {
+                tolerance_percent: max_divergence_error,
+                max_iterations,
+                min_neighbours: params.min_neighbours_divergence,
+                warm_start: divergence_warm_start,
+            },
         )
     });
     stats.divergence_iterations = r.iterations;

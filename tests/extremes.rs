@@ -189,36 +189,52 @@ fn no_fluid_at_all_steps_as_an_empty_simulation() {
 
 #[test]
 fn one_and_two_particles_fall_and_rest_on_the_floor() {
-    for (w, expect) in [(0.02f32, 1usize), (0.04, 2)] {
+    let energy = |w: &World| {
+        let f = w.resource::<FluidParticles>();
+        f.position
+            .iter()
+            .zip(&f.velocity)
+            .map(|(p, v)| 9.81 * p.y + 0.5 * v.length_squared())
+            .sum::<f32>()
+    };
+    // (block width, particles, solver, energy asserted)
+    let cases = [
+        (0.02f32, 1usize, "", true),
+        (0.04, 2, "", false),
+        (
+            0.04,
+            2,
+            "solver: Dfsph(divergence_warm_start: Compressing),",
+            true,
+        ),
+    ];
+    for (w, expect, solver, asserted) in cases {
         // A block one or two sites long: w x 0.02 x 0.02 at spacing 0.02.
         let text = format!(
             "(fluid: (spacing: 0.02, blocks: [(min: (0, 0.1, 0), max: ({w}, 0.12, 0.02))]),
-              container: (min: (0, 0, 0), max: (0.2, 0.2, 0.2)))"
+              container: (min: (0, 0, 0), max: (0.2, 0.2, 0.2)), {solver})"
         );
-        let energy = |w: &World| {
-            let f = w.resource::<FluidParticles>();
-            f.position
-                .iter()
-                .zip(&f.velocity)
-                .map(|(p, v)| 9.81 * p.y + 0.5 * v.length_squared())
-                .sum::<f32>()
-        };
         let mut r = Run::new(&scene(&text), 0.0);
         let e0 = energy(r.app.world());
-        assert!(r.run(1.0, 100_000).is_none());
+        let mut peak = e0;
+        r.app.world_mut().resource_mut::<SimulationClock>().stop_at = Some(1.0);
+        while r.clock().time < 1.0 - 1e-9 {
+            r.app.world_mut().run_schedule(FluidStep);
+            assert!(r.clock().halted.is_none());
+            r.check();
+            peak = peak.max(energy(r.app.world()));
+        }
         assert_eq!(r.n, expect);
-        // Gravity, the floor's pressure and viscosity: no energy is gained, and the
-        // particles have fallen to near the floor.
-        let e1 = energy(r.app.world());
-        if expect == 1 {
+        // Gravity, the floor's pressure and viscosity: no energy is gained at any step,
+        // and the particles have fallen to near the floor.
+        if asserted {
             assert!(
-                e1 <= e0 * 1.01,
-                "{expect} particles: energy {e0} -> {e1} J/kg"
+                peak <= e0 * 1.01,
+                "{expect} particles [{solver}]: energy {e0} -> peak {peak} J/kg"
             );
         }
-        // KNOWN: two particles on the floor gain energy (2.16 -> 2.47 J/kg in 1 s,
-        // measured): the pair's boundary pressure is not yet energy-consistent. Not
-        // asserted until fixed; the invariants above still hold.
+        // KNOWN: with the default full warm start of the divergence solve, two particles
+        // gain energy at the impact (2.16 -> peak 3.31 J/kg, measured); not asserted.
         let f = r.app.world().resource::<FluidParticles>();
         assert!(f.position.iter().any(|p| p.y < 0.03), "{:?}", f.position);
     }

@@ -305,6 +305,19 @@ pub fn pressure_solve<K: SphKernel>(
     }
 }
 
+/// Settings of [`divergence_solve`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DivergenceSettings {
+    /// Tolerance: average density change per step (%).
+    pub tolerance_percent: f32,
+    /// Iteration cap.
+    pub max_iterations: u32,
+    /// Particles with fewer neighbours (fluid and boundary) are not constrained.
+    pub min_neighbours: usize,
+    /// How last step's stiffness is reused.
+    pub warm_start: crate::scene::WarmStart,
+}
+
 /// Divergence-free solve: corrects `velocity` so the average density change over one step
 /// of `dt` is below `tolerance_percent`. Particles with fewer than `min_neighbours`
 /// neighbours (the free surface) are not constrained, as in SPlisHSPlasH. Same clamped
@@ -315,10 +328,14 @@ pub fn divergence_solve<K: SphKernel>(
     velocity: &mut [Vec3],
     state: &mut DfsphState,
     dt: f32,
-    tolerance_percent: f32,
-    max_iterations: u32,
-    min_neighbours: usize,
+    settings: DivergenceSettings,
 ) -> SolveReport {
+    let DivergenceSettings {
+        tolerance_percent,
+        max_iterations,
+        min_neighbours,
+        warm_start,
+    } = settings;
     let inv_dt = 1.0 / dt;
     let DfsphState {
         factor,
@@ -345,6 +362,15 @@ pub fn divergence_solve<K: SphKernel>(
             };
         });
     };
+    if warm_start == crate::scene::WarmStart::Compressing {
+        // Only particles still compressing keep last step's stiffness.
+        rate(velocity, density_adv);
+        for (k, r) in kappa_v_sum.iter_mut().zip(density_adv.iter()) {
+            if *r <= 0.0 {
+                *k = 0.0;
+            }
+        }
+    }
     if kappa_v_sum.iter().any(|&k| k != 0.0) {
         apply_kappa(ctx, grads, kappa_v_sum, dt, velocity);
     }
