@@ -251,16 +251,15 @@ pub fn run_fluid_steps(world: &mut World) {
         }
         None
     });
-    if let Ok(Some(panic)) = caught {
-        let (step, time) = world
-            .get_resource::<SimulationClock>()
-            .map_or((0, 0.0), |c| (c.steps, c.time));
-        let reason = format!("fluid step {step} at t = {time:.6} s panicked: {panic}");
-        tracing::error!("simulation halted: {reason}");
-        if let Some(mut clock) = world.get_resource_mut::<SimulationClock>() {
-            clock.halted = Some(reason.clone());
-        }
-        world.write_message(FluidSimulationHalted { step, time, reason });
+    if let Ok(Some(panic)) = caught
+        && let Some(mut clock) = world.get_resource_mut::<SimulationClock>()
+    {
+        let reason = format!(
+            "fluid step {} at t = {:.6} s panicked: {panic}",
+            clock.steps, clock.time
+        );
+        let message = clock.halt(reason);
+        world.write_message(message);
     }
 }
 

@@ -77,6 +77,20 @@ pub struct SimulationClock {
     pub halted: Option<String>,
 }
 
+impl SimulationClock {
+    /// Stops the simulation for `reason` (see [`SimulationClock::halted`]): logs it as an
+    /// error and returns the message to send.
+    pub fn halt(&mut self, reason: String) -> crate::plugin::FluidSimulationHalted {
+        tracing::error!("simulation halted: {reason}");
+        self.halted = Some(reason.clone());
+        crate::plugin::FluidSimulationHalted {
+            step: self.steps,
+            time: self.time,
+            reason,
+        }
+    }
+}
+
 /// Statistics of the last step, and running counters.
 #[derive(Resource, Debug, Clone, Default, PartialEq)]
 pub struct StepStats {

@@ -355,13 +355,7 @@ pub fn advance_positions(
              step ({} CFL violations so far)",
             clock.steps, clock.time, stats.cfl_violations
         );
-        tracing::error!("simulation halted: {reason}");
-        halted.write(crate::plugin::FluidSimulationHalted {
-            step: clock.steps,
-            time: clock.time,
-            reason: reason.clone(),
-        });
-        clock.halted = Some(reason);
+        halted.write(clock.halt(reason));
         return;
     }
     let (min, max) = params.container;
