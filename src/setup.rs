@@ -197,9 +197,7 @@ impl SimulationResources {
                 for j in 0..n[1] {
                     for i in 0..n[0] {
                         let p = start + Vec3::new(i as f32, j as f32, k as f32) * d;
-                        let covered = earlier
-                            .iter()
-                            .any(|o| p.cmpge(o.min).all() && p.cmplt(o.max).all());
+                        let covered = earlier.iter().any(|o| o.contains(p));
                         if !covered && solids.iter().all(|s| s.signed_distance(p) > 0.5 * d) {
                             position.push(p);
                             velocity.push(b.velocity);
@@ -209,13 +207,7 @@ impl SimulationResources {
             }
         }
         // Shapes: their lattice sites, minus those of blocks, earlier shapes and obstacles.
-        let in_block = |p: Vec3| {
-            scene
-                .fluid
-                .blocks
-                .iter()
-                .any(|b| p.cmpge(b.min).all() && p.cmplt(b.max).all())
-        };
+        let in_block = |p: Vec3| scene.fluid.blocks.iter().any(|b| b.contains(p));
         let mut placed: Vec<crate::morph::shape::Shape> = Vec::new();
         for (i, fs) in scene.fluid.shapes.iter().enumerate() {
             let field = format!("fluid.shapes[{i}]");

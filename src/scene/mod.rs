@@ -172,6 +172,14 @@ pub struct FluidBlock {
     pub velocity: Vec3,
 }
 
+impl FluidBlock {
+    /// Whether `p` lies in the block, `min <= p < max` (half-open, so blocks that touch
+    /// never both claim a site).
+    pub fn contains(&self, p: Vec3) -> bool {
+        p.cmpge(self.min).all() && p.cmplt(self.max).all()
+    }
+}
+
 /// The container box.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
