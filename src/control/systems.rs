@@ -205,28 +205,37 @@ pub fn queue_morph_requests(
         |l| l.max_particles,
     );
     for r in requests.read() {
-        if let Err((field, why)) = r.shape.check() {
-            let reason = format!("MorphTo: field `shape.{field}`: {why}");
-            tracing::error!("{reason}");
-            rejected.write(MorphRejected { reason });
-            continue;
-        }
-        let shape = r.shape.prepare_with(r.mesh.as_deref());
-        let reason = match shape
-            .map(|s| crate::morph::voxelize::voxelize(&s, st.params.spacing, budget))
-        {
-            Some(Ok(points)) if !points.is_empty() => {
-                st.sequence.push(points);
-                continue;
+        let points = r
+            .shape
+            .check()
+            .map_err(|(field, why)| format!("MorphTo: field `shape.{field}`: {why}"))
+            .and_then(|()| {
+                r.shape
+                    .prepare_with(r.mesh.as_deref())
+                    .ok_or_else(|| "MorphTo: field `mesh`: a mesh shape needs its mesh".to_string())
+            })
+            .and_then(|s| {
+                crate::morph::voxelize::voxelize(&s, st.params.spacing, budget)
+                    .map_err(|e| format!("MorphTo: {e}"))
+            })
+            .and_then(|points| {
+                if points.is_empty() {
+                    Err(
+                        "MorphTo: field `shape`: the shape holds no control particle at the \
+                         control spacing"
+                            .to_string(),
+                    )
+                } else {
+                    Ok(points)
+                }
+            });
+        match points {
+            Ok(points) => st.sequence.push(points),
+            Err(reason) => {
+                tracing::error!("{reason}");
+                rejected.write(MorphRejected { reason });
             }
-            Some(Ok(_)) => "MorphTo: field `shape`: the shape holds no control particle at the \
-                            control spacing"
-                .to_string(),
-            Some(Err(e)) => format!("MorphTo: {e}"),
-            None => "MorphTo: field `mesh`: a mesh shape needs its mesh".to_string(),
-        };
-        tracing::error!("{reason}");
-        rejected.write(MorphRejected { reason });
+        }
     }
 }
 
