@@ -117,6 +117,10 @@ pub struct StepStats {
     /// Particles the position guard had to put back inside the container or outside an
     /// obstacle (cumulative; zero when the particle boundaries hold).
     pub boundary_corrections: u64,
+    /// Particles the neighbour stage moved off a coincident partner (cumulative; zero unless
+    /// positions written through the API put two particles at one point): see
+    /// [`crate::grid::separate_coincident`].
+    pub coincident_separated: u64,
 }
 
 /// The fluid neighbour grid, neighbour lists and reordering scratch.

@@ -2,7 +2,7 @@
 //! `grid`, `density`, `pressure` and `integrate`.
 
 use crate::density::{compute_density, density_error_percent};
-use crate::grid::permute;
+use crate::grid::{COINCIDENT_FRACTION, SEPARATION_FRACTION, permute, separate_coincident};
 use crate::integrate::{
     CflSettings, add_laminar, add_xsph, advance_position, advance_velocity, cfl_time_step,
 };
@@ -29,7 +29,9 @@ macro_rules! ctx {
     };
 }
 
-/// NeighbourGrid: counting sort, periodic reorder of every per-particle array, lists.
+/// NeighbourGrid: counting sort, periodic reorder of every per-particle array, lists, and
+/// the separation of coincident particles (see [`separate_coincident`]).
+#[allow(clippy::too_many_arguments)]
 pub fn update_neighbours(
     params: Res<FluidParams>,
     clock: Res<SimulationClock>,
@@ -37,6 +39,8 @@ pub fn update_neighbours(
     mut nb: ResMut<FluidNeighbours>,
     boundary: Res<BoundaryParticles>,
     dfsph_state: Option<ResMut<dfsph::DfsphState>>,
+    mut stats: ResMut<StepStats>,
+    mut warn: MessageWriter<crate::plugin::FluidStepWarning>,
 ) {
     let nb = &mut *nb;
     let fluid = &mut *fluid;
@@ -66,8 +70,42 @@ pub fn update_neighbours(
         }
         nb.grid.mark_reordered();
     }
-    nb.fluid
+    let closest2 = nb
+        .fluid
         .build(&nb.grid, &fluid.position, &fluid.position, h, true);
+    let min_distance = COINCIDENT_FRACTION * params.spacing;
+    if closest2 < min_distance * min_distance {
+        // Rare (positions written through the API): separate, then list again.
+        let moved = separate_coincident(
+            &mut fluid.position,
+            &fluid.id,
+            &nb.fluid,
+            min_distance,
+            SEPARATION_FRACTION * params.spacing,
+            params.container,
+        );
+        if stats.coincident_separated == 0 {
+            let reason = format!(
+                "fluid step {} at t = {:.6} s: {moved} fluid particles were closer than \
+                 {min_distance} m to another (coincident positions, e.g. written through \
+                 FluidParticles) and were moved {} m apart; counted in \
+                 StepStats::coincident_separated",
+                clock.steps,
+                clock.time,
+                SEPARATION_FRACTION * params.spacing
+            );
+            tracing::warn!("{reason}");
+            warn.write(crate::plugin::FluidStepWarning {
+                step: clock.steps,
+                time: clock.time,
+                reason,
+            });
+        }
+        stats.coincident_separated += moved as u64;
+        nb.grid.build(&fluid.position);
+        nb.fluid
+            .build(&nb.grid, &fluid.position, &fluid.position, h, true);
+    }
     if boundary.position.is_empty() {
         nb.boundary.set_empty(fluid.len());
     } else {

@@ -143,11 +143,14 @@ fn adaptive_step_stays_stable_and_fixed_steps_over_the_limit_are_reported() {
             // Checked up to the halt, if any: never a NaN, never outside.
             let halted = r.run(0.3, 100_000);
             let violations = r.stats().cfl_violations;
+            // The step-size warnings (a run this far over the limit may also crowd two
+            // particles onto one point, which has its own warning).
             let warnings: Vec<FluidStepWarning> = r
                 .app
                 .world()
                 .resource::<Messages<FluidStepWarning>>()
                 .iter_current_update_messages()
+                .filter(|w| !w.reason.contains("coincident"))
                 .cloned()
                 .collect();
             if factor > 1.5 {
@@ -262,14 +265,20 @@ fn all_particles_in_one_cell_and_coincident_particles_keep_the_invariants() {
         125
     );
     // Coincident particles made through the API: every other particle of a block moved
-    // onto its neighbour. KNOWN: the pressure then moves them far faster than gravity
-    // could (DFSPH reached 2.8 km/s in an earlier form of this case, measured: the kernel
-    // gradient is zero at r = 0, so a pair cannot push itself apart and its neighbours
-    // take the whole compression); the speed bound is waived, the other invariants hold.
+    // onto its neighbour (62 pairs). The kernel gradient is zero at r = 0, so no pressure
+    // can part such a pair: before the neighbour stage separated them (measured), the 62
+    // pairs stayed together through 0.3 s in both solvers, moving as 63 particles of twice
+    // the mass. Now every particle ends with its own position.
     let block_text = block(0.02, 0.1, "");
     for solver in ["Dfsph()", "Wcsph()"] {
         let text = block_text.replace("container:", &format!("solver: {solver}, container:"));
-        let mut r = Run::new(&scene(&text), f32::INFINITY);
+        let mut r = Run::new(&scene(&text), 0.0);
+        let sound_speed = r.app.world().resource::<FluidParams>().sound_speed;
+        if solver.starts_with("Wcsph") {
+            // The block starts at twice the rest density: a weakly compressible fluid gives
+            // that compression back as speed up to u = c (drho / rho) = c.
+            r.v_bound = r.v_bound.max(sound_speed);
+        }
         {
             let mut f = r.app.world_mut().resource_mut::<FluidParticles>();
             for k in (0..f.len() - 1).step_by(2) {
@@ -277,11 +286,28 @@ fn all_particles_in_one_cell_and_coincident_particles_keep_the_invariants() {
                 f.position[k + 1] = p;
             }
         }
-        // Every step: finite, all particles kept, all inside (checked in `run`).
+        // Every step: finite, all particles kept, all inside, the speed bound (in `run`).
         assert!(r.run(0.3, 100_000).is_none(), "{solver}");
         assert!(r.clock().time >= 0.3 - 1e-9);
-        // KNOWN (measured): with DFSPH the 62 pairs do not separate (63 distinct positions
-        // of 125 after 0.3 s); they move as one particle.
+        assert_eq!(r.stats().coincident_separated, 62, "{solver}");
+        let warnings: Vec<String> = r
+            .app
+            .world()
+            .resource::<Messages<FluidStepWarning>>()
+            .iter_current_update_messages()
+            .map(|w| w.reason.clone())
+            .collect();
+        assert_eq!(warnings.len(), 1, "{solver}: {warnings:?}");
+        assert!(warnings[0].contains("coincident"), "{}", warnings[0]);
+        let f = r.app.world().resource::<FluidParticles>();
+        let closest = (0..f.len())
+            .flat_map(|i| (i + 1..f.len()).map(move |j| (i, j)))
+            .map(|(i, j)| f.position[i].distance(f.position[j]))
+            .fold(f32::INFINITY, f32::min);
+        assert!(
+            closest > 0.1 * 0.02,
+            "{solver}: two particles still {closest} m apart"
+        );
     }
 }
 

@@ -513,8 +513,8 @@ fn run(args: RunArgs) -> Result<(), String> {
         err_max
     );
     println!(
-        "guard          {} CFL violations, {} boundary corrections",
-        stats.cfl_violations, stats.boundary_corrections
+        "guard          {} CFL violations, {} boundary corrections, {} coincident particles separated",
+        stats.cfl_violations, stats.boundary_corrections, stats.coincident_separated
     );
     if let Some(m) = last_morph {
         println!(

@@ -78,6 +78,10 @@ impl NeighbourLists {
     /// One search pass: chunks of queries fill their own lists in parallel (and their
     /// counts), then a prefix sum gives the flat offsets. The chunk buffers are kept, so a
     /// step allocates nothing once warm.
+    ///
+    /// Returns the smallest squared distance of a listed pair (`f32::INFINITY` when there is
+    /// none), which is how the step notices coincident particles at no extra pass; it does
+    /// not depend on the thread count.
     pub fn build(
         &mut self,
         grid: &NeighbourGrid,
@@ -85,7 +89,7 @@ impl NeighbourLists {
         queries: &[Vec3],
         radius: f32,
         exclude_self: bool,
-    ) {
+    ) -> f32 {
         let n = queries.len();
         let nchunks = n.div_ceil(CHUNK);
         self.offsets.resize(n + 1, 0);
@@ -93,22 +97,25 @@ impl NeighbourLists {
         if self.chunks.len() < nchunks {
             self.chunks.resize_with(nchunks, Vec::new);
         }
-        let search = |c: usize, buf: &mut Vec<u32>, counts: &mut [u32]| {
+        let search = |c: usize, buf: &mut Vec<u32>, counts: &mut [u32]| -> f32 {
             buf.clear();
             let start = c * CHUNK;
+            let mut closest = f32::INFINITY;
             for (k, count) in counts.iter_mut().enumerate() {
                 let i = start + k;
                 let before = buf.len();
                 let q = queries[i];
-                grid.for_each_within(points, q, radius, |j, _, _| {
+                grid.for_each_within(points, q, radius, |j, _, d2| {
                     if !(exclude_self && j as usize == i) {
                         buf.push(j);
+                        closest = closest.min(d2);
                     }
                 });
                 *count = (buf.len() - before) as u32;
             }
+            closest
         };
-        {
+        let closest = {
             let chunks = &mut self.chunks[..nchunks];
             let counts = &mut self.offsets[1..];
             #[cfg(feature = "parallel")]
@@ -118,18 +125,21 @@ impl NeighbourLists {
                     .par_iter_mut()
                     .zip(counts.par_chunks_mut(CHUNK))
                     .enumerate()
-                    .for_each(|(c, (buf, cnt))| search(c, buf, cnt));
+                    .map(|(c, (buf, cnt))| search(c, buf, cnt))
+                    .reduce(|| f32::INFINITY, f32::min)
             }
             #[cfg(not(feature = "parallel"))]
             chunks
                 .iter_mut()
                 .zip(counts.chunks_mut(CHUNK))
                 .enumerate()
-                .for_each(|(c, (buf, cnt))| search(c, buf, cnt));
-        }
+                .map(|(c, (buf, cnt))| search(c, buf, cnt))
+                .fold(f32::INFINITY, f32::min)
+        };
         for i in 1..=n {
             self.offsets[i] += self.offsets[i - 1];
         }
+        closest
     }
 
     /// Bytes held by the chunk buffers (capacity).

@@ -6,9 +6,11 @@
 //! indices, so two particles closer than one cell stay in adjacent cells). Such particles
 //! cost extra distance tests but are never missed.
 
+mod coincident;
 mod lists;
 mod reorder;
 
+pub use coincident::{COINCIDENT_FRACTION, SEPARATION_FRACTION, direction_of, separate_coincident};
 pub use lists::NeighbourLists;
 pub use reorder::{Permutation, permute};
 

@@ -195,3 +195,91 @@ fn ball_rows_hold_every_point_in_the_ball_and_fewer_than_the_block() {
         "ball rows {ball} candidates against the block's {block}"
     );
 }
+
+#[test]
+fn build_returns_the_closest_listed_pair() {
+    let mut r = rand_iter(9);
+    let pts: Vec<Vec3> = (0..800).map(|_| Vec3::new(r(), r(), r())).collect();
+    let mut grid = NeighbourGrid::new(Vec3::ZERO, Vec3::ONE, 0.1);
+    grid.build(&pts);
+    let mut lists = NeighbourLists::default();
+    let closest = lists.build(&grid, &pts, &pts, 0.1, true);
+    let mut expected = f32::INFINITY;
+    for i in 0..pts.len() {
+        for j in i + 1..pts.len() {
+            let d2 = pts[i].distance_squared(pts[j]);
+            if d2 < 0.01 {
+                expected = expected.min(d2);
+            }
+        }
+    }
+    assert_eq!(closest, expected);
+    // No pair within the radius: infinity.
+    let far = [Vec3::ZERO, Vec3::ONE];
+    grid.build(&far);
+    assert_eq!(lists.build(&grid, &far, &far, 0.1, true), f32::INFINITY);
+}
+
+#[test]
+fn direction_of_an_id_is_a_fixed_unit_vector_spread_over_the_sphere() {
+    let dirs: Vec<Vec3> = (0..4000).map(direction_of).collect();
+    assert!(dirs.iter().all(|d| (d.length() - 1.0).abs() < 1e-5));
+    assert_eq!(direction_of(17), dirs[17]);
+    // Uniform on the sphere: the mean is near zero and each octant holds about 1/8.
+    let mean = dirs.iter().copied().sum::<Vec3>() / dirs.len() as f32;
+    assert!(mean.length() < 0.05, "mean direction {mean}");
+    let mut octants = [0usize; 8];
+    for d in &dirs {
+        let o = (d.x > 0.0) as usize | ((d.y > 0.0) as usize) << 1 | ((d.z > 0.0) as usize) << 2;
+        octants[o] += 1;
+    }
+    assert!(
+        octants.iter().all(|&c| (400..600).contains(&c)),
+        "{octants:?}"
+    );
+}
+
+#[test]
+fn coincident_particles_are_moved_apart_inside_the_box() {
+    // Three particles at one point in a corner of the box, two at another, one alone.
+    let corner = Vec3::splat(0.001);
+    let mut pts = vec![
+        corner,
+        corner,
+        corner,
+        Vec3::splat(0.5),
+        Vec3::splat(0.5),
+        Vec3::new(0.8, 0.2, 0.5),
+    ];
+    let ids = [5, 9, 2, 7, 3, 11];
+    let mut grid = NeighbourGrid::new(Vec3::ZERO, Vec3::ONE, 0.1);
+    grid.build(&pts);
+    let mut lists = NeighbourLists::default();
+    let closest = lists.build(&grid, &pts, &pts, 0.1, true);
+    assert_eq!(closest, 0.0);
+    let before = pts.clone();
+    let moved = separate_coincident(&mut pts, &ids, &lists, 1e-4, 0.01, (Vec3::ZERO, Vec3::ONE));
+    assert_eq!(moved, 3);
+    // The first of each group and the lone particle stay; the others moved by the push.
+    for k in [0, 3, 5] {
+        assert_eq!(pts[k], before[k]);
+    }
+    for k in [1, 2, 4] {
+        assert!((pts[k].distance(before[k]) - 0.01).abs() < 1e-6);
+        assert!(pts[k].cmpge(Vec3::ZERO).all() && pts[k].cmple(Vec3::ONE).all());
+    }
+    for i in 0..pts.len() {
+        for j in i + 1..pts.len() {
+            assert!(pts[i].distance(pts[j]) > 1e-4, "{i} and {j} still coincide");
+        }
+    }
+    // Nothing closer than the threshold: nothing moves.
+    grid.build(&pts);
+    lists.build(&grid, &pts, &pts, 0.1, true);
+    let again = pts.clone();
+    assert_eq!(
+        separate_coincident(&mut pts, &ids, &lists, 1e-4, 0.01, (Vec3::ZERO, Vec3::ONE)),
+        0
+    );
+    assert_eq!(pts, again);
+}

@@ -6,7 +6,7 @@ use std::io::{self, Write};
 /// Column names of `metrics.csv`, in order.
 pub const HEADER: &str = "time,dt,particles,density_error_avg_percent,density_error_max_percent,\
 pressure_iterations,pressure_error_percent,divergence_iterations,kinetic_energy,max_speed,\
-cfl_violations,boundary_corrections";
+cfl_violations,boundary_corrections,coincident_separated";
 
 /// Extra columns of control scenes, filled on the last step of each output frame (the
 /// other rows leave them empty): measuring them costs more than a step of small scenes.
@@ -48,7 +48,7 @@ pub fn write_row<W: Write>(
 ) -> io::Result<()> {
     write!(
         w,
-        "{:.6},{:.6e},{},{:.5},{:.5},{},{:.5},{},{:.6e},{:.5},{},{}",
+        "{:.6},{:.6e},{},{:.5},{:.5},{},{:.5},{},{:.6e},{:.5},{},{},{}",
         clock.time,
         stats.dt,
         particles,
@@ -60,7 +60,8 @@ pub fn write_row<W: Write>(
         stats.kinetic_energy,
         stats.max_speed,
         stats.cfl_violations,
-        stats.boundary_corrections
+        stats.boundary_corrections,
+        stats.coincident_separated
     )?;
     if !open {
         writeln!(w)?;
