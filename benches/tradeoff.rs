@@ -98,7 +98,6 @@ impl Dials {
                 min_iterations: 2.min(self.max_iterations),
                 max_iterations: self.max_iterations,
                 divergence_solve: true,
-                divergence_warm_start: Default::default(),
             },
         }
     }

@@ -227,7 +227,6 @@ pub fn dfsph_divergence(
     let SolverSpec::Dfsph {
         max_divergence_error,
         max_iterations,
-        divergence_warm_start,
         ..
     } = params.scene.solver
     else {
@@ -247,7 +246,6 @@ pub fn dfsph_divergence(
                 tolerance_percent: max_divergence_error,
                 max_iterations,
                 min_neighbours: params.min_neighbours_divergence,
-                warm_start: divergence_warm_start,
             },
         )
     });

@@ -200,18 +200,13 @@ fn one_and_two_particles_fall_and_rest_on_the_floor() {
             .map(|(p, v)| 9.81 * p.y + 0.5 * v.length_squared())
             .sum::<f32>()
     };
-    // (block width, particles, solver, energy asserted)
+    // (block width, particles, solver)
     let cases = [
-        (0.02f32, 1usize, "", true),
-        (0.04, 2, "", false),
-        (
-            0.04,
-            2,
-            "solver: Dfsph(divergence_warm_start: Compressing),",
-            true,
-        ),
+        (0.02f32, 1usize, ""),
+        (0.04, 2, ""),
+        (0.04, 2, "solver: Wcsph(),"),
     ];
-    for (w, expect, solver, asserted) in cases {
+    for (w, expect, solver) in cases {
         // A block one or two sites long: w x 0.02 x 0.02 at spacing 0.02.
         let text = format!(
             "(fluid: (spacing: 0.02, blocks: [(min: (0, 0.1, 0), max: ({w}, 0.12, 0.02))]),
@@ -229,15 +224,13 @@ fn one_and_two_particles_fall_and_rest_on_the_floor() {
         }
         assert_eq!(r.n, expect);
         // Gravity, the floor's pressure and viscosity: no energy is gained at any step,
-        // and the particles have fallen to near the floor.
-        if asserted {
-            assert!(
-                peak <= e0 * 1.01,
-                "{expect} particles [{solver}]: energy {e0} -> peak {peak} J/kg"
-            );
-        }
-        // KNOWN: with the default full warm start of the divergence solve, two particles
-        // gain energy at the impact (2.16 -> peak 3.31 J/kg, measured); not asserted.
+        // and the particles have fallen to near the floor. (Two particles with DFSPH
+        // reached 3.31 J/kg from 2.16 while the divergence solve warm-started particles it
+        // no longer constrained: measured, fixed in `dfsph::divergence_solve`.)
+        assert!(
+            peak <= e0 * 1.01,
+            "{expect} particles [{solver}]: energy {e0} -> peak {peak} J/kg"
+        );
         let f = r.app.world().resource::<FluidParticles>();
         assert!(f.position.iter().any(|p| p.y < 0.03), "{:?}", f.position);
     }

@@ -314,8 +314,6 @@ pub struct DivergenceSettings {
     pub max_iterations: u32,
     /// Particles with fewer neighbours (fluid and boundary) are not constrained.
     pub min_neighbours: usize,
-    /// How last step's stiffness is reused.
-    pub warm_start: crate::scene::WarmStart,
 }
 
 /// Divergence-free solve: corrects `velocity` so the average density change over one step
@@ -334,7 +332,6 @@ pub fn divergence_solve<K: SphKernel>(
         tolerance_percent,
         max_iterations,
         min_neighbours,
-        warm_start,
     } = settings;
     let inv_dt = 1.0 / dt;
     let DfsphState {
@@ -362,15 +359,16 @@ pub fn divergence_solve<K: SphKernel>(
             };
         });
     };
-    if warm_start == crate::scene::WarmStart::Compressing {
-        // Only particles still compressing keep last step's stiffness.
-        rate(velocity, density_adv);
-        for (k, r) in kappa_v_sum.iter_mut().zip(density_adv.iter()) {
-            if *r <= 0.0 {
-                *k = 0.0;
-            }
+    // A particle the solve leaves alone carries no stiffness (it may have dropped under
+    // `min_neighbours` since last step, e.g. bouncing off the floor): its old stiffness
+    // would push it and its neighbours with nothing to correct the push.
+    // Two particles dropped on the floor gained 14 % of their energy in 1 s before this
+    // (measured, `tests/extremes.rs`); the iterations of the dam break did not change.
+    crate::parallel::for_each_mut(kappa_v_sum, |i, k| {
+        if ctx.fluid_nb.count(i) + ctx.boundary_nb.count(i) < min_neighbours {
+            *k = 0.0;
         }
-    }
+    });
     if kappa_v_sum.iter().any(|&k| k != 0.0) {
         apply_kappa(ctx, grads, kappa_v_sum, dt, velocity);
     }

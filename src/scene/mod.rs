@@ -245,25 +245,7 @@ pub enum SolverSpec {
         /// Run the divergence-free solve (default true).
         #[serde(default = "default_true")]
         divergence_solve: bool,
-        /// How the divergence solve reuses last step's stiffness (default `Full`).
-        #[serde(default)]
-        divergence_warm_start: WarmStart,
     },
-}
-
-/// How the DFSPH divergence solve starts from last step's stiffness.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub enum WarmStart {
-    /// Apply all of it first (fewest iterations). At an impact it can push a particle that
-    /// has already stopped compressing: two particles dropped on the floor gained 14 % of
-    /// their energy in 1 s (`tests/extremes.rs`).
-    #[default]
-    Full,
-    /// Apply it only to particles still compressing (density rate above zero before the
-    /// warm start): no energy gain in that case, for one extra density-rate pass and about
-    /// 1.5 more iterations per step (23k dam break: 10.9 -> 12.4 iterations, about 10 %
-    /// per step, `cargo bench --bench dam_break -- 25000`).
-    Compressing,
 }
 
 impl Default for SolverSpec {
@@ -274,7 +256,6 @@ impl Default for SolverSpec {
             min_iterations: default_min_iterations(),
             max_iterations: default_max_iterations(),
             divergence_solve: true,
-            divergence_warm_start: WarmStart::Full,
         }
     }
 }
@@ -315,7 +296,6 @@ impl Quality {
             min_iterations: default_min_iterations(),
             max_iterations,
             divergence_solve: true,
-            divergence_warm_start: WarmStart::Full,
         }
     }
 
