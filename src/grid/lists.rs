@@ -99,6 +99,7 @@ impl NeighbourLists {
         }
         let search = |c: usize, buf: &mut Vec<u32>, counts: &mut [u32]| -> f32 {
             buf.clear();
+            let capacity = buf.capacity();
             let start = c * CHUNK;
             let mut closest = f32::INFINITY;
             for (k, count) in counts.iter_mut().enumerate() {
@@ -112,6 +113,12 @@ impl NeighbourLists {
                     }
                 });
                 *count = (buf.len() - before) as u32;
+            }
+            if buf.capacity() > capacity {
+                // Grown by doubling this step: keep 1/8 of headroom instead (as the per-pair
+                // arrays do, `parallel::resize_with_headroom`), so the slack stays small and
+                // a later step reallocates only if its chunk grows by more than that.
+                buf.shrink_to(buf.len() + buf.len() / 8);
             }
             closest
         };
