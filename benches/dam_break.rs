@@ -5,7 +5,8 @@
 //! `cargo bench --bench dam_break` runs all sizes; `cargo bench --bench dam_break -- 25000 50000`
 //! runs the sizes given; `-- scaling` runs the default DFSPH from 10k to 400k particles on
 //! 1 and 2 threads and prints the log-log slope and the parallel efficiency; `-- memory`
-//! runs about 150k particles on 2 threads (the memory target). Each case: 5 warm-up steps after 0.05 s of collapse, then 10
+//! runs about 150k particles on 2 threads (the memory target); `-- lists` times neighbour
+//! lists against iterating the grid's cells in every pass (50k and 150k particles). Each case: 5 warm-up steps after 0.05 s of collapse, then 10
 //! timed steps. DFSPH runs with each `performance.pair_cache` (`Vector`, the default;
 //! `Radial`; `Off`): the memory/speed trade of the solver.
 
@@ -134,6 +135,131 @@ fn case(particles: usize, solver: &'static str, threads: usize) -> Row {
     })
 }
 
+/// Median of `reps` timings of `f` (ms).
+fn median_ms(reps: usize, mut f: impl FnMut()) -> f64 {
+    let mut t: Vec<f64> = (0..reps)
+        .map(|_| {
+            let t0 = Instant::now();
+            f();
+            t0.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    t.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    t[reps / 2]
+}
+
+/// `lists` mode: neighbour lists against iterating the grid's cells in every pass, on the
+/// dam break's state after 0.05 s (cell-ordered). Times building the lists, and one pass
+/// each way of the two kinds the solvers run: a kernel sum (density) and a gradient sum
+/// (the density rate of DFSPH without a pair cache). The lists pay when a step makes more
+/// passes than `build / (cells pass - lists pass)`.
+fn lists_against_cells(sizes: &[usize]) {
+    use bevy_fluid_morph::grid::NeighbourLists;
+    use bevy_fluid_morph::kernel::{CubicSpline, SphKernel};
+    use bevy_fluid_morph::parallel::for_each_mut;
+    println!(
+        "| fluid particles | threads | pairs/particle | candidates/particle | build lists (ms) | density pass: lists / cells (ms) | gradient pass: lists / cells (ms) | break-even passes (density, gradient) |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    for &particles in sizes {
+        for threads in [1usize, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let s = scene(particles, "Dfsph()", "Vector");
+                let mut app = App::new();
+                app.add_plugins(FluidMorphPlugin::new());
+                let sim =
+                    SimulationResources::from_scene(&s, &SimulationLimits::default()).unwrap();
+                sim.insert_into(app.world_mut());
+                let w = app.world_mut();
+                while w.resource::<SimulationClock>().time < 0.05 {
+                    w.run_schedule(FluidStep);
+                }
+                let f = w.resource::<FluidParticles>();
+                let x = f.position.clone();
+                let v = f.velocity.clone();
+                let n = x.len();
+                let h = w.resource::<FluidParams>().support_radius;
+                let grid = w
+                    .resource::<bevy_fluid_morph::setup::FluidNeighbours>()
+                    .grid
+                    .clone();
+                let k = CubicSpline::new(h);
+                let mut lists = NeighbourLists::default();
+                lists.build(&grid, &x, &x, h, true);
+                let build = median_ms(11, || {
+                    lists.build(&grid, &x, &x, h, true);
+                });
+                let mut out = vec![0.0f32; n];
+                let mut candidates = 0usize;
+                for &p in &x {
+                    grid.for_each_candidate(p, |_| candidates += 1);
+                }
+                let dens_lists = median_ms(11, || {
+                    for_each_mut(&mut out, |i, o| {
+                        let xi = x[i];
+                        let mut s = k.w_zero();
+                        for &j in lists.of(i) {
+                            s += k.w(xi.distance(x[j as usize]));
+                        }
+                        *o = s;
+                    })
+                });
+                let check: f32 = out.iter().sum();
+                let dens_cells = median_ms(11, || {
+                    for_each_mut(&mut out, |i, o| {
+                        let xi = x[i];
+                        let mut s = 0.0;
+                        grid.for_each_within(&x, xi, h, |_, _, d2| s += k.w(d2.sqrt()));
+                        *o = s;
+                    })
+                });
+                let again: f32 = out.iter().sum();
+                assert!((check - again).abs() <= 1e-3 * check.abs(), "{check} {again}");
+                let grad_lists = median_ms(11, || {
+                    for_each_mut(&mut out, |i, o| {
+                        let (xi, vi) = (x[i], v[i]);
+                        let mut s = 0.0;
+                        for &j in lists.of(i) {
+                            let j = j as usize;
+                            let d = xi - x[j];
+                            s += (vi - v[j]).dot(k.grad_w(d, d.length()));
+                        }
+                        *o = s;
+                    })
+                });
+                let grad_cells = median_ms(11, || {
+                    for_each_mut(&mut out, |i, o| {
+                        let (xi, vi) = (x[i], v[i]);
+                        let mut s = 0.0;
+                        grid.for_each_within(&x, xi, h, |j, d, d2| {
+                            s += (vi - v[j as usize]).dot(k.grad_w(d, d2.sqrt()));
+                        });
+                        *o = s;
+                    })
+                });
+                let even = |a: f64, b: f64| {
+                    if b > a {
+                        format!("{:.1}", build / (b - a))
+                    } else {
+                        "never".into()
+                    }
+                };
+                println!(
+                    "| {n} | {threads} | {:.1} | {:.1} | {build:.2} | {dens_lists:.2} / {dens_cells:.2} | {grad_lists:.2} / {grad_cells:.2} | {}, {} |",
+                    lists.pairs() as f64 / n as f64,
+                    candidates as f64 / n as f64,
+                    even(dens_lists, dens_cells),
+                    even(grad_lists, grad_cells),
+                );
+            });
+        }
+    }
+}
+
 /// Least-squares slope of `ln y` against `ln x`.
 fn log_log_slope(points: &[(f64, f64)]) -> f64 {
     let n = points.len() as f64;
@@ -222,6 +348,13 @@ fn main() {
             sizes = vec![10_000, 25_000, 50_000, 100_000, 200_000, 400_000];
         }
         scaling(&sizes);
+        return;
+    }
+    if args.iter().any(|a| a == "lists") {
+        if sizes.is_empty() {
+            sizes = vec![50_000, 150_000];
+        }
+        lists_against_cells(&sizes);
         return;
     }
     let memory = args.iter().any(|a| a == "memory");
