@@ -117,9 +117,9 @@ pub struct StepStats {
     /// Particles the position guard had to put back inside the container or outside an
     /// obstacle (cumulative; zero when the particle boundaries hold).
     pub boundary_corrections: u64,
-    /// Particles the neighbour stage moved off a coincident partner (cumulative; zero unless
-    /// positions written through the API put two particles at one point): see
-    /// [`crate::grid::separate_coincident`].
+    /// Particles the neighbour stage moved off a coincident partner (cumulative): positions
+    /// written through the API onto one point, or sparse particles a morph's control pulled
+    /// together. See [`crate::grid::separate_coincident`].
     pub coincident_separated: u64,
 }
 

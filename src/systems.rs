@@ -31,7 +31,6 @@ macro_rules! ctx {
 
 /// NeighbourGrid: counting sort, periodic reorder of every per-particle array, lists, and
 /// the separation of coincident particles (see [`separate_coincident`]).
-#[allow(clippy::too_many_arguments)]
 pub fn update_neighbours(
     params: Res<FluidParams>,
     clock: Res<SimulationClock>,
@@ -40,7 +39,6 @@ pub fn update_neighbours(
     boundary: Res<BoundaryParticles>,
     dfsph_state: Option<ResMut<dfsph::DfsphState>>,
     mut stats: ResMut<StepStats>,
-    mut warn: MessageWriter<crate::plugin::FluidStepWarning>,
 ) {
     let nb = &mut *nb;
     let fluid = &mut *fluid;
@@ -75,7 +73,7 @@ pub fn update_neighbours(
         .build(&nb.grid, &fluid.position, &fluid.position, h, true);
     let min_distance = COINCIDENT_FRACTION * params.spacing;
     if closest2 < min_distance * min_distance {
-        // Rare (positions written through the API): separate, then list again.
+        // Rare (API writes; sparse particles a morph pulls together): separate, list again.
         let moved = separate_coincident(
             &mut fluid.position,
             &fluid.id,
@@ -84,23 +82,12 @@ pub fn update_neighbours(
             SEPARATION_FRACTION * params.spacing,
             params.container,
         );
-        if stats.coincident_separated == 0 {
-            let reason = format!(
-                "fluid step {} at t = {:.6} s: {moved} fluid particles were closer than \
-                 {min_distance} m to another (coincident positions, e.g. written through \
-                 FluidParticles) and were moved {} m apart; counted in \
-                 StepStats::coincident_separated",
-                clock.steps,
-                clock.time,
-                SEPARATION_FRACTION * params.spacing
-            );
-            tracing::warn!("{reason}");
-            warn.write(crate::plugin::FluidStepWarning {
-                step: clock.steps,
-                time: clock.time,
-                reason,
-            });
-        }
+        tracing::debug!(
+            "fluid step {}: {moved} particles closer than {min_distance} m to another moved \
+             {} m off",
+            clock.steps,
+            SEPARATION_FRACTION * params.spacing
+        );
         stats.coincident_separated += moved as u64;
         nb.grid.build(&fluid.position);
         nb.fluid

@@ -143,14 +143,11 @@ fn adaptive_step_stays_stable_and_fixed_steps_over_the_limit_are_reported() {
             // Checked up to the halt, if any: never a NaN, never outside.
             let halted = r.run(0.3, 100_000);
             let violations = r.stats().cfl_violations;
-            // The step-size warnings (a run this far over the limit may also crowd two
-            // particles onto one point, which has its own warning).
             let warnings: Vec<FluidStepWarning> = r
                 .app
                 .world()
                 .resource::<Messages<FluidStepWarning>>()
                 .iter_current_update_messages()
-                .filter(|w| !w.reason.contains("coincident"))
                 .cloned()
                 .collect();
             if factor > 1.5 {
@@ -261,7 +258,8 @@ fn all_particles_in_one_cell_and_coincident_particles_keep_the_invariants() {
     // onto its neighbour (62 pairs). The kernel gradient is zero at r = 0, so no pressure
     // can part such a pair: before the neighbour stage separated them (measured), the 62
     // pairs stayed together through 0.3 s in both solvers, moving as 63 particles of twice
-    // the mass. Now every particle ends with its own position.
+    // the mass. Now every particle ends with its own position. (Morphs make such pairs too:
+    // the control pulls sparse particles, which have no pressure, onto one point.)
     let block_text = block(0.02, 0.1, "");
     for solver in ["Dfsph()", "Wcsph()"] {
         let text = block_text.replace("container:", &format!("solver: {solver}, container:"));
@@ -282,16 +280,8 @@ fn all_particles_in_one_cell_and_coincident_particles_keep_the_invariants() {
         // Every step: finite, all particles kept, all inside, the speed bound (in `run`).
         assert!(r.run(0.3, 100_000).is_none(), "{solver}");
         assert!(r.clock().time >= 0.3 - 1e-9);
+        // Counted, all in the first step.
         assert_eq!(r.stats().coincident_separated, 62, "{solver}");
-        let warnings: Vec<String> = r
-            .app
-            .world()
-            .resource::<Messages<FluidStepWarning>>()
-            .iter_current_update_messages()
-            .map(|w| w.reason.clone())
-            .collect();
-        assert_eq!(warnings.len(), 1, "{solver}: {warnings:?}");
-        assert!(warnings[0].contains("coincident"), "{}", warnings[0]);
         let f = r.app.world().resource::<FluidParticles>();
         let closest = (0..f.len())
             .flat_map(|i| (i + 1..f.len()).map(move |j| (i, j)))

@@ -1,9 +1,11 @@
 //! Coincident particles: two fluid particles at (nearly) the same point. The kernel
 //! gradient is zero at `r = 0`, so no pressure force can push such a pair apart: both get
 //! the same force, move as one particle of twice the mass, and the fluid around them takes
-//! the whole compression. Scenes never make them (blocks and shapes fill a lattice once),
-//! but positions written through the API can; the neighbour stage then moves one particle
-//! of each pair a fixed, deterministic distance off so the pressure can act.
+//! the whole compression. Two things make them: positions written through the API, and
+//! the control forces of a morph, which pull sparse particles (under the rest density, so
+//! without pressure: it is clamped at zero) onto one point (138 times in the 1,768 steps of
+//! the default bunny morph, measured). The neighbour stage then moves one particle of each
+//! pair a fixed, deterministic distance off so the pressure can act.
 
 use super::NeighbourLists;
 use glam::Vec3;
