@@ -294,6 +294,45 @@ fn all_particles_in_one_cell_and_coincident_particles_keep_the_invariants() {
     }
 }
 
+/// The separation of coincident particles gives the same bits on one and two threads.
+#[cfg(feature = "parallel")]
+#[test]
+fn separating_coincident_particles_does_not_depend_on_the_thread_count() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            // 1,728 particles: several chunks of the list search and of the parallel loops.
+            // A third more particles than sites is a strong compression, which DFSPH
+            // removes within a few steps: 6.1 m/s against the gravity bound of 5.3
+            // (measured), so only the other invariants are checked here.
+            let mut r = Run::new(&scene(&block(0.01, 0.12, "")), f32::INFINITY);
+            assert!(r.n > 1024, "{}", r.n);
+            {
+                let mut f = r.app.world_mut().resource_mut::<FluidParticles>();
+                for k in (0..f.len() - 1).step_by(3) {
+                    let p = f.position[k];
+                    f.position[k + 1] = p;
+                }
+            }
+            assert!(r.run(0.1, 100_000).is_none());
+            assert!(r.stats().coincident_separated > 0);
+            let f = r.app.world().resource::<FluidParticles>();
+            let bits: Vec<u32> = f
+                .position
+                .iter()
+                .chain(&f.velocity)
+                .flat_map(|v| v.to_array().map(f32::to_bits))
+                .chain(f.id.iter().copied())
+                .collect();
+            bits
+        })
+    };
+    assert!(run(1) == run(2), "one and two threads differ");
+}
+
 // ---------------------------------------------------------------- control
 
 /// A morph scene without gravity: a ball of fluid, source = the ball, one target.
