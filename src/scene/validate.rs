@@ -46,8 +46,9 @@ pub struct SceneCounts {
     pub grid_cells: u64,
     /// Upper bound on the control particles of all control shapes (0 without control).
     pub control: u64,
-    /// Heap the simulation will hold, estimated from the counts above (bytes): see
-    /// [`estimate_bytes`].
+    /// Heap the simulation will hold, estimated from the counts above (bytes; per particle
+    /// and per expected neighbour pair of each solver and pair cache, 1.12-1.20x of what
+    /// the dam break holds, `tests/scenes.rs`).
     pub estimated_bytes: u64,
 }
 
