@@ -299,11 +299,7 @@ fn all_particles_in_one_cell_and_coincident_particles_keep_the_invariants() {
 #[test]
 fn separating_coincident_particles_does_not_depend_on_the_thread_count() {
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
+        on_threads(threads, || {
             // 1,728 particles: several chunks of the list search and of the parallel loops.
             // A third more particles than sites is a strong compression, which DFSPH
             // removes within a few steps: 6.1 m/s against the gravity bound of 5.3

@@ -188,11 +188,7 @@ fn control_errors_name_their_field() {
 fn morph_is_deterministic_across_runs_and_threads() {
     use std::hash::{Hash, Hasher};
     let hash = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
+        on_threads(threads, || {
             let mut app = app_with(&quick());
             run_until(&mut app, 0.3, |_| {});
             let w = app.world();

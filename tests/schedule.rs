@@ -175,16 +175,8 @@ fn same_scene_twice_is_bit_identical() {
 #[cfg(feature = "parallel")]
 #[test]
 fn result_does_not_depend_on_the_thread_count() {
-    let one = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .unwrap();
-    let two = rayon::ThreadPoolBuilder::new()
-        .num_threads(2)
-        .build()
-        .unwrap();
-    let (a, _) = one.install(|| run_dam("Dfsph()"));
-    let (b, _) = two.install(|| run_dam("Dfsph()"));
+    let (a, _) = on_threads(1, || run_dam("Dfsph()"));
+    let (b, _) = on_threads(2, || run_dam("Dfsph()"));
     assert_eq!(a, b);
 }
 

@@ -106,3 +106,13 @@ pub fn load_active_scene(app: &mut App, path: &str) -> Handle<FluidScene> {
     }
     panic!("{path}: the simulation was not built");
 }
+
+/// Runs `f` on a rayon pool of `threads` worker threads (the thread-count tests).
+#[cfg(feature = "parallel")]
+pub fn on_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(f)
+}
