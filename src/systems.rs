@@ -74,19 +74,19 @@ pub fn update_neighbours(
     let min_distance = COINCIDENT_FRACTION * params.spacing;
     if closest2 < min_distance * min_distance {
         // Rare (API writes; sparse particles a morph pulls together): separate, list again.
+        let push = SEPARATION_FRACTION * params.spacing;
         let moved = separate_coincident(
             &mut fluid.position,
             &fluid.id,
             &nb.fluid,
             min_distance,
-            SEPARATION_FRACTION * params.spacing,
+            push,
             params.container,
         );
         tracing::debug!(
             "fluid step {}: {moved} particles closer than {min_distance} m to another moved \
-             {} m off",
-            clock.steps,
-            SEPARATION_FRACTION * params.spacing
+             {push} m off",
+            clock.steps
         );
         stats.coincident_separated += moved as u64;
         nb.grid.build(&fluid.position);
@@ -229,11 +229,9 @@ pub fn dfsph_divergence(
             velocity,
             &mut state,
             clock.dt,
-            dfsph::DivergenceSettings {
-                tolerance_percent: max_divergence_error,
-                max_iterations,
-                min_neighbours: params.min_neighbours_divergence,
-            },
+            max_divergence_error,
+            max_iterations,
+            params.min_neighbours_divergence,
         )
     });
     stats.divergence_iterations = r.iterations;

@@ -305,17 +305,6 @@ pub fn pressure_solve<K: SphKernel>(
     }
 }
 
-/// Settings of [`divergence_solve`].
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DivergenceSettings {
-    /// Tolerance: average density change per step (%).
-    pub tolerance_percent: f32,
-    /// Iteration cap.
-    pub max_iterations: u32,
-    /// Particles with fewer neighbours (fluid and boundary) are not constrained.
-    pub min_neighbours: usize,
-}
-
 /// Divergence-free solve: corrects `velocity` so the average density change over one step
 /// of `dt` is below `tolerance_percent`. Particles with fewer than `min_neighbours`
 /// neighbours (the free surface) are not constrained, as in SPlisHSPlasH. Same clamped
@@ -326,13 +315,10 @@ pub fn divergence_solve<K: SphKernel>(
     velocity: &mut [Vec3],
     state: &mut DfsphState,
     dt: f32,
-    settings: DivergenceSettings,
+    tolerance_percent: f32,
+    max_iterations: u32,
+    min_neighbours: usize,
 ) -> SolveReport {
-    let DivergenceSettings {
-        tolerance_percent,
-        max_iterations,
-        min_neighbours,
-    } = settings;
     let inv_dt = 1.0 / dt;
     let DfsphState {
         factor,
@@ -349,13 +335,13 @@ pub fn divergence_solve<K: SphKernel>(
         pairs: pair_gradient,
         radial: pair_radial,
     };
+    let constrained = |i: usize| ctx.fluid_nb.count(i) + ctx.boundary_nb.count(i) >= min_neighbours;
     let rate = |velocity: &[Vec3], adv: &mut [f32]| {
         crate::parallel::for_each_mut(adv, |i, a| {
-            let n = ctx.fluid_nb.count(i) + ctx.boundary_nb.count(i);
-            *a = if n < min_neighbours {
-                0.0
-            } else {
+            *a = if constrained(i) {
                 density_rate(ctx, grads, velocity, i)
+            } else {
+                0.0
             };
         });
     };
@@ -365,7 +351,7 @@ pub fn divergence_solve<K: SphKernel>(
     // Two particles dropped on the floor gained 14 % of their energy in 1 s before this
     // (measured, `tests/extremes.rs`); the iterations of the dam break did not change.
     crate::parallel::for_each_mut(kappa_v_sum, |i, k| {
-        if ctx.fluid_nb.count(i) + ctx.boundary_nb.count(i) < min_neighbours {
+        if !constrained(i) {
             *k = 0.0;
         }
     });
