@@ -270,13 +270,7 @@ fn all_particles_in_one_cell_and_coincident_particles_keep_the_invariants() {
             // that compression back as speed up to u = c (drho / rho) = c.
             r.v_bound = r.v_bound.max(sound_speed);
         }
-        {
-            let mut f = r.app.world_mut().resource_mut::<FluidParticles>();
-            for k in (0..f.len() - 1).step_by(2) {
-                let p = f.position[k];
-                f.position[k + 1] = p;
-            }
-        }
+        stack_onto_neighbour(&mut r.app, 2);
         // Every step: finite, all particles kept, all inside, the speed bound (in `run`).
         assert!(r.run(0.3, 100_000).is_none(), "{solver}");
         assert!(r.clock().time >= 0.3 - 1e-9);
@@ -294,6 +288,15 @@ fn all_particles_in_one_cell_and_coincident_particles_keep_the_invariants() {
     }
 }
 
+/// Through the API: moves particle `k + 1` onto particle `k` for every `every`-th `k`.
+fn stack_onto_neighbour(app: &mut App, every: usize) {
+    let mut f = app.world_mut().resource_mut::<FluidParticles>();
+    for k in (0..f.len() - 1).step_by(every) {
+        let p = f.position[k];
+        f.position[k + 1] = p;
+    }
+}
+
 /// The separation of coincident particles gives the same bits on one and two threads.
 #[cfg(feature = "parallel")]
 #[test]
@@ -306,13 +309,7 @@ fn separating_coincident_particles_does_not_depend_on_the_thread_count() {
             // (measured), so only the other invariants are checked here.
             let mut r = Run::new(&scene(&block(0.01, 0.12, "")), f32::INFINITY);
             assert!(r.n > 1024, "{}", r.n);
-            {
-                let mut f = r.app.world_mut().resource_mut::<FluidParticles>();
-                for k in (0..f.len() - 1).step_by(3) {
-                    let p = f.position[k];
-                    f.position[k + 1] = p;
-                }
-            }
+            stack_onto_neighbour(&mut r.app, 3);
             assert!(r.run(0.1, 100_000).is_none());
             assert!(r.stats().coincident_separated > 0);
             let f = r.app.world().resource::<FluidParticles>();
