@@ -183,15 +183,18 @@ fn lists_against_cells(sizes: &[usize]) {
                 let v = f.velocity.clone();
                 let n = x.len();
                 let h = w.resource::<FluidParams>().support_radius;
-                let grid = w
+                // The step's grid, rebuilt over the positions the step ended with (the lists
+                // search the grid's own cell-ordered copy of the points it was built over).
+                let mut grid = w
                     .resource::<bevy_fluid_morph::setup::FluidNeighbours>()
                     .grid
                     .clone();
+                grid.build(&x);
                 let k = CubicSpline::new(h);
                 let mut lists = NeighbourLists::default();
-                lists.build(&grid, &x, &x, h, true);
+                lists.build(&grid, &x, h, true);
                 let build = median_ms(11, || {
-                    lists.build(&grid, &x, &x, h, true);
+                    lists.build(&grid, &x, h, true);
                 });
                 let mut out = vec![0.0f32; n];
                 let mut candidates = 0usize;

@@ -33,6 +33,7 @@ pub mod preview;
 pub mod scene;
 pub mod schedule;
 pub mod setup;
+pub mod simd;
 pub mod sph;
 pub mod systems;
 pub mod validation;

@@ -68,9 +68,7 @@ pub fn update_neighbours(
         }
         nb.grid.mark_reordered();
     }
-    let closest2 = nb
-        .fluid
-        .build(&nb.grid, &fluid.position, &fluid.position, h, true);
+    let closest2 = nb.fluid.build(&nb.grid, &fluid.position, h, true);
     let min_distance = COINCIDENT_FRACTION * params.spacing;
     if closest2 < min_distance * min_distance {
         // Rare (API writes; sparse particles a morph pulls together): separate, list again.
@@ -90,19 +88,12 @@ pub fn update_neighbours(
         );
         stats.coincident_separated += moved as u64;
         nb.grid.build(&fluid.position);
-        nb.fluid
-            .build(&nb.grid, &fluid.position, &fluid.position, h, true);
+        nb.fluid.build(&nb.grid, &fluid.position, h, true);
     }
     if boundary.position.is_empty() {
         nb.boundary.set_empty(fluid.len());
     } else {
-        nb.boundary.build(
-            &boundary.grid,
-            &boundary.position,
-            &fluid.position,
-            h,
-            false,
-        );
+        nb.boundary.build(&boundary.grid, &fluid.position, h, false);
     }
 }
 

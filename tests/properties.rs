@@ -49,7 +49,7 @@ proptest! {
         let mut grid = NeighbourGrid::new(Vec3::ZERO, Vec3::ONE, r);
         grid.build(&points);
         let mut lists = NeighbourLists::default();
-        lists.build(&grid, &points, &points, r, true);
+        lists.build(&grid, &points, r, true);
         for (i, p) in points.iter().enumerate() {
             let mut got = lists.of(i).to_vec();
             got.sort_unstable();

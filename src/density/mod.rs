@@ -74,7 +74,7 @@ mod tests {
         let mut grid = NeighbourGrid::new(Vec3::ZERO, Vec3::splat(0.9), 2.0 * d);
         grid.build(&pos);
         let mut nb = NeighbourLists::default();
-        nb.build(&grid, &pos, &pos, 2.0 * d, true);
+        nb.build(&grid, &pos, 2.0 * d, true);
         let mut bnb = NeighbourLists::default();
         bnb.set_empty(pos.len());
         let ctx = SphContext {

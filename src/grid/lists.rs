@@ -71,9 +71,10 @@ impl NeighbourLists {
         self.offsets.capacity() * 4 + self.scratch_bytes()
     }
 
-    /// For each query point `queries[i]`, lists the points of `grid` (positions `points`)
-    /// within `radius`. With `exclude_self`, queries and points are the same set and `i`
-    /// is not its own neighbour.
+    /// For each query point `queries[i]`, lists the points `grid` was last built over
+    /// ([`NeighbourGrid::build`]; the search reads the grid's own cell-ordered copy of
+    /// them, so rebuild the grid after moving them) within `radius`. With `exclude_self`,
+    /// queries and points are the same set and `i` is not its own neighbour.
     ///
     /// One search pass: chunks of queries fill their own lists in parallel (and their
     /// counts), then a prefix sum gives the flat offsets. The chunk buffers are kept, so a
@@ -85,7 +86,6 @@ impl NeighbourLists {
     pub fn build(
         &mut self,
         grid: &NeighbourGrid,
-        points: &[Vec3],
         queries: &[Vec3],
         radius: f32,
         exclude_self: bool,
@@ -97,30 +97,8 @@ impl NeighbourLists {
         if self.chunks.len() < nchunks {
             self.chunks.resize_with(nchunks, Vec::new);
         }
-        let search = |c: usize, buf: &mut Vec<u32>, counts: &mut [u32]| -> f32 {
-            buf.clear();
-            let capacity = buf.capacity();
-            let start = c * CHUNK;
-            let mut closest = f32::INFINITY;
-            for (k, count) in counts.iter_mut().enumerate() {
-                let i = start + k;
-                let before = buf.len();
-                let q = queries[i];
-                grid.for_each_within(points, q, radius, |j, _, d2| {
-                    if !(exclude_self && j as usize == i) {
-                        buf.push(j);
-                        closest = closest.min(d2);
-                    }
-                });
-                *count = (buf.len() - before) as u32;
-            }
-            if buf.capacity() > capacity {
-                // Grown by doubling this step: keep 1/8 of headroom instead (as the per-pair
-                // arrays do, `parallel::resize_with_headroom`), so the slack stays small and
-                // a later step reallocates only if its chunk grows by more than that.
-                buf.shrink_to(buf.len() + buf.len() / 8);
-            }
-            closest
+        let search = |c: usize, buf: &mut Vec<u32>, counts: &mut [u32]| {
+            search_chunk(grid, queries, radius, exclude_self, c, buf, counts)
         };
         let closest = {
             let chunks = &mut self.chunks[..nchunks];
@@ -153,4 +131,42 @@ impl NeighbourLists {
     pub fn scratch_bytes(&self) -> usize {
         self.chunks.iter().map(|c| c.capacity() * 4).sum()
     }
+}
+
+crate::wide_fn! {
+/// Lists the neighbours of the queries of chunk `c` into `buf` and their counts into
+/// `counts`; returns the smallest squared distance listed.
+fn search_chunk(
+    grid: &NeighbourGrid,
+    queries: &[Vec3],
+    radius: f32,
+    exclude_self: bool,
+    c: usize,
+    buf: &mut Vec<u32>,
+    counts: &mut [u32],
+) -> f32 {
+    buf.clear();
+    let capacity = buf.capacity();
+    let start = c * CHUNK;
+    let mut closest = f32::INFINITY;
+    for (k, count) in counts.iter_mut().enumerate() {
+        let i = start + k;
+        let before = buf.len();
+        let q = queries[i];
+        grid.for_each_built_within(q, radius, |j, d2| {
+            if !(exclude_self && j as usize == i) {
+                buf.push(j);
+                closest = closest.min(d2);
+            }
+        });
+        *count = (buf.len() - before) as u32;
+    }
+    if buf.capacity() > capacity {
+        // Grown by doubling this step: keep 1/8 of headroom instead (as the per-pair
+        // arrays do, `parallel::resize_with_headroom`), so the slack stays small and
+        // a later step reallocates only if its chunk grows by more than that.
+        buf.shrink_to(buf.len() + buf.len() / 8);
+    }
+    closest
+}
 }

@@ -14,6 +14,8 @@ pub use coincident::{COINCIDENT_FRACTION, SEPARATION_FRACTION, direction_of, sep
 pub use lists::NeighbourLists;
 pub use reorder::{Permutation, permute};
 
+pub use crate::simd::SoaPoints;
+
 use glam::Vec3;
 
 /// A uniform grid over an axis-aligned domain, with particle indices sorted by cell.
@@ -28,6 +30,9 @@ pub struct NeighbourGrid {
     /// Particle indices sorted by cell (stable: ties keep index order).
     entries: Vec<u32>,
     cell_of: Vec<u32>,
+    /// The built points' coordinates in slot order (`sorted[k]` is the point
+    /// `entries[k]`), for the wide candidate filter.
+    sorted: SoaPoints,
 }
 
 impl NeighbourGrid {
@@ -54,6 +59,7 @@ impl NeighbourGrid {
             cell_start: vec![0; cells + 1],
             entries: Vec::new(),
             cell_of: Vec::new(),
+            sorted: SoaPoints::default(),
         }
     }
 
@@ -87,7 +93,7 @@ impl NeighbourGrid {
     }
 
     /// Clamped integer cell coordinates of `p`.
-    #[inline]
+    #[inline(always)]
     pub fn cell_coords(&self, p: Vec3) -> [u32; 3] {
         let c = (p - self.origin) * self.inv_cell;
         let f = |v: f32, n: u32| {
@@ -102,7 +108,7 @@ impl NeighbourGrid {
         ]
     }
 
-    #[inline]
+    #[inline(always)]
     fn linear(&self, c: [u32; 3]) -> usize {
         (c[0] as usize)
             + self.dims[0] as usize * (c[1] as usize + self.dims[1] as usize * c[2] as usize)
@@ -142,11 +148,18 @@ impl NeighbourGrid {
             cs[c] = cs[c - 1];
         }
         cs[0] = 0;
+        self.sorted.resize(n);
+        let SoaPoints { x, y, z } = &mut self.sorted;
+        let entries = &self.entries;
+        crate::parallel::for_each_mut(x, |k, v| *v = positions[entries[k] as usize].x);
+        crate::parallel::for_each_mut(y, |k, v| *v = positions[entries[k] as usize].y);
+        crate::parallel::for_each_mut(z, |k, v| *v = positions[entries[k] as usize].z);
     }
 
     /// Bytes held by the cell table and the per-particle arrays (capacity).
     pub fn heap_bytes(&self) -> usize {
         (self.cell_start.capacity() + self.entries.capacity() + self.cell_of.capacity()) * 4
+            + self.sorted.heap_bytes()
     }
 
     /// Particle indices in cell order: `sorted_indices()[k]` is the particle in slot `k`.
@@ -199,7 +212,7 @@ impl NeighbourGrid {
     /// Calls `f(slots)` for each row of the `(2 reach + 1)^3` cells around `p`: `slots` is
     /// a range of [`NeighbourGrid::sorted_indices`] (the cells of one row are contiguous
     /// there), so arrays kept in cell order can be read straight through.
-    #[inline]
+    #[inline(always)]
     pub fn for_each_slot_row(
         &self,
         p: Vec3,
@@ -289,6 +302,72 @@ impl NeighbourGrid {
                 f(j, x, d2);
             }
         });
+    }
+}
+
+/// The block of cells `reach` cells around a point: see [`NeighbourGrid::block`].
+#[derive(Debug, Clone, Copy)]
+pub struct CellBlock {
+    x0: u32,
+    x1: u32,
+    /// First row (y).
+    pub y0: u32,
+    /// Last row (y).
+    pub y1: u32,
+    /// First slab (z).
+    pub z0: u32,
+    /// Last slab (z).
+    pub z1: u32,
+}
+
+impl NeighbourGrid {
+    /// The `(2 reach + 1)^3` cells around `p`, to walk row by row with
+    /// [`NeighbourGrid::row`] (for `y in b.y0..=b.y1`, `z in b.z0..=b.z1`) in loops the
+    /// caller writes out (so they stay inside a `wide_fn!` body).
+    #[inline(always)]
+    pub fn block(&self, p: Vec3, reach: u32) -> CellBlock {
+        let c = self.cell_coords(p);
+        let lo = |a: usize| c[a].saturating_sub(reach);
+        let hi = |a: usize| (c[a] + reach).min(self.dims[a] - 1);
+        CellBlock {
+            x0: lo(0),
+            x1: hi(0),
+            y0: lo(1),
+            y1: hi(1),
+            z0: lo(2),
+            z1: hi(2),
+        }
+    }
+
+    /// The slots of row `(y, z)` of `block` (a range of [`NeighbourGrid::sorted_indices`]
+    /// and of [`NeighbourGrid::points`]).
+    #[inline(always)]
+    pub fn row(&self, block: &CellBlock, y: u32, z: u32) -> std::ops::Range<usize> {
+        let a = self.cell_start[self.linear([block.x0, y, z])] as usize;
+        let b = self.cell_start[self.linear([block.x1, y, z]) + 1] as usize;
+        a..b
+    }
+
+    /// Calls `f(j, |p - x_j|^2)` for every built point `j` with `|p - x_j| < radius`
+    /// (radius at most the cell size), in the order of [`NeighbourGrid::for_each_within`]
+    /// and with the same bits, but testing `simd::LANES` candidates at a time on the
+    /// cell-ordered coordinates the grid keeps (so it needs no positions slice). Run it
+    /// inside [`crate::simd::dispatch`] to get the wide instructions.
+    #[inline(always)]
+    pub fn for_each_built_within(&self, p: Vec3, radius: f32, mut f: impl FnMut(u32, f32)) {
+        debug_assert!(radius <= self.cell_size * 1.0001);
+        let r2 = radius * radius;
+        let entries = &self.entries;
+        // Rows walked here, not through a closure: the hot search is compiled inside
+        // `wide_fn!` bodies, where a closure that is not inlined would lose the wide
+        // instructions.
+        let block = self.block(p, 1);
+        for z in block.z0..=block.z1 {
+            for y in block.y0..=block.y1 {
+                self.sorted
+                    .for_each_within(self.row(&block, y, z), p, r2, |k, d2| f(entries[k], d2));
+            }
+        }
     }
 }
 

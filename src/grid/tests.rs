@@ -21,7 +21,7 @@ fn check(points: &[Vec3], min: Vec3, max: Vec3, r: f32) {
     let mut grid = NeighbourGrid::new(min, max, r);
     grid.build(points);
     let mut lists = NeighbourLists::default();
-    lists.build(&grid, points, points, r, true);
+    lists.build(&grid, points, r, true);
     let expected = brute(points, points, r, true);
     for (i, e) in expected.iter().enumerate() {
         let mut got = lists.of(i).to_vec();
@@ -118,7 +118,7 @@ fn cross_lists_between_two_sets() {
     let mut grid = NeighbourGrid::new(Vec3::ZERO, Vec3::ONE, 0.1);
     grid.build(&b);
     let mut lists = NeighbourLists::default();
-    lists.build(&grid, &b, &a, 0.1, false);
+    lists.build(&grid, &a, 0.1, false);
     let expected = brute(&b, &a, 0.1, false);
     for (i, e) in expected.iter().enumerate() {
         let mut got = lists.of(i).to_vec();
@@ -143,7 +143,7 @@ fn reordering_keeps_neighbourhoods() {
     permute(&mut ids_p, &perm, &mut scratch_u);
     grid.mark_reordered();
     let mut lists = NeighbourLists::default();
-    lists.build(&grid, &pts, &pts, 0.1, true);
+    lists.build(&grid, &pts, 0.1, true);
     // Consecutive slots are in non-decreasing cell order.
     let cells: Vec<[u32; 3]> = pts.iter().map(|p| grid.cell_coords(*p)).collect();
     let lin = |c: [u32; 3]| c[0] + 10 * (c[1] + 10 * c[2]);
@@ -203,7 +203,7 @@ fn build_returns_the_closest_listed_pair() {
     let mut grid = NeighbourGrid::new(Vec3::ZERO, Vec3::ONE, 0.1);
     grid.build(&pts);
     let mut lists = NeighbourLists::default();
-    let closest = lists.build(&grid, &pts, &pts, 0.1, true);
+    let closest = lists.build(&grid, &pts, 0.1, true);
     let mut expected = f32::INFINITY;
     for i in 0..pts.len() {
         for j in i + 1..pts.len() {
@@ -217,7 +217,7 @@ fn build_returns_the_closest_listed_pair() {
     // No pair within the radius: infinity.
     let far = [Vec3::ZERO, Vec3::ONE];
     grid.build(&far);
-    assert_eq!(lists.build(&grid, &far, &far, 0.1, true), f32::INFINITY);
+    assert_eq!(lists.build(&grid, &far, 0.1, true), f32::INFINITY);
 }
 
 #[test]
@@ -255,7 +255,7 @@ fn coincident_particles_are_moved_apart_inside_the_box() {
     let mut grid = NeighbourGrid::new(Vec3::ZERO, Vec3::ONE, 0.1);
     grid.build(&pts);
     let mut lists = NeighbourLists::default();
-    let closest = lists.build(&grid, &pts, &pts, 0.1, true);
+    let closest = lists.build(&grid, &pts, 0.1, true);
     assert_eq!(closest, 0.0);
     let before = pts.clone();
     let moved = separate_coincident(&mut pts, &ids, &lists, 1e-4, 0.01, (Vec3::ZERO, Vec3::ONE));
@@ -275,7 +275,7 @@ fn coincident_particles_are_moved_apart_inside_the_box() {
     }
     // Nothing closer than the threshold: nothing moves.
     grid.build(&pts);
-    lists.build(&grid, &pts, &pts, 0.1, true);
+    lists.build(&grid, &pts, 0.1, true);
     let again = pts.clone();
     assert_eq!(
         separate_coincident(&mut pts, &ids, &lists, 1e-4, 0.01, (Vec3::ZERO, Vec3::ONE)),
