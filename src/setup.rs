@@ -462,6 +462,7 @@ fn build_control(
     let radius = params.radius;
     let grid = |cell: f32| NeighbourGrid::new(cmin - pad, cmax + pad, cell);
     let fine = radius / crate::control::energy::GRID_REACH as f32;
+    let set_cell = radius / crate::control::energy::SET_REACH as f32;
     let n = source.len();
     let mut state = MorphState {
         params,
@@ -473,8 +474,8 @@ fn build_control(
         progress: 0.0,
         weights: (1.0, 0.0),
         finished: false,
-        source_set: ControlSet::new(grid(fine)),
-        target_set: ControlSet::new(grid(fine)),
+        source_set: ControlSet::new(grid(set_cell)),
+        target_set: ControlSet::new(grid(set_cell)),
         fluid_grid: grid(fine),
         source_density: vec![0.0; n],
         target_density: Vec::new(),

@@ -19,6 +19,9 @@ pub const LANES: usize = 8;
 /// instructions; mark the helpers it calls `#[inline(always)]`). Both versions perform the
 /// same IEEE operations in the same order, so they give the same bits.
 ///
+/// Type parameters go in `<..>` as usual; const parameters follow in brackets:
+/// `fn f<K: SphKernel> [const C: bool] (k: &K) -> f32 { .. }`.
+///
 /// ```
 /// bevy_fluid_morph::wide_fn! {
 ///     /// Sum of squares.
@@ -53,6 +56,30 @@ macro_rules! wide_fn {
             body($($arg),*)
         }
     };
+    (
+        $(#[$meta:meta])*
+        $vis:vis fn $name:ident <$($g:ident : $bound:path),+> $([$(const $c:ident : $ct:ty),+])?
+        ($($arg:ident : $ty:ty),* $(,)?) -> $ret:ty
+        $body:block
+    ) => {
+        $(#[$meta])*
+        $vis fn $name<$($g: $bound),+ $($(, const $c: $ct)+)?>($($arg: $ty),*) -> $ret {
+            #[inline(always)]
+            fn body<$($g: $bound),+ $($(, const $c: $ct)+)?>($($arg: $ty),*) -> $ret $body
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx2,fma")]
+            fn wide<$($g: $bound),+ $($(, const $c: $ct)+)?>($($arg: $ty),*) -> $ret {
+                body::<$($g),+ $($(, $c)+)?>($($arg),*)
+            }
+            #[cfg(target_arch = "x86_64")]
+            if $crate::simd::wide_available() {
+                // SAFETY: `wide` only enables the `avx2` and `fma` target features, which
+                // `wide_available` has checked this CPU supports.
+                return unsafe { wide::<$($g),+ $($(, $c)+)?>($($arg),*) };
+            }
+            body::<$($g),+ $($(, $c)+)?>($($arg),*)
+        }
+    };
 }
 
 /// Whether the functions of [`wide_fn!`](crate::wide_fn) take the AVX2 + FMA path on this
@@ -73,38 +100,73 @@ pub fn wide_available() -> bool {
 }
 
 /// Cell-ordered coordinates as separate x / y / z arrays, so `LANES` consecutive points
-/// load as one vector per axis.
+/// load as one vector per axis. Each array holds `LANES` entries more than there are
+/// points, far away ([`FAR`]), so a block of lanes may start at any point: the filters
+/// never need a scalar tail.
 #[derive(Debug, Clone, Default)]
 pub struct SoaPoints {
-    /// x of each point.
+    /// x of each point, then the padding.
     pub x: Vec<f32>,
-    /// y of each point.
+    /// y of each point, then the padding.
     pub y: Vec<f32>,
-    /// z of each point.
+    /// z of each point, then the padding.
     pub z: Vec<f32>,
 }
 
+/// The coordinate of the padding: far enough that a squared distance to it overflows to
+/// infinity, finite so that a zero weight times an offset to it is zero, not NaN.
+pub const FAR: f32 = 1e30;
+
 impl SoaPoints {
-    /// Resizes the three arrays to `n` points (no allocation once grown).
+    /// Resizes the three arrays to `n` points plus the padding (no allocation once grown);
+    /// the points keep their values up to `n`, the padding is reset.
     pub fn resize(&mut self, n: usize) {
-        self.x.resize(n, 0.0);
-        self.y.resize(n, 0.0);
-        self.z.resize(n, 0.0);
+        for v in [&mut self.x, &mut self.y, &mut self.z] {
+            v.resize(n, 0.0);
+            v.extend_from_slice(&[FAR; LANES]);
+        }
     }
 
     /// Number of points.
     pub fn len(&self) -> usize {
-        self.x.len()
+        self.x.len().saturating_sub(LANES)
     }
 
     /// No point.
     pub fn is_empty(&self) -> bool {
-        self.x.is_empty()
+        self.len() == 0
     }
 
     /// Bytes held (capacity).
     pub fn heap_bytes(&self) -> usize {
         (self.x.capacity() + self.y.capacity() + self.z.capacity()) * 4
+    }
+
+    /// Squared distances from `q` to the points `k..k + LANES`, and which of them are
+    /// below `r2` and before `end` (bit `l` for point `k + l`). The filters below are
+    /// loops over these blocks; a hot caller can write the loop itself (a closure the
+    /// compiler does not inline loses the wide instructions).
+    #[inline(always)]
+    pub fn block(&self, k: usize, end: usize, q: glam::Vec3, r2: f32) -> ([f32; LANES], u32) {
+        let x: &[f32; LANES] = self.x[k..k + LANES].try_into().unwrap();
+        let y: &[f32; LANES] = self.y[k..k + LANES].try_into().unwrap();
+        let z: &[f32; LANES] = self.z[k..k + LANES].try_into().unwrap();
+        let mut d2 = [0.0f32; LANES];
+        for l in 0..LANES {
+            let dx = q.x - x[l];
+            let dy = q.y - y[l];
+            let dz = q.z - z[l];
+            d2[l] = dx * dx + dy * dy + dz * dz;
+        }
+        let mut mask = 0u32;
+        for (l, d) in d2.iter().enumerate() {
+            mask |= ((*d < r2) as u32) << l;
+        }
+        let live = end - k;
+        if live < LANES {
+            mask &= (1u32 << live) - 1;
+        }
+        (d2, mask)
     }
 
     /// Calls `f(k, d2)` for every point `k` in `range` with `d2 = |q - p_k|^2 < r2`, in
@@ -118,45 +180,46 @@ impl SoaPoints {
         r2: f32,
         mut f: impl FnMut(usize, f32),
     ) {
-        let (xs, ys, zs) = (
-            &self.x[range.clone()],
-            &self.y[range.clone()],
-            &self.z[range.clone()],
-        );
-        let n = xs.len();
-        let full = n - n % LANES;
-        let mut k = 0;
-        while k < full {
-            let x: &[f32; LANES] = xs[k..k + LANES].try_into().unwrap();
-            let y: &[f32; LANES] = ys[k..k + LANES].try_into().unwrap();
-            let z: &[f32; LANES] = zs[k..k + LANES].try_into().unwrap();
-            let mut d2 = [0.0f32; LANES];
-            for l in 0..LANES {
-                let dx = q.x - x[l];
-                let dy = q.y - y[l];
-                let dz = q.z - z[l];
-                d2[l] = dx * dx + dy * dy + dz * dz;
-            }
-            let mut mask = 0u32;
-            for (l, d) in d2.iter().enumerate() {
-                mask |= ((*d < r2) as u32) << l;
-            }
+        let mut k = range.start;
+        while k < range.end {
+            let (d2, mut mask) = self.block(k, range.end, q, r2);
             while mask != 0 {
                 let l = mask.trailing_zeros() as usize;
-                f(range.start + k + l, d2[l]);
+                f(k + l, d2[l]);
                 mask &= mask - 1;
             }
             k += LANES;
         }
-        for k in full..n {
-            let dx = q.x - xs[k];
-            let dy = q.y - ys[k];
-            let dz = q.z - zs[k];
-            let d2 = dx * dx + dy * dy + dz * dz;
-            if d2 < r2 {
-                f(range.start + k, d2);
+    }
+
+    /// [`SoaPoints::for_each_within`], also returning the smallest squared distance of
+    /// any point of `range` (within `r2` or not; infinity for an empty range).
+    #[inline(always)]
+    pub fn for_each_within_min(
+        &self,
+        range: std::ops::Range<usize>,
+        q: glam::Vec3,
+        r2: f32,
+        mut f: impl FnMut(usize, f32),
+    ) -> f32 {
+        let mut low = [f32::INFINITY; LANES];
+        let mut k = range.start;
+        while k < range.end {
+            let (d2, mut mask) = self.block(k, range.end, q, r2);
+            let live = range.end - k;
+            for l in 0..LANES {
+                let d = if l < live { d2[l] } else { f32::INFINITY };
+                low[l] = if d < low[l] { d } else { low[l] };
             }
+            while mask != 0 {
+                let l = mask.trailing_zeros() as usize;
+                f(k + l, d2[l]);
+                mask &= mask - 1;
+            }
+            k += LANES;
         }
+        low.iter()
+            .fold(f32::INFINITY, |a, &b| if b < a { b } else { a })
     }
 }
 
@@ -179,6 +242,7 @@ mod tests {
             .collect();
         let mut s = SoaPoints::default();
         s.resize(n);
+        assert_eq!(s.len(), n);
         for (k, q) in p.iter().enumerate() {
             (s.x[k], s.y[k], s.z[k]) = (q.x, q.y, q.z);
         }
@@ -220,6 +284,16 @@ mod tests {
             let wide = filtered_wide(&s, range.clone(), q);
             assert_eq!(base, want);
             assert_eq!(wide, want);
+            let mut with_min = Vec::new();
+            let low = s.for_each_within_min(range.clone(), q, 0.09, |k, d2| {
+                with_min.push((k, d2.to_bits()))
+            });
+            assert_eq!(with_min, want);
+            let want_low = range
+                .clone()
+                .map(|k| (q - p[k]).length_squared())
+                .fold(f32::INFINITY, f32::min);
+            assert_eq!(low, want_low);
         }
     }
 }

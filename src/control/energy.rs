@@ -13,7 +13,7 @@ use crate::grid::NeighbourGrid;
 use crate::kernel::SphKernel;
 use glam::Vec3;
 
-/// One control particle set as the terms read it: a grid with cells of `H / GRID_REACH`
+/// One control particle set as the terms read it: a grid with cells of `H / SET_REACH`
 /// and copies of the positions, velocities and attraction scalings in the grid's cell
 /// order, so the search reads them straight through, plus the set's bounds (a fluid
 /// particle more than `2 H` outside them skips the set).
@@ -28,7 +28,7 @@ pub struct ControlSet {
 }
 
 impl ControlSet {
-    /// An empty set over `grid` (its cells should be `H / GRID_REACH`).
+    /// An empty set over `grid` (its cells should be `H / SET_REACH`).
     pub fn new(grid: NeighbourGrid) -> Self {
         Self {
             grid,
@@ -86,35 +86,62 @@ impl ControlSet {
     }
 }
 
-/// The grids of the control stage have cells of `H / GRID_REACH` and are searched
-/// `GRID_REACH` cells around a point: `(2 GRID_REACH + 1)^3 / GRID_REACH^3 = 15.6 H^3`
-/// of candidates against `27 H^3` with cells of `H`. The spring's nearest control particle
-/// is found exactly up to `2 H`: when the nearest within `GRID_REACH` cells is farther
-/// than `H` (the distance that search guarantees), the search widens to `2 GRID_REACH`
-/// cells. (Earlier the control sets had cells of `H` and 27 cells: the nearest was exact
-/// only up to `H` but found up to `2 H` in some directions. Cells of `H / 2` without the
-/// wider search cut the spring's reach to `H` and doubled the leaked particles of the
-/// Fig. 7 quick scene, 50 to 95.)
+/// The grid over the fluid for eq. 9 has cells of `H / GRID_REACH` and is searched
+/// `GRID_REACH` cells around a control particle: `(2 GRID_REACH + 1)^3 / GRID_REACH^3 =
+/// 15.6 H^3` of candidates against `27 H^3` with cells of `H` (the fluid is dense, so
+/// the rows are long either way).
 pub const GRID_REACH: u32 = 2;
 
+/// The control sets' own grids have cells of `H / SET_REACH` and the terms search
+/// `SET_REACH` cells around a fluid particle. Control sets are sparse (about one
+/// particle per cell of `H / 2`), so with cells of `H / 2` the 25 rows of a search held
+/// about two candidates each and the walk cost more than the candidates; cells of `H`
+/// give 9 rows of about 13, tested `LANES` at a time. The spring's nearest control
+/// particle is found exactly up to `2 H`: when none lies within `H` (the distance the
+/// block guarantees), a ball search up to the nearest candidate seen, at most `2 H`,
+/// follows. (Cells of `H / 2` with a search cut to `H` once doubled the leaked particles
+/// of the Fig. 7 quick scene, 50 to 95.)
+pub const SET_REACH: u32 = 1;
+
 /// Eq. 9: fluid density at every control particle, `rho_i = sum_j m W(x_ij, H)`
-/// (`fluid_grid`: cells of `H / GRID_REACH` over the fluid positions).
+/// (`fluid_grid`: cells of `H / GRID_REACH`, built over the fluid positions).
 pub fn control_density<K: SphKernel>(
     kernel: &K,
     control: &[Vec3],
-    fluid: &[Vec3],
     fluid_grid: &NeighbourGrid,
     mass: f32,
     out: &mut [f32],
 ) {
-    let h = kernel.support();
     crate::parallel::for_each_mut(out, |i, rho| {
-        let mut s = 0.0;
-        fluid_grid.for_each_within_reach(fluid, control[i], h, GRID_REACH, |_, _, r2| {
-            s += kernel.w(r2.sqrt())
-        });
-        *rho = mass * s;
+        *rho = mass * density_at(kernel, control[i], fluid_grid);
     });
+}
+
+crate::wide_fn! {
+    /// `sum_j W(|p - x_j|, H)` over the points of `grid` (cells of `H / GRID_REACH`) within
+    /// `H`, in the grid's slot order (candidates tested `LANES` at a time).
+    fn density_at<K: SphKernel>(kernel: &K, p: Vec3, grid: &NeighbourGrid) -> f32 {
+        let h = kernel.support();
+        let pts = grid.points();
+        let mut s = 0.0;
+        let block = grid.block(p, GRID_REACH);
+        for z in block.z0..=block.z1 {
+            for y in block.y0..=block.y1 {
+                let row = grid.row(&block, y, z);
+                let mut k = row.start;
+                while k < row.end {
+                    let (d2, mut mask) = pts.block(k, row.end, p, h * h);
+                    while mask != 0 {
+                        let l = mask.trailing_zeros() as usize;
+                        mask &= mask - 1;
+                        s += kernel.w(d2[l].sqrt());
+                    }
+                    k += crate::simd::LANES;
+                }
+            }
+        }
+        s
+    }
 }
 
 /// Eq. 8: the paper's fill-density scaling `beta_i = 1 + rho_0 / (rho_i + mu)`: poorly
@@ -174,9 +201,9 @@ pub fn add_control<K: SphKernel>(
         return;
     }
     debug_assert!(
-        (set.grid.cell_size() * GRID_REACH as f32 - kernel.support()).abs()
+        (set.grid.cell_size() * SET_REACH as f32 - kernel.support()).abs()
             <= 1e-4 * kernel.support(),
-        "control grids have cells of H / GRID_REACH"
+        "control set grids have cells of H / SET_REACH"
     );
     let coarse = terms.w_a != 0.0 || terms.w_v != 0.0;
     let args = (kernel, set, fluid_position, fluid_velocity, terms, out);
@@ -203,62 +230,101 @@ type Args<'a, K> = (
 
 fn fused<K: SphKernel, const C: bool, const S: bool, const V: bool>(args: Args<K>) {
     let (kernel, set, fluid_position, fluid_velocity, t, out) = args;
-    let h = kernel.support();
-    let h2 = h * h;
-    // The spring reaches 2 H; the other terms H.
-    let reach = if S { 2.0 * h } else { h };
-    let reach2 = reach * reach;
-    let inv_w0 = 1.0 / kernel.w(0.0);
-    let (psi, gamma, delta) = t.spring.unwrap_or((0.0, 0.0, 1.0));
-    let eta = t.eta.unwrap_or(0.0);
-    let (pos, vel, scale) = (&set.position[..], &set.velocity[..], &set.scale[..]);
+    let reach = if S {
+        2.0 * kernel.support()
+    } else {
+        kernel.support()
+    };
     crate::parallel::for_each_mut(out, |j, e| {
-        let (pj, vj) = (fluid_position[j], fluid_velocity[j]);
-        if !set.near(pj, reach) {
-            return;
+        let pj = fluid_position[j];
+        if set.near(pj, reach) {
+            *e += control_at::<K, C, S, V>(kernel, set, pj, fluid_velocity[j], t);
         }
+    });
+}
+
+crate::wide_fn! {
+    /// The enabled terms at one fluid particle `(pj, vj)` (see [`add_control`]): the
+    /// control particles of the 27 cells of `H` around it are tested `LANES` at a time,
+    /// and those within `H` add their terms in slot order.
+    fn control_at<K: SphKernel> [const C: bool, const S: bool, const V: bool] (
+        kernel: &K,
+        set: &ControlSet,
+        pj: Vec3,
+        vj: Vec3,
+        t: &Terms,
+    ) -> Vec3 {
+        let h = kernel.support();
+        let h2 = h * h;
+        // The spring reaches 2 H; the other terms H.
+        let reach2 = if S { 4.0 * h2 } else { h2 };
+        let inv_w0 = 1.0 / kernel.w(0.0);
+        let (psi, gamma, delta) = t.spring.unwrap_or((0.0, 0.0, 1.0));
+        let eta = t.eta.unwrap_or(0.0);
+        let (pos, vel, scale) = (&set.position[..], &set.velocity[..], &set.scale[..]);
         let mut fa = Vec3::ZERO;
         let mut fv = Vec3::ZERO;
         let mut sv = Vec3::ZERO;
         let mut sw = 0.0f32;
-        let mut best = (f32::INFINITY, Vec3::ZERO);
-        set.grid.for_each_slot_row(pj, GRID_REACH, |slots| {
-            for i in slots {
-                let q = pos[i];
-                let x = pj - q;
-                let d2 = x.length_squared();
-                if S && d2 < best.0 {
-                    best = (d2, q);
-                }
-                if (C || V) && d2 < h2 {
-                    let r = d2.sqrt();
-                    let w = kernel.w(r);
-                    if C {
-                        let wn = w * inv_w0;
-                        if r > 0.0 {
-                            // x = p_j - p_i; the attraction points from p_j to p_i.
-                            fa -= (scale[i] * wn / r) * x;
+        // The nearest within H (distance squared, slot), and the smallest distance squared
+        // of any candidate.
+        let mut best = (f32::INFINITY, u32::MAX);
+        let mut lowest = f32::INFINITY;
+        let pts = set.grid.points();
+        let block = set.grid.block(pj, SET_REACH);
+        for z in block.z0..=block.z1 {
+            for y in block.y0..=block.y1 {
+                let row = set.grid.row(&block, y, z);
+                // The lanes written out (not `for_each_within_min` with a closure), so
+                // the terms stay inside the wide instructions.
+                let mut k = row.start;
+                while k < row.end {
+                    let (d2s, mut mask) = pts.block(k, row.end, pj, h2);
+                    if S {
+                        let live = row.end - k;
+                        for (l, &d2) in d2s.iter().enumerate() {
+                            let d = if l < live { d2 } else { f32::INFINITY };
+                            lowest = if d < lowest { d } else { lowest };
                         }
-                        fv += wn * (vel[i] - vj);
                     }
-                    if V {
-                        sv += w * vel[i];
-                        sw += w;
+                    while mask != 0 {
+                        let l = mask.trailing_zeros() as usize;
+                        mask &= mask - 1;
+                        let (i, d2) = (k + l, d2s[l]);
+                        if S && d2 < best.0 {
+                            best = (d2, i as u32);
+                        }
+                        if C || V {
+                            let r = d2.sqrt();
+                            let w = kernel.w(r);
+                            if C {
+                                let wn = w * inv_w0;
+                                if r > 0.0 {
+                                    // x = p_j - p_i; the attraction points from p_j to p_i.
+                                    fa -= (scale[i] * wn / r) * (pj - pos[i]);
+                                }
+                                fv += wn * (vel[i] - vj);
+                            }
+                            if V {
+                                sv += w * vel[i];
+                                sw += w;
+                            }
+                        }
                     }
+                    k += crate::simd::LANES;
                 }
             }
-        });
+        }
         if S && best.0 >= h2 {
-            // Every control particle within H was seen (the block of cells reaches at least
-            // H from `p_j`): the nearest is farther. Search the ball up to the best found
-            // so far, at most 2 H.
-            let r = best.0.min(reach2).sqrt();
-            for slots in set.grid.ball_rows(pj, r) {
-                for i in slots {
-                    let q = pos[i];
-                    let d2 = (pj - q).length_squared();
+            // Every control particle within H was seen (the block of cells reaches at
+            // least H from `p_j`): the nearest is farther. Search the ball up to the
+            // nearest candidate seen (padded against rounding), at most 2 H.
+            let r = lowest.min(reach2).sqrt() * (1.0 + 1e-5);
+            for row in set.grid.ball_rows(pj, r) {
+                for i in row {
+                    let d2 = (pj - pos[i]).length_squared();
                     if d2 < best.0 {
-                        best = (d2, q);
+                        best = (d2, i as u32);
                     }
                 }
             }
@@ -270,13 +336,13 @@ fn fused<K: SphKernel, const C: bool, const S: bool, const V: bool>(args: Args<K
         if S && best.0 < reach2 && best.0 > 0.0 {
             let d = best.0.sqrt();
             let f = 1.0 / (1.0 + (gamma - delta * d).exp());
-            acc += (psi * (2.0 * f - 1.0) / d) * (best.1 - pj);
+            acc += (psi * (2.0 * f - 1.0) / d) * (pos[best.1 as usize] - pj);
         }
         if V && sw > 0.0 {
             acc += eta * (sv / sw - vj);
         }
-        *e += acc;
-    });
+        acc
+    }
 }
 
 #[cfg(test)]
@@ -291,7 +357,7 @@ mod tests {
     }
 
     fn control_set(position: &[Vec3], velocity: &[Vec3], scale: &[f32], h: f32) -> ControlSet {
-        let g = NeighbourGrid::new(Vec3::splat(-1.0), Vec3::splat(1.0), h / GRID_REACH as f32);
+        let g = NeighbourGrid::new(Vec3::splat(-1.0), Vec3::splat(1.0), h / SET_REACH as f32);
         let mut s = ControlSet::new(g);
         s.set_points(position, velocity);
         s.set_scale(scale);
@@ -466,7 +532,7 @@ mod tests {
         let fluid = [Vec3::ZERO, Vec3::new(0.05, 0.0, 0.0)];
         let fg = grid(&fluid, h);
         let mut rho = [0.0];
-        control_density(&k, &[Vec3::ZERO], &fluid, &fg, 2.0, &mut rho);
+        control_density(&k, &[Vec3::ZERO], &fg, 2.0, &mut rho);
         let want = 2.0 * (k.w(0.0) + k.w(0.05));
         assert!((rho[0] - want).abs() / want < 1e-5);
     }

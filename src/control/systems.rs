@@ -147,14 +147,7 @@ pub fn control_energy(
                 Some(
                     scaling @ (AttractionScaling::FillDensity { .. } | AttractionScaling::Thuerey),
                 ) => {
-                    control_density(
-                        &k,
-                        pos,
-                        &fluid.position,
-                        fluid_grid,
-                        params.particle_mass,
-                        density,
-                    );
+                    control_density(&k, pos, fluid_grid, params.particle_mass, density);
                     match scaling {
                         AttractionScaling::FillDensity { mu } => {
                             fill_density_scaling(density, params.rest_density, mu, scale)

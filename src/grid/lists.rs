@@ -149,16 +149,31 @@ fn search_chunk(
     let capacity = buf.capacity();
     let start = c * CHUNK;
     let mut closest = f32::INFINITY;
+    debug_assert!(radius <= grid.cell_size() * 1.0001);
+    let r2 = radius * radius;
+    let (points, entries) = (grid.points(), grid.sorted_indices());
+    // Queries come in cell order (the fluid is reordered by cell), so the rows around a
+    // cell are looked up once for all its queries.
+    let mut cell = [u32::MAX; 3];
+    let mut rows = grid.rows_around([0; 3]);
     for (k, count) in counts.iter_mut().enumerate() {
         let i = start + k;
         let before = buf.len();
         let q = queries[i];
-        grid.for_each_built_within(q, radius, |j, d2| {
-            if !(exclude_self && j as usize == i) {
-                buf.push(j);
-                closest = closest.min(d2);
-            }
-        });
+        let c = grid.cell_coords(q);
+        if c != cell {
+            cell = c;
+            rows = grid.rows_around(c);
+        }
+        for row in rows.iter() {
+            points.for_each_within(row, q, r2, |slot, d2| {
+                let j = entries[slot];
+                if !(exclude_self && j as usize == i) {
+                    buf.push(j);
+                    closest = closest.min(d2);
+                }
+            });
+        }
         *count = (buf.len() - before) as u32;
     }
     if buf.capacity() > capacity {

@@ -151,9 +151,9 @@ impl NeighbourGrid {
         self.sorted.resize(n);
         let SoaPoints { x, y, z } = &mut self.sorted;
         let entries = &self.entries;
-        crate::parallel::for_each_mut(x, |k, v| *v = positions[entries[k] as usize].x);
-        crate::parallel::for_each_mut(y, |k, v| *v = positions[entries[k] as usize].y);
-        crate::parallel::for_each_mut(z, |k, v| *v = positions[entries[k] as usize].z);
+        crate::parallel::for_each_mut(&mut x[..n], |k, v| *v = positions[entries[k] as usize].x);
+        crate::parallel::for_each_mut(&mut y[..n], |k, v| *v = positions[entries[k] as usize].y);
+        crate::parallel::for_each_mut(&mut z[..n], |k, v| *v = positions[entries[k] as usize].z);
     }
 
     /// Bytes held by the cell table and the per-particle arrays (capacity).
@@ -348,26 +348,54 @@ impl NeighbourGrid {
         a..b
     }
 
-    /// Calls `f(j, |p - x_j|^2)` for every built point `j` with `|p - x_j| < radius`
-    /// (radius at most the cell size), in the order of [`NeighbourGrid::for_each_within`]
-    /// and with the same bits, but testing `simd::LANES` candidates at a time on the
-    /// cell-ordered coordinates the grid keeps (so it needs no positions slice). Run it
-    /// inside [`crate::simd::dispatch`] to get the wide instructions.
+    /// The coordinates of the points the grid was last built over, in slot order
+    /// (`points().x[k]` belongs to point `sorted_indices()[k]`).
+    pub fn points(&self) -> &SoaPoints {
+        &self.sorted
+    }
+
+    /// The (up to) nine rows of the 27 cells around cell `c` (from
+    /// [`NeighbourGrid::cell_coords`]), as slot ranges, empty rows left out: the candidates
+    /// of every point in cell `c` within one cell size. Points in the same cell share them,
+    /// so a search over cell-ordered queries computes them once per cell.
     #[inline(always)]
-    pub fn for_each_built_within(&self, p: Vec3, radius: f32, mut f: impl FnMut(u32, f32)) {
-        debug_assert!(radius <= self.cell_size * 1.0001);
-        let r2 = radius * radius;
-        let entries = &self.entries;
-        // Rows walked here, not through a closure: the hot search is compiled inside
-        // `wide_fn!` bodies, where a closure that is not inlined would lose the wide
-        // instructions.
-        let block = self.block(p, 1);
-        for z in block.z0..=block.z1 {
-            for y in block.y0..=block.y1 {
-                self.sorted
-                    .for_each_within(self.row(&block, y, z), p, r2, |k, d2| f(entries[k], d2));
+    pub fn rows_around(&self, c: [u32; 3]) -> CellRows {
+        let lo = |a: usize| c[a].saturating_sub(1);
+        let hi = |a: usize| (c[a] + 1).min(self.dims[a] - 1);
+        let (x0, x1) = (lo(0), hi(0));
+        let mut rows = CellRows {
+            start: [0; 9],
+            end: [0; 9],
+            len: 0,
+        };
+        for z in lo(2)..=hi(2) {
+            for y in lo(1)..=hi(1) {
+                let a = self.cell_start[self.linear([x0, y, z])];
+                let b = self.cell_start[self.linear([x1, y, z]) + 1];
+                if a < b {
+                    rows.start[rows.len] = a;
+                    rows.end[rows.len] = b;
+                    rows.len += 1;
+                }
             }
         }
+        rows
+    }
+}
+
+/// Slot ranges of the non-empty rows around a cell: see [`NeighbourGrid::rows_around`].
+#[derive(Debug, Clone, Copy)]
+pub struct CellRows {
+    start: [u32; 9],
+    end: [u32; 9],
+    len: usize,
+}
+
+impl CellRows {
+    /// The rows, in z then y order.
+    #[inline(always)]
+    pub fn iter(&self) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
+        (0..self.len).map(|r| self.start[r] as usize..self.end[r] as usize)
     }
 }
 

@@ -54,10 +54,11 @@ pub struct SceneCounts {
 
 /// Heap bytes a simulation holds, estimated before anything is allocated, per fluid
 /// particle from its neighbour count in a full support ball (`P = 4/3 pi (h / d)^3`, 33.5
-/// at `h = 2 d`): 48 for the particle arrays, 12 for the grid, `5 P + 4` for the fluid
-/// lists (with the buffers' growth), 16 for the boundary lists, and for DFSPH 32 plus the
-/// pair cache (`Vector` 13.5 P, `Radial` 4.5 P); 24 per fluid particle and 64 per control
-/// particle for control; 20 per boundary particle; 8 per grid cell. The memory bench
+/// at `h = 2 d`): 48 for the particle arrays, 24 for the grid (its indices and its
+/// cell-ordered x / y / z copy), `5 P + 4` for the fluid lists (with the buffers' growth),
+/// 16 for the boundary lists, and for DFSPH 32 plus the pair cache (`Vector` 13.5 P,
+/// `Radial` 4.5 P); 36 per fluid particle and 76 per control particle for control; 32 per
+/// boundary particle; 8 per grid cell. The memory bench
 /// (`cargo bench --bench dam_break -- memory`) measures the same parts; the test in
 /// `tests/scenes.rs` holds the estimate between 1x and 2.5x of what is held.
 pub fn estimate_bytes(
@@ -68,7 +69,7 @@ pub fn estimate_bytes(
     grid_cells: u64,
 ) -> u64 {
     let p = 4.0 / 3.0 * std::f64::consts::PI * (scene.fluid.support_factor as f64).powi(3);
-    let mut per = 48.0 + 12.0 + 5.0 * p + 4.0 + 16.0;
+    let mut per = 48.0 + 24.0 + 5.0 * p + 4.0 + 16.0;
     if let SolverSpec::Dfsph { .. } = scene.solver {
         per += 32.0
             + match scene.performance.pair_cache {
@@ -78,11 +79,11 @@ pub fn estimate_bytes(
             };
     }
     if control > 0 {
-        per += 24.0;
+        per += 36.0;
     }
     let total = fluid as f64 * per
-        + control as f64 * 64.0
-        + boundary as f64 * 20.0
+        + control as f64 * 76.0
+        + boundary as f64 * 32.0
         + grid_cells as f64 * 8.0;
     total.min(u64::MAX as f64 / 2.0) as u64
 }
