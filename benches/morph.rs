@@ -3,7 +3,8 @@
 //! `cargo bench --bench morph -- table1`: the paper's Table 1 scenes (Fig. 6, 7, 8 at the
 //! paper's particle counts): ms per step, steps/s and the time split over the stages, with
 //! all cores; 5 warm-up steps after 0.1 s of morph, then 10 timed steps. Scene names
-//! after `table1` (e.g. `fig7_transfer`) run only those.
+//! after `table1` (e.g. `fig7_transfer`) run only those; `preview`, `balanced` or
+//! `accurate` after it runs the scenes at that `quality:` (default: the scenes' own).
 //!
 //! `cargo bench --bench morph -- systems fig7_transfer`: the heavy systems one by one
 //! (ms per call) on the named scenes.
@@ -47,7 +48,7 @@ fn app(s: &FluidScene) -> App {
     bevy_fluid_morph::headless_app(sim)
 }
 
-fn table1(only: &[String]) {
+fn table1(only: &[String], quality: Option<Quality>) {
     let stages: Vec<String> = FluidSystems::ALL.iter().map(|s| format!("{s:?}")).collect();
     println!(
         "| scene | fluid | source CPs | target CPs | ms/step | steps/s | paper (GTX 745) | {} |",
@@ -62,7 +63,10 @@ fn table1(only: &[String]) {
         if !only.is_empty() && !only.iter().any(|o| o == name) {
             continue;
         }
-        let s = scene(name);
+        let mut s = scene(name);
+        if let Some(q) = quality {
+            s.apply_quality(q);
+        }
         let mut app = app(&s);
         {
             let sets = FluidSystems::ALL;
@@ -99,7 +103,8 @@ fn table1(only: &[String]) {
             .map(|t| format!("{:.0} %", 100.0 * t / sum))
             .collect();
         println!(
-            "| {name} | {} | {} | {} | {ms:.0} | {:.2} | {paper} frames/s | {} |",
+            "| {name}{} | {} | {} | {} | {ms:.0} | {:.2} | {paper} frames/s | {} |",
+            quality.map_or(String::new(), |q| format!(" ({q:?})")),
             w.resource::<FluidParticles>().len(),
             w.resource::<SourceControlParticles>().0.position.len(),
             w.resource::<TargetControlParticles>().0.position.len(),
@@ -213,7 +218,11 @@ fn main() {
             .filter(|a| a.starts_with("fig"))
             .cloned()
             .collect();
-        table1(&only);
+        let quality = Quality::ALL.into_iter().find(|q| {
+            args.iter()
+                .any(|a| a.eq_ignore_ascii_case(&format!("{q:?}")))
+        });
+        table1(&only, quality);
     }
     if args.iter().any(|a| a == "systems") {
         let only: Vec<String> = args

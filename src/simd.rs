@@ -122,6 +122,10 @@ impl SoaPoints {
     /// the points keep their values up to `n`, the padding is reset.
     pub fn resize(&mut self, n: usize) {
         for v in [&mut self.x, &mut self.y, &mut self.z] {
+            if v.capacity() < n + LANES {
+                // Exactly what is needed (no doubling: the copy is 12 bytes a point).
+                v.reserve_exact(n + LANES - v.len());
+            }
             v.resize(n, 0.0);
             v.extend_from_slice(&[FAR; LANES]);
         }

@@ -2,42 +2,18 @@
 //! Akinci boundary neighbours, SPH interpolation eq. 3 with `A = rho`).
 
 use crate::kernel::SphKernel;
-use crate::simd::LANES;
 use crate::sph::SphContext;
 
 /// Density of every fluid particle (kg/m^3) into `out`.
 pub fn compute_density<K: SphKernel>(ctx: &SphContext<K>, out: &mut [f32]) {
     let k = ctx.kernel;
     crate::parallel::for_each_mut(out, |i, rho| {
-        let s = k.w_zero() + fluid_kernel_sum(ctx, i);
+        let mut s = k.w_zero();
+        ctx.for_fluid(i, |_, _, r| s += k.w(r));
         let mut b = 0.0;
         ctx.for_boundary(i, |_, _, r, v| b += v * k.w(r));
         *rho = ctx.mass * s + ctx.rest_density * b;
     });
-}
-
-crate::wide_fn! {
-    /// `sum_j W_ij` over the fluid neighbours of `i`, `LANES` neighbours at a time (their
-    /// offsets gathered into lanes, the kernel evaluated without branches); the lane sums
-    /// are added in lane order at the end, so the result does not depend on threads.
-    fn fluid_kernel_sum<K: SphKernel>(ctx: &SphContext<K>, i: usize) -> f32 {
-        let k = ctx.kernel;
-        let xi = ctx.position[i];
-        let nb = ctx.fluid_nb.of(i);
-        let mut sum = [0.0f32; LANES];
-        for block in nb.chunks(LANES) {
-            let mut d2 = [0.0f32; LANES];
-            for (l, &j) in block.iter().enumerate() {
-                d2[l] = (xi - ctx.position[j as usize]).length_squared();
-            }
-            let live = block.len();
-            for l in 0..LANES {
-                let w = k.w_lane(d2[l].sqrt());
-                sum[l] += if l < live { w } else { 0.0 };
-            }
-        }
-        sum.iter().sum()
-    }
 }
 
 /// Density error statistics in percent of the rest density, over compression only

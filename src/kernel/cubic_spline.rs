@@ -45,17 +45,6 @@ impl SphKernel for CubicSpline {
         }
     }
 
-    #[inline(always)]
-    fn w_lane(&self, r: f32) -> f32 {
-        let q = r * self.inv_h;
-        let q2 = q * q;
-        let inner = self.k * (6.0 * q2 * q - 6.0 * q2 + 1.0);
-        let a = 1.0 - q;
-        let outer = self.k * 2.0 * a * a * a;
-        let v = if q <= 0.5 { inner } else { outer };
-        if q < 1.0 { v } else { 0.0 }
-    }
-
     #[inline]
     fn w_zero(&self) -> f32 {
         self.k

@@ -32,13 +32,6 @@ pub trait SphKernel: Copy + Send + Sync + 'static {
     /// Points from `x_i` towards `x_j` (the kernel decreases outwards); zero at `r = 0`
     /// and for `r >= h`.
     fn grad_w(&self, x: Vec3, r: f32) -> Vec3;
-    /// `W(r)` with the same bits as [`SphKernel::w`], computed without branches (every
-    /// piece, then selects), for loops over lanes of neighbours that the compiler turns
-    /// into vector instructions.
-    #[inline(always)]
-    fn w_lane(&self, r: f32) -> f32 {
-        self.w(r)
-    }
 }
 
 /// Which kernel a scene uses.
@@ -195,25 +188,10 @@ mod tests {
         assert!((total - 1.0).abs() < 1e-4, "integral W = {total}");
     }
 
-    fn lane_form_matches<K: SphKernel>() {
-        let h = 0.02;
-        let k = K::new(h);
-        for i in 0..=4000 {
-            // 0 to 2 h, both pieces of the cubic and beyond the support.
-            let r = i as f32 * (2.0 * h / 4000.0);
-            assert_eq!(k.w_lane(r).to_bits(), k.w(r).to_bits(), "r = {r}");
-        }
-        assert_eq!(k.w_lane(f32::NAN).to_bits(), k.w(f32::NAN).to_bits());
-    }
-
     macro_rules! kernel_tests {
         ($m:ident, $k:ty) => {
             mod $m {
                 use super::*;
-                #[test]
-                fn lane_form_has_the_same_bits() {
-                    lane_form_matches::<$k>();
-                }
                 #[test]
                 fn normalised_over_support() {
                     normalised::<$k>();

@@ -39,15 +39,6 @@ impl SphKernel for WendlandC2 {
         }
     }
 
-    #[inline(always)]
-    fn w_lane(&self, r: f32) -> f32 {
-        let q = r * self.inv_h;
-        let a = 1.0 - q;
-        let a2 = a * a;
-        let v = self.k * a2 * a2 * (1.0 + 4.0 * q);
-        if q < 1.0 { v } else { 0.0 }
-    }
-
     #[inline]
     fn w_zero(&self) -> f32 {
         self.k
