@@ -99,6 +99,38 @@ pub fn wide_available() -> bool {
     false
 }
 
+/// Bit `l` set where `d2[l] < r2` (false for NaN, as `<`).
+///
+/// On x86-64 two SSE compares and `movmskps` (SSE is part of the baseline, so this needs
+/// no detection); LLVM turns the portable loop into a long chain of shuffles instead.
+#[inline(always)]
+pub fn below(d2: &[f32; LANES], r2: f32) -> u32 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_cmplt_ps, _mm_loadu_ps, _mm_movemask_ps, _mm_set1_ps};
+        // SAFETY: SSE is enabled on every x86-64 target; the two unaligned loads read
+        // `d2[0..4]` and `d2[4..8]`, inside the array.
+        unsafe {
+            let r = _mm_set1_ps(r2);
+            let lo = _mm_movemask_ps(_mm_cmplt_ps(_mm_loadu_ps(d2.as_ptr()), r));
+            let hi = _mm_movemask_ps(_mm_cmplt_ps(_mm_loadu_ps(d2.as_ptr().add(4)), r));
+            (lo | (hi << 4)) as u32
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    below_portable(d2, r2)
+}
+
+/// [`below`] as a plain loop (the reference the tests compare it with).
+#[inline(always)]
+pub fn below_portable(d2: &[f32; LANES], r2: f32) -> u32 {
+    let mut mask = 0u32;
+    for (l, d) in d2.iter().enumerate() {
+        mask |= ((*d < r2) as u32) << l;
+    }
+    mask
+}
+
 /// Cell-ordered coordinates as separate x / y / z arrays, so `LANES` consecutive points
 /// load as one vector per axis. Each array holds `LANES` entries more than there are
 /// points, far away ([`FAR`]), so a block of lanes may start at any point: the filters
@@ -162,10 +194,7 @@ impl SoaPoints {
             let dz = q.z - z[l];
             d2[l] = dx * dx + dy * dy + dz * dz;
         }
-        let mut mask = 0u32;
-        for (l, d) in d2.iter().enumerate() {
-            mask |= ((*d < r2) as u32) << l;
-        }
+        let mut mask = below(&d2, r2);
         let live = end - k;
         if live < LANES {
             mask &= (1u32 << live) - 1;
@@ -262,6 +291,27 @@ mod tests {
     crate::wide_fn! {
         fn filtered_wide(s: &SoaPoints, range: std::ops::Range<usize>, q: Vec3) -> Vec<(usize, u32)> {
             filtered(s, range, q)
+        }
+    }
+
+    #[test]
+    fn lane_mask_matches_the_plain_comparison() {
+        let vals = [
+            0.0,
+            -0.0,
+            0.5,
+            1.0,
+            f32::NAN,
+            f32::INFINITY,
+            -1.0,
+            f32::MIN_POSITIVE,
+            1.0 - f32::EPSILON,
+        ];
+        for a in 0..vals.len() {
+            for r2 in [0.0, 1.0, f32::INFINITY, f32::NAN] {
+                let d2: [f32; LANES] = std::array::from_fn(|l| vals[(a + 3 * l) % vals.len()]);
+                assert_eq!(below(&d2, r2), below_portable(&d2, r2), "{d2:?} < {r2}");
+            }
         }
     }
 
