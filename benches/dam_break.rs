@@ -17,6 +17,8 @@ use std::time::Instant;
 
 #[path = "common/counting_alloc.rs"]
 mod counting_alloc;
+#[path = "common/cpu.rs"]
+mod cpu;
 
 #[global_allocator]
 static ALLOC: counting_alloc::Counting = counting_alloc::Counting;
@@ -344,6 +346,7 @@ fn scaling(sizes: &[usize]) {
 }
 
 fn main() {
+    println!("{}", cpu::describe());
     let args: Vec<String> = std::env::args().skip(1).collect();
     let mut sizes: Vec<usize> = args.iter().filter_map(|a| a.parse().ok()).collect();
     if args.iter().any(|a| a == "scaling") {

@@ -14,6 +14,9 @@
 //! travel of the source control particles, and the fill ratio and Chamfer distance after
 //! 2.5 s.
 
+#[path = "common/cpu.rs"]
+mod cpu;
+
 use bevy::prelude::*;
 use bevy_fluid_morph::morph::correspond::{CorrespondenceSpec, SortOrder};
 use bevy_fluid_morph::prelude::*;
@@ -207,6 +210,7 @@ fn correspondence() {
 }
 
 fn main() {
+    println!("{}", cpu::describe());
     let args: Vec<String> = std::env::args()
         .skip(1)
         .filter(|a| !a.starts_with('-'))

@@ -33,6 +33,8 @@ use std::time::Instant;
 
 #[path = "common/counting_alloc.rs"]
 mod counting_alloc;
+#[path = "common/cpu.rs"]
+mod cpu;
 
 #[global_allocator]
 static ALLOC: counting_alloc::Counting = counting_alloc::Counting;
@@ -319,6 +321,7 @@ fn opt<T>(v: Option<T>, f: impl Fn(T) -> String) -> String {
 }
 
 fn main() {
+    println!("{}", cpu::describe());
     let args: Vec<String> = std::env::args().skip(1).collect();
     let mut out = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/out/tradeoff"));
     let mut words = Vec::new();

@@ -3,6 +3,9 @@
 //!
 //! `cargo bench --bench voxelize`
 
+#[path = "common/cpu.rs"]
+mod cpu;
+
 use bevy_fluid_morph::io::mesh::TriMesh;
 use bevy_fluid_morph::morph::shape::{ShapeKind, ShapeSpec};
 use bevy_fluid_morph::morph::voxelize::{lattice_volume, voxelize};
@@ -65,6 +68,7 @@ fn run(name: &str, mesh: &TriMesh, spacing: f32, exact: Option<f64>) {
 }
 
 fn main() {
+    println!("{}", cpu::describe());
     println!(
         "| mesh | triangles | points | hierarchy build (s) | voxelize (s) | points/s | volume error |"
     );
