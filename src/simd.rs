@@ -224,36 +224,6 @@ impl SoaPoints {
             k += LANES;
         }
     }
-
-    /// [`SoaPoints::for_each_within`], also returning the smallest squared distance of
-    /// any point of `range` (within `r2` or not; infinity for an empty range).
-    #[inline(always)]
-    pub fn for_each_within_min(
-        &self,
-        range: std::ops::Range<usize>,
-        q: glam::Vec3,
-        r2: f32,
-        mut f: impl FnMut(usize, f32),
-    ) -> f32 {
-        let mut low = [f32::INFINITY; LANES];
-        let mut k = range.start;
-        while k < range.end {
-            let (d2, mut mask) = self.block(k, range.end, q, r2);
-            let live = range.end - k;
-            for l in 0..LANES {
-                let d = if l < live { d2[l] } else { f32::INFINITY };
-                low[l] = if d < low[l] { d } else { low[l] };
-            }
-            while mask != 0 {
-                let l = mask.trailing_zeros() as usize;
-                f(k + l, d2[l]);
-                mask &= mask - 1;
-            }
-            k += LANES;
-        }
-        low.iter()
-            .fold(f32::INFINITY, |a, &b| if b < a { b } else { a })
-    }
 }
 
 #[cfg(test)]
@@ -338,16 +308,6 @@ mod tests {
             let wide = filtered_wide(&s, range.clone(), q);
             assert_eq!(base, want);
             assert_eq!(wide, want);
-            let mut with_min = Vec::new();
-            let low = s.for_each_within_min(range.clone(), q, 0.09, |k, d2| {
-                with_min.push((k, d2.to_bits()))
-            });
-            assert_eq!(with_min, want);
-            let want_low = range
-                .clone()
-                .map(|k| (q - p[k]).length_squared())
-                .fold(f32::INFINITY, f32::min);
-            assert_eq!(low, want_low);
         }
     }
 }

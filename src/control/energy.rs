@@ -275,8 +275,8 @@ crate::wide_fn! {
         for z in block.z0..=block.z1 {
             for y in block.y0..=block.y1 {
                 let row = set.grid.row(&block, y, z);
-                // The lanes written out (not `for_each_within_min` with a closure), so
-                // the terms stay inside the wide instructions.
+                // The lanes written out (not `SoaPoints::for_each_within` with a closure),
+                // so the terms stay inside the wide instructions.
                 let mut k = row.start;
                 while k < row.end {
                     let (d2s, mut mask) = pts.block(k, row.end, pj, h2);

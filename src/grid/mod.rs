@@ -212,23 +212,19 @@ impl NeighbourGrid {
     /// Calls `f(slots)` for each row of the `(2 reach + 1)^3` cells around `p`: `slots` is
     /// a range of [`NeighbourGrid::sorted_indices`] (the cells of one row are contiguous
     /// there), so arrays kept in cell order can be read straight through.
-    #[inline(always)]
+    #[inline]
     pub fn for_each_slot_row(
         &self,
         p: Vec3,
         reach: u32,
         mut f: impl FnMut(std::ops::Range<usize>),
     ) {
-        let c = self.cell_coords(p);
-        let lo = |a: usize| c[a].saturating_sub(reach);
-        let hi = |a: usize| (c[a] + reach).min(self.dims[a] - 1);
-        let (x0, x1) = (lo(0), hi(0));
-        for z in lo(2)..=hi(2) {
-            for y in lo(1)..=hi(1) {
-                let a = self.cell_start[self.linear([x0, y, z])] as usize;
-                let b = self.cell_start[self.linear([x1, y, z]) + 1] as usize;
-                if a < b {
-                    f(a..b);
+        let block = self.block(p, reach);
+        for z in block.z0..=block.z1 {
+            for y in block.y0..=block.y1 {
+                let r = self.row(&block, y, z);
+                if !r.is_empty() {
+                    f(r);
                 }
             }
         }
@@ -326,7 +322,12 @@ impl NeighbourGrid {
     /// caller writes out (so they stay inside a `wide_fn!` body).
     #[inline(always)]
     pub fn block(&self, p: Vec3, reach: u32) -> CellBlock {
-        let c = self.cell_coords(p);
+        self.block_of_cell(self.cell_coords(p), reach)
+    }
+
+    /// [`NeighbourGrid::block`] around the cell with coordinates `c`.
+    #[inline(always)]
+    fn block_of_cell(&self, c: [u32; 3], reach: u32) -> CellBlock {
         let lo = |a: usize| c[a].saturating_sub(reach);
         let hi = |a: usize| (c[a] + reach).min(self.dims[a] - 1);
         CellBlock {
@@ -360,21 +361,18 @@ impl NeighbourGrid {
     /// so a search over cell-ordered queries computes them once per cell.
     #[inline(always)]
     pub fn rows_around(&self, c: [u32; 3]) -> CellRows {
-        let lo = |a: usize| c[a].saturating_sub(1);
-        let hi = |a: usize| (c[a] + 1).min(self.dims[a] - 1);
-        let (x0, x1) = (lo(0), hi(0));
+        let block = self.block_of_cell(c, 1);
         let mut rows = CellRows {
             start: [0; 9],
             end: [0; 9],
             len: 0,
         };
-        for z in lo(2)..=hi(2) {
-            for y in lo(1)..=hi(1) {
-                let a = self.cell_start[self.linear([x0, y, z])];
-                let b = self.cell_start[self.linear([x1, y, z]) + 1];
-                if a < b {
-                    rows.start[rows.len] = a;
-                    rows.end[rows.len] = b;
+        for z in block.z0..=block.z1 {
+            for y in block.y0..=block.y1 {
+                let r = self.row(&block, y, z);
+                if !r.is_empty() {
+                    rows.start[rows.len] = r.start as u32;
+                    rows.end[rows.len] = r.end as u32;
                     rows.len += 1;
                 }
             }
