@@ -132,6 +132,19 @@ fn systems(only: &[String]) {
         while w.resource::<SimulationClock>().time < 0.1 {
             w.run_schedule(FluidStep);
         }
+        {
+            // The counters a pass's cost follows: pairs per particle and iterations.
+            let nb = w.resource::<bevy_fluid_morph::setup::FluidNeighbours>();
+            let n = nb.fluid.len().max(1) as f64;
+            let st = w.resource::<StepStats>();
+            println!(
+                "| {name} | counters | {:.1} fluid and {:.1} boundary pairs per particle, {} divergence and {} pressure iterations |",
+                nb.fluid.pairs() as f64 / n,
+                nb.boundary.pairs() as f64 / n,
+                st.divergence_iterations,
+                st.pressure_iterations
+            );
+        }
         macro_rules! time {
             ($label:expr, $sys:expr) => {{
                 let t0 = Instant::now();

@@ -43,14 +43,14 @@ macro_rules! wide_fn {
             #[inline(always)]
             fn body($($arg: $ty),*) -> $ret $body
             #[cfg(target_arch = "x86_64")]
-            #[target_feature(enable = "avx2,fma")]
+            #[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
             fn wide($($arg: $ty),*) -> $ret {
                 body($($arg),*)
             }
             #[cfg(target_arch = "x86_64")]
             if $crate::simd::wide_available() {
-                // SAFETY: `wide` only enables the `avx2` and `fma` target features, which
-                // `wide_available` has checked this CPU supports.
+                // SAFETY: `wide` only enables target features (AVX2, FMA, BMI1/2,
+                // LZCNT, POPCNT) that `wide_available` has checked this CPU supports.
                 return unsafe { wide($($arg),*) };
             }
             body($($arg),*)
@@ -67,14 +67,14 @@ macro_rules! wide_fn {
             #[inline(always)]
             fn body<$($g: $bound),+ $($(, const $c: $ct)+)?>($($arg: $ty),*) -> $ret $body
             #[cfg(target_arch = "x86_64")]
-            #[target_feature(enable = "avx2,fma")]
+            #[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
             fn wide<$($g: $bound),+ $($(, const $c: $ct)+)?>($($arg: $ty),*) -> $ret {
                 body::<$($g),+ $($(, $c)+)?>($($arg),*)
             }
             #[cfg(target_arch = "x86_64")]
             if $crate::simd::wide_available() {
-                // SAFETY: `wide` only enables the `avx2` and `fma` target features, which
-                // `wide_available` has checked this CPU supports.
+                // SAFETY: `wide` only enables target features (AVX2, FMA, BMI1/2,
+                // LZCNT, POPCNT) that `wide_available` has checked this CPU supports.
                 return unsafe { wide::<$($g),+ $($(, $c)+)?>($($arg),*) };
             }
             body::<$($g),+ $($(, $c)+)?>($($arg),*)
@@ -93,6 +93,10 @@ pub fn wide_available() -> bool {
             std::env::var_os("BEVY_FLUID_MORPH_NO_SIMD").is_none()
                 && std::arch::is_x86_feature_detected!("avx2")
                 && std::arch::is_x86_feature_detected!("fma")
+                && std::arch::is_x86_feature_detected!("bmi1")
+                && std::arch::is_x86_feature_detected!("bmi2")
+                && std::arch::is_x86_feature_detected!("lzcnt")
+                && std::arch::is_x86_feature_detected!("popcnt")
         })
     }
     #[cfg(not(target_arch = "x86_64"))]
@@ -129,6 +133,117 @@ pub fn below_portable(d2: &[f32; LANES], r2: f32) -> u32 {
         mask |= ((*d < r2) as u32) << l;
     }
     mask
+}
+
+/// `PACK[mask]` lists the set bits of an 8-bit mask in increasing order, then zeros: the
+/// lanes a block keeps, packed to the front.
+static PACK: [[u32; LANES]; 1 << LANES] = {
+    let mut t = [[0u32; LANES]; 1 << LANES];
+    let mut m = 0;
+    while m < (1 << LANES) {
+        let (mut l, mut n) = (0, 0);
+        while l < LANES {
+            if m & (1 << l) != 0 {
+                t[m][n] = l as u32;
+                n += 1;
+            }
+            l += 1;
+        }
+        m += 1;
+    }
+    t
+};
+
+/// One block of a neighbour-list search without branches: of the points `k..k + LANES`
+/// of `pts`, those in lanes `l < live`, `l != own`, with `|q - p|^2 < r2`, are written
+/// to the front of `out` as slots `k + l` in increasing order (the rest of `out` is
+/// left with other slots), and their number is returned; `closest[l]` is lowered to the
+/// kept lane's squared distance. Distances as in [`SoaPoints::block`].
+///
+/// The plain version; [`pack_block_avx2`] gives the same result with eight-lane compares
+/// and a permute.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub fn pack_block(
+    pts: &SoaPoints,
+    k: usize,
+    q: glam::Vec3,
+    r2: f32,
+    live: usize,
+    own: usize,
+    out: &mut [u32; LANES],
+    closest: &mut [f32; LANES],
+) -> u32 {
+    let (d2, mut mask) = pts.block(k, k + live.min(LANES), q, r2);
+    mask &= !(1u32 << own.min(LANES));
+    for (l, c) in closest.iter_mut().enumerate() {
+        let d = if mask & (1 << l) != 0 {
+            d2[l]
+        } else {
+            f32::INFINITY
+        };
+        *c = if d < *c { d } else { *c };
+    }
+    for (o, &l) in out.iter_mut().zip(&PACK[mask as usize]) {
+        *o = (k as u32).wrapping_add(l);
+    }
+    mask.count_ones()
+}
+
+/// [`pack_block`] with AVX2: the same lanes kept, the same slots written, the same
+/// distances (multiplies and adds in the same order, no FMA).
+///
+/// # Safety
+/// The CPU must have AVX2 (see [`wide_available`]); the function is safe to call from
+/// code compiled with AVX2 enabled.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub fn pack_block_avx2(
+    pts: &SoaPoints,
+    k: usize,
+    q: glam::Vec3,
+    r2: f32,
+    live: usize,
+    own: usize,
+    out: &mut [u32; LANES],
+    closest: &mut [f32; LANES],
+) -> u32 {
+    use std::arch::x86_64::*;
+    let x: &[f32; LANES] = pts.x[k..k + LANES].try_into().unwrap();
+    let y: &[f32; LANES] = pts.y[k..k + LANES].try_into().unwrap();
+    let z: &[f32; LANES] = pts.z[k..k + LANES].try_into().unwrap();
+    // SAFETY: every load and store reads or writes exactly one `[f32; 8]` / `[u32; 8]`
+    // array through its own pointer (unaligned forms), and AVX2 is enabled here.
+    unsafe {
+        let dx = _mm256_sub_ps(_mm256_set1_ps(q.x), _mm256_loadu_ps(x.as_ptr()));
+        let dy = _mm256_sub_ps(_mm256_set1_ps(q.y), _mm256_loadu_ps(y.as_ptr()));
+        let dz = _mm256_sub_ps(_mm256_set1_ps(q.z), _mm256_loadu_ps(z.as_ptr()));
+        let d2 = _mm256_add_ps(
+            _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)),
+            _mm256_mul_ps(dz, dz),
+        );
+        let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        let near = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(d2, _mm256_set1_ps(r2)));
+        let live = _mm256_cmpgt_epi32(_mm256_set1_epi32(live.min(LANES) as i32), lane);
+        let own = _mm256_cmpeq_epi32(_mm256_set1_epi32(own.min(LANES) as i32), lane);
+        let keep = _mm256_andnot_si256(own, _mm256_and_si256(near, live));
+        let keep_ps = _mm256_castsi256_ps(keep);
+        let mask = _mm256_movemask_ps(keep_ps) as u32;
+        let d = _mm256_blendv_ps(_mm256_set1_ps(f32::INFINITY), d2, keep_ps);
+        let c = _mm256_loadu_ps(closest.as_ptr());
+        // `d < c ? d : c`, as the plain version.
+        let lower = _mm256_cmp_ps::<_CMP_LT_OQ>(d, c);
+        _mm256_storeu_ps(closest.as_mut_ptr(), _mm256_blendv_ps(c, d, lower));
+        let perm = _mm256_loadu_si256(PACK[mask as usize].as_ptr().cast());
+        let slots = _mm256_add_epi32(_mm256_set1_epi32(k as i32), lane);
+        _mm256_storeu_si256(
+            out.as_mut_ptr().cast(),
+            _mm256_permutevar8x32_epi32(slots, perm),
+        );
+        mask.count_ones()
+    }
 }
 
 /// Cell-ordered coordinates as separate x / y / z arrays, so `LANES` consecutive points
@@ -261,6 +376,49 @@ mod tests {
     crate::wide_fn! {
         fn filtered_wide(s: &SoaPoints, range: std::ops::Range<usize>, q: Vec3) -> Vec<(usize, u32)> {
             filtered(s, range, q)
+        }
+    }
+
+    #[test]
+    fn packed_blocks_keep_the_lanes_of_the_plain_test() {
+        let (p, s) = points(300);
+        for (qi, k, live, own) in [
+            (3usize, 0usize, 8usize, 8usize),
+            (40, 37, 3, 1),
+            (150, 140, 20, 5),
+            (299, 292, 8, 7),
+            (7, 100, 1, 0),
+            (9, 64, 8, usize::MAX),
+        ] {
+            let q = p[qi] + Vec3::new(0.01, -0.02, 0.005);
+            let r2 = 0.2;
+            let want: Vec<u32> = (0..LANES.min(live))
+                .filter(|&l| l != own && (q - p[k + l]).length_squared() < r2)
+                .map(|l| (k + l) as u32)
+                .collect();
+            let low = want
+                .iter()
+                .map(|&j| (q - p[j as usize]).length_squared())
+                .fold(f32::INFINITY, f32::min);
+            let mut out = [u32::MAX; LANES];
+            let mut closest = [f32::INFINITY; LANES];
+            let n = pack_block(&s, k, q, r2, live, own, &mut out, &mut closest) as usize;
+            assert_eq!(&out[..n], &want[..], "plain, block at {k}");
+            let c = closest.iter().copied().fold(f32::INFINITY, f32::min);
+            assert_eq!(c.to_bits(), low.to_bits());
+            #[cfg(target_arch = "x86_64")]
+            if wide_available() {
+                let mut out_w = [u32::MAX; LANES];
+                let mut closest_w = [f32::INFINITY; LANES];
+                // SAFETY: AVX2 was detected by `wide_available`.
+                let nw =
+                    unsafe { pack_block_avx2(&s, k, q, r2, live, own, &mut out_w, &mut closest_w) }
+                        as usize;
+                assert_eq!(&out_w[..nw], &want[..], "AVX2, block at {k}");
+                let cw: Vec<u32> = closest_w.iter().map(|c| c.to_bits()).collect();
+                let cp: Vec<u32> = closest.iter().map(|c| c.to_bits()).collect();
+                assert_eq!(cw, cp);
+            }
         }
     }
 

@@ -1,6 +1,7 @@
 //! Compact (CSR) neighbour lists, rebuilt once per step and read by every pass.
 
 use super::NeighbourGrid;
+use crate::simd::LANES;
 use glam::Vec3;
 
 /// Neighbour lists in compressed-sparse-row form, in cell order: `offsets[i]..offsets[i +
@@ -133,9 +134,15 @@ impl NeighbourLists {
     }
 }
 
-crate::wide_fn! {
 /// Lists the neighbours of the queries of chunk `c` into `buf` and their counts into
 /// `counts`; returns the smallest squared distance listed.
+///
+/// Branch-free per block of `LANES` candidates ([`crate::simd::pack_block`]): the kept
+/// slots are packed to the front and all `LANES` written, the list advancing by the
+/// number kept (the rest is overwritten by the next block). With a disordered fluid the
+/// branches of a loop over the kept lanes were mispredicted about once a block, which made
+/// the build 2.4 times slower than on a lattice. `buf` only grows; the chunk's pairs are
+/// its first `sum(counts)` entries.
 fn search_chunk(
     grid: &NeighbourGrid,
     queries: &[Vec3],
@@ -145,43 +152,108 @@ fn search_chunk(
     buf: &mut Vec<u32>,
     counts: &mut [u32],
 ) -> f32 {
-    buf.clear();
-    let capacity = buf.capacity();
+    #[cfg(target_arch = "x86_64")]
+    if crate::simd::wide_available() {
+        // SAFETY: `search_chunk_avx2` only enables AVX2, BMI1 and POPCNT, which
+        // `wide_available` has checked this CPU supports.
+        return unsafe { search_chunk_avx2(grid, queries, radius, exclude_self, c, buf, counts) };
+    }
+    search_body::<false>(grid, queries, radius, exclude_self, c, buf, counts)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,bmi1,popcnt")]
+fn search_chunk_avx2(
+    grid: &NeighbourGrid,
+    queries: &[Vec3],
+    radius: f32,
+    exclude_self: bool,
+    c: usize,
+    buf: &mut Vec<u32>,
+    counts: &mut [u32],
+) -> f32 {
+    search_body::<true>(grid, queries, radius, exclude_self, c, buf, counts)
+}
+
+/// [`search_chunk`]'s loop; `WIDE` picks [`crate::simd::pack_block_avx2`] (only from
+/// [`search_chunk_avx2`]).
+#[inline(always)]
+fn search_body<const WIDE: bool>(
+    grid: &NeighbourGrid,
+    queries: &[Vec3],
+    radius: f32,
+    exclude_self: bool,
+    c: usize,
+    buf: &mut Vec<u32>,
+    counts: &mut [u32],
+) -> f32 {
     let start = c * CHUNK;
-    let mut closest = f32::INFINITY;
+    let capacity = buf.capacity();
+    let mut closest = [f32::INFINITY; LANES];
     debug_assert!(radius <= grid.cell_size() * 1.0001);
     let r2 = radius * radius;
     let (points, entries) = (grid.points(), grid.sorted_indices());
+    let identity = grid.is_identity();
     // Queries come in cell order (the fluid is reordered by cell), so the rows around a
     // cell are looked up once for all its queries.
     let mut cell = [u32::MAX; 3];
     let mut rows = grid.rows_around([0; 3]);
+    let mut len = 0usize;
     for (k, count) in counts.iter_mut().enumerate() {
         let i = start + k;
-        let before = buf.len();
+        let before = len;
         let q = queries[i];
-        let c = grid.cell_coords(q);
-        if c != cell {
-            cell = c;
-            rows = grid.rows_around(c);
+        let cq = grid.cell_coords(q);
+        if cq != cell {
+            cell = cq;
+            rows = grid.rows_around(cq);
         }
         for row in rows.iter() {
-            points.for_each_within(row, q, r2, |slot, d2| {
-                let j = entries[slot];
-                if !(exclude_self && j as usize == i) {
-                    buf.push(j);
-                    closest = closest.min(d2);
+            let mut k = row.start;
+            while k < row.end {
+                let live = row.end - k;
+                // The query's own lane (LANES or more: none).
+                let mut own = LANES;
+                if exclude_self {
+                    if identity {
+                        own = i.wrapping_sub(k);
+                    } else {
+                        for (l, &e) in entries[k..k + live.min(LANES)].iter().enumerate() {
+                            own = if e as usize == i { l } else { own };
+                        }
+                    }
                 }
-            });
+                if buf.len() < len + LANES {
+                    buf.resize(len + LANES + (len + LANES) / 8, 0);
+                }
+                let out: &mut [u32; LANES] = (&mut buf[len..len + LANES]).try_into().unwrap();
+                let kept = if WIDE {
+                    #[cfg(target_arch = "x86_64")]
+                    // SAFETY: `WIDE` is true only in `search_chunk_avx2`, called after
+                    // `wide_available` found AVX2.
+                    unsafe {
+                        crate::simd::pack_block_avx2(points, k, q, r2, live, own, out, &mut closest)
+                    }
+                    #[cfg(not(target_arch = "x86_64"))]
+                    unreachable!()
+                } else {
+                    crate::simd::pack_block(points, k, q, r2, live, own, out, &mut closest)
+                } as usize;
+                if !identity {
+                    for o in &mut out[..kept] {
+                        *o = entries[*o as usize];
+                    }
+                }
+                len += kept;
+                k += LANES;
+            }
         }
-        *count = (buf.len() - before) as u32;
+        *count = (len - before) as u32;
     }
     if buf.capacity() > capacity {
-        // Grown by doubling this step: keep 1/8 of headroom instead (as the per-pair
-        // arrays do, `parallel::resize_with_headroom`), so the slack stays small and
-        // a later step reallocates only if its chunk grows by more than that.
-        buf.shrink_to(buf.len() + buf.len() / 8);
+        // Grown (by doubling) this step: keep the 1/8 of headroom the resizes asked for
+        // instead, as the per-pair arrays do (`parallel::resize_with_headroom`).
+        buf.shrink_to(buf.len());
     }
-    closest
-}
+    closest.into_iter().fold(f32::INFINITY, f32::min)
 }

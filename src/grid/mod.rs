@@ -33,6 +33,9 @@ pub struct NeighbourGrid {
     /// The built points' coordinates in slot order (`sorted[k]` is the point
     /// `entries[k]`), for the wide candidate filter.
     sorted: SoaPoints,
+    /// `entries[k] == k` for every slot: the points were already in cell order when the
+    /// grid was built, or were put in it since ([`NeighbourGrid::mark_reordered`]).
+    identity: bool,
 }
 
 impl NeighbourGrid {
@@ -60,6 +63,7 @@ impl NeighbourGrid {
             entries: Vec::new(),
             cell_of: Vec::new(),
             sorted: SoaPoints::default(),
+            identity: true,
         }
     }
 
@@ -137,12 +141,15 @@ impl NeighbourGrid {
         }
         self.entries.resize(n, 0);
         // Scatter in index order (stable), using cell_start[c] as the cursor of cell c.
+        let mut identity = true;
         for i in 0..n {
             let c = self.cell_of[i] as usize;
             let slot = cs[c];
             self.entries[slot as usize] = i as u32;
+            identity &= slot == i as u32;
             cs[c] += 1;
         }
+        self.identity = identity;
         // Now cs[c] == original cell_start[c + 1]; shift back.
         for c in (1..cs.len()).rev() {
             cs[c] = cs[c - 1];
@@ -173,6 +180,13 @@ impl NeighbourGrid {
         for (k, e) in self.entries.iter_mut().enumerate() {
             *e = k as u32;
         }
+        self.identity = true;
+    }
+
+    /// Whether slot `k` holds point `k` for every `k` (points in cell order).
+    #[inline]
+    pub fn is_identity(&self) -> bool {
+        self.identity
     }
 
     /// Calls `f(j)` for every particle index `j` in the 27 cells around `p` (a superset
