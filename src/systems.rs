@@ -68,9 +68,7 @@ pub fn update_neighbours(
         }
         nb.grid.mark_reordered();
     }
-    let t2 = std::time::Instant::now();
     let closest2 = nb.fluid.build(&nb.grid, &fluid.position, h, true);
-    eprintln!("TIMING lists {:?}", t2.elapsed());
     let min_distance = COINCIDENT_FRACTION * params.spacing;
     if closest2 < min_distance * min_distance {
         // Rare (API writes; sparse particles a morph pulls together): separate, list again.
