@@ -125,6 +125,13 @@ pub fn below(d2: &[f32; LANES], r2: f32) -> u32 {
     below_portable(d2, r2)
 }
 
+/// Lane `l` is 1 where bit `l` of `mask` is set, else 0: a block's kept lanes as weights
+/// to multiply by, so a lane loop needs no branch.
+#[inline(always)]
+pub fn lane_weights(mask: u32) -> [f32; LANES] {
+    std::array::from_fn(|l| ((mask >> l) & 1) as f32)
+}
+
 /// [`below`] as a plain loop (the reference the tests compare it with).
 #[inline(always)]
 pub fn below_portable(d2: &[f32; LANES], r2: f32) -> u32 {

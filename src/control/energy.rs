@@ -11,6 +11,7 @@
 
 use crate::grid::NeighbourGrid;
 use crate::kernel::SphKernel;
+use crate::simd::{LANES, lane_weights};
 use glam::Vec3;
 
 /// One control particle set as the terms read it: a grid with cells of `H / SET_REACH`
@@ -119,28 +120,30 @@ pub fn control_density<K: SphKernel>(
 
 crate::wide_fn! {
     /// `sum_j W(|p - x_j|, H)` over the points of `grid` (cells of `H / GRID_REACH`) within
-    /// `H`, in the grid's slot order (candidates tested `LANES` at a time).
+    /// `H`: candidates `LANES` at a time, every lane weighed (0 outside `H`) and summed in
+    /// its own lane, the lanes added in order at the end (no branch per candidate).
     fn density_at<K: SphKernel>(kernel: &K, p: Vec3, grid: &NeighbourGrid) -> f32 {
         let h = kernel.support();
         let pts = grid.points();
-        let mut s = 0.0;
+        let mut s = [0.0f32; LANES];
         let block = grid.block(p, GRID_REACH);
         for z in block.z0..=block.z1 {
             for y in block.y0..=block.y1 {
                 let row = grid.row(&block, y, z);
                 let mut k = row.start;
                 while k < row.end {
-                    let (d2, mut mask) = pts.block(k, row.end, p, h * h);
-                    while mask != 0 {
-                        let l = mask.trailing_zeros() as usize;
-                        mask &= mask - 1;
-                        s += kernel.w(d2[l].sqrt());
+                    let (d2, mask) = pts.block(k, row.end, p, h * h);
+                    let m = lane_weights(mask);
+                    let r: [f32; LANES] = std::array::from_fn(|l| d2[l].sqrt());
+                    let w = kernel.w_lanes(&r);
+                    for l in 0..LANES {
+                        s[l] += w[l] * m[l];
                     }
-                    k += crate::simd::LANES;
+                    k += LANES;
                 }
             }
         }
-        s
+        s.iter().sum()
     }
 }
 

@@ -45,6 +45,20 @@ impl SphKernel for CubicSpline {
         }
     }
 
+    /// `k (2 a^3 - 8 b^3)` with `a = max(1 - q, 0)`, `b = max(1/2 - q, 0)`: both pieces
+    /// of the spline in one polynomial of clamped terms.
+    #[inline(always)]
+    fn w_lanes(&self, r: &[f32; crate::simd::LANES]) -> [f32; crate::simd::LANES] {
+        let mut out = [0.0; crate::simd::LANES];
+        for (o, &r) in out.iter_mut().zip(r) {
+            let q = r * self.inv_h;
+            let a = super::positive(1.0 - q);
+            let b = super::positive(0.5 - q);
+            *o = self.k * (2.0 * (a * a * a) - 8.0 * (b * b * b));
+        }
+        out
+    }
+
     #[inline]
     fn w_zero(&self) -> f32 {
         self.k

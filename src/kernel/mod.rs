@@ -32,6 +32,18 @@ pub trait SphKernel: Copy + Send + Sync + 'static {
     /// Points from `x_i` towards `x_j` (the kernel decreases outwards); zero at `r = 0`
     /// and for `r >= h`.
     fn grad_w(&self, x: Vec3, r: f32) -> Vec3;
+    /// `W` of `LANES` distances at once, as plain lane arithmetic (multiplies, adds and
+    /// `max`, no branch), so that a loop over lanes compiles to vector instructions. The
+    /// same function as [`SphKernel::w`], rounded differently (within a few ulps of
+    /// `W(0)`); zero at and beyond the support, and for an infinite distance.
+    fn w_lanes(&self, r: &[f32; crate::simd::LANES]) -> [f32; crate::simd::LANES];
+}
+
+/// `max(x, 0)` as a compare and select that maps to one `maxps` (`x > 0 ? x : 0`; NaN
+/// gives 0).
+#[inline(always)]
+pub(crate) fn positive(x: f32) -> f32 {
+    if x > 0.0 { x } else { 0.0 }
 }
 
 /// Which kernel a scene uses.
@@ -188,6 +200,31 @@ mod tests {
         assert!((total - 1.0).abs() < 1e-4, "integral W = {total}");
     }
 
+    /// The lane form is the same function: within a few ulps of `W(0)` everywhere, zero
+    /// at and beyond the support and at an infinite distance (the far padding).
+    fn lanes_match_scalar<K: SphKernel>() {
+        use crate::simd::LANES;
+        let h = 0.04;
+        let k = K::new(h);
+        for s in 0..=125 {
+            let r: [f32; LANES] = std::array::from_fn(|l| h * (s * LANES + l) as f32 / 1000.0);
+            let w = k.w_lanes(&r);
+            for l in 0..LANES {
+                let want = k.w(r[l]);
+                assert!(
+                    (w[l] - want).abs() <= 4.0 * f32::EPSILON * k.w_zero(),
+                    "W({}) lanes {} against {want}",
+                    r[l],
+                    w[l]
+                );
+                if r[l] >= h {
+                    assert_eq!(w[l], 0.0);
+                }
+            }
+        }
+        assert_eq!(k.w_lanes(&[f32::INFINITY; LANES]), [0.0; LANES]);
+    }
+
     macro_rules! kernel_tests {
         ($m:ident, $k:ty) => {
             mod $m {
@@ -217,6 +254,10 @@ mod tests {
                 #[test]
                 fn gradient_is_derivative() {
                     gradient_matches_finite_difference::<$k>();
+                }
+                #[test]
+                fn lane_form_matches_scalar() {
+                    lanes_match_scalar::<$k>();
                 }
             }
         };

@@ -39,6 +39,20 @@ impl SphKernel for WendlandC2 {
         }
     }
 
+    #[inline(always)]
+    fn w_lanes(&self, r: &[f32; crate::simd::LANES]) -> [f32; crate::simd::LANES] {
+        let mut out = [0.0; crate::simd::LANES];
+        for (o, &r) in out.iter_mut().zip(r) {
+            let q = r * self.inv_h;
+            let a = super::positive(1.0 - q);
+            let a2 = a * a;
+            // `q` capped at 1 so an infinite distance gives 0, not 0 * inf.
+            let qc = if q < 1.0 { q } else { 1.0 };
+            *o = self.k * a2 * a2 * (1.0 + 4.0 * qc);
+        }
+        out
+    }
+
     #[inline]
     fn w_zero(&self) -> f32 {
         self.k
