@@ -144,7 +144,7 @@ pub fn below_portable(d2: &[f32; LANES], r2: f32) -> u32 {
 
 /// `PACK[mask]` lists the set bits of an 8-bit mask in increasing order, then zeros: the
 /// lanes a block keeps, packed to the front.
-static PACK: [[u32; LANES]; 1 << LANES] = {
+pub(crate) static PACK: [[u32; LANES]; 1 << LANES] = {
     let mut t = [[0u32; LANES]; 1 << LANES];
     let mut m = 0;
     while m < (1 << LANES) {

@@ -273,16 +273,49 @@ crate::wide_fn! {
         // of any candidate.
         let mut best = (f32::INFINITY, u32::MAX);
         let mut lowest = f32::INFINITY;
+        // The candidates within H are packed (slot, distance squared) into a small
+        // buffer without branches, then their terms added in slot order: a loop over the
+        // kept lanes of each block mispredicted its exit about once a block.
+        const CAP: usize = 128;
+        let mut slots = [0u32; CAP];
+        let mut d2s_kept = [0.0f32; CAP];
+        let mut n = 0usize;
+        // Written as a macro, used twice: a closure here was not inlined (and so not
+        // compiled with the wide instructions).
+        macro_rules! terms {
+            ($slots:expr, $d2s:expr) => {
+                for (&i, &d2) in $slots.iter().zip($d2s) {
+                    let i = i as usize;
+                    if S && d2 < best.0 {
+                        best = (d2, i as u32);
+                    }
+                    if C || V {
+                        let r = d2.sqrt();
+                        let w = kernel.w(r);
+                        if C {
+                            let wn = w * inv_w0;
+                            if r > 0.0 {
+                                // x = p_j - p_i; the attraction points from p_j to p_i.
+                                fa -= (scale[i] * wn / r) * (pj - pos[i]);
+                            }
+                            fv += wn * (vel[i] - vj);
+                        }
+                        if V {
+                            sv += w * vel[i];
+                            sw += w;
+                        }
+                    }
+                }
+            };
+        }
         let pts = set.grid.points();
         let block = set.grid.block(pj, SET_REACH);
         for z in block.z0..=block.z1 {
             for y in block.y0..=block.y1 {
                 let row = set.grid.row(&block, y, z);
-                // The lanes written out (not `SoaPoints::for_each_within` with a closure),
-                // so the terms stay inside the wide instructions.
                 let mut k = row.start;
                 while k < row.end {
-                    let (d2s, mut mask) = pts.block(k, row.end, pj, h2);
+                    let (d2s, mask) = pts.block(k, row.end, pj, h2);
                     if S {
                         let live = row.end - k;
                         for (l, &d2) in d2s.iter().enumerate() {
@@ -290,34 +323,24 @@ crate::wide_fn! {
                             lowest = if d < lowest { d } else { lowest };
                         }
                     }
-                    while mask != 0 {
-                        let l = mask.trailing_zeros() as usize;
-                        mask &= mask - 1;
-                        let (i, d2) = (k + l, d2s[l]);
-                        if S && d2 < best.0 {
-                            best = (d2, i as u32);
-                        }
-                        if C || V {
-                            let r = d2.sqrt();
-                            let w = kernel.w(r);
-                            if C {
-                                let wn = w * inv_w0;
-                                if r > 0.0 {
-                                    // x = p_j - p_i; the attraction points from p_j to p_i.
-                                    fa -= (scale[i] * wn / r) * (pj - pos[i]);
-                                }
-                                fv += wn * (vel[i] - vj);
-                            }
-                            if V {
-                                sv += w * vel[i];
-                                sw += w;
-                            }
-                        }
+                    let lanes = &crate::simd::PACK[mask as usize];
+                    let out: &mut [u32; LANES] = (&mut slots[n..n + LANES]).try_into().unwrap();
+                    let out_d2: &mut [f32; LANES] =
+                        (&mut d2s_kept[n..n + LANES]).try_into().unwrap();
+                    for t in 0..LANES {
+                        out[t] = k as u32 + lanes[t];
+                        out_d2[t] = d2s[lanes[t] as usize];
                     }
-                    k += crate::simd::LANES;
+                    n += mask.count_ones() as usize;
+                    if n > CAP - LANES {
+                        terms!(&slots[..n], &d2s_kept[..n]);
+                        n = 0;
+                    }
+                    k += LANES;
                 }
             }
         }
+        terms!(&slots[..n], &d2s_kept[..n]);
         if S && best.0 >= h2 {
             // Every control particle within H was seen (the block of cells reaches at
             // least H from `p_j`): the nearest is farther. Search the ball up to the
