@@ -72,6 +72,29 @@ pub fn for_each_chunk(n: usize, chunk: usize, f: impl Fn(std::ops::Range<usize>)
     (0..chunks).for_each(run);
 }
 
+/// Runs `f(start, part)` for consecutive parts of `chunk` elements of `out` (`part` is
+/// `out[start..start + part.len()]`), in parallel: for loops that carry state from one
+/// element to the next within a part (the parts, and so the results, do not depend on
+/// the thread count).
+#[inline]
+pub fn for_each_part_mut<T: Send>(
+    out: &mut [T],
+    chunk: usize,
+    f: impl Fn(usize, &mut [T]) + Sync + Send,
+) {
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        out.par_chunks_mut(chunk)
+            .enumerate()
+            .for_each(|(c, part)| f(c * chunk, part));
+    }
+    #[cfg(not(feature = "parallel"))]
+    out.chunks_mut(chunk)
+        .enumerate()
+        .for_each(|(c, part)| f(c * chunk, part));
+}
+
 struct SharedMut<T>(*mut T);
 // SAFETY: only used to hand out disjoint sub-slices to different threads.
 unsafe impl<T: Send> Sync for SharedMut<T> {}

@@ -253,6 +253,261 @@ pub fn pack_block_avx2(
     }
 }
 
+/// Most candidates a [`Cluster`] holds (more: the caller searches without one).
+pub const CLUSTER_CAP: usize = 512;
+
+/// The candidates of a group of queries that share a cell (a cluster-pair search, after
+/// Pall & Hess 2013): the points within the search radius of the group's bounding box,
+/// copied (slot and coordinates) into arrays of their own, so each query of the group
+/// tests only these instead of the 27 cells. Kept in slot order, so a query finds its
+/// neighbours in the same order as from the cells. `LANES` far points follow the last.
+#[derive(Clone)]
+pub struct Cluster {
+    slot: [u32; CLUSTER_CAP + LANES],
+    x: [f32; CLUSTER_CAP + LANES],
+    y: [f32; CLUSTER_CAP + LANES],
+    z: [f32; CLUSTER_CAP + LANES],
+    len: usize,
+}
+
+impl Default for Cluster {
+    fn default() -> Self {
+        Self {
+            slot: [0; CLUSTER_CAP + LANES],
+            x: [FAR; CLUSTER_CAP + LANES],
+            y: [FAR; CLUSTER_CAP + LANES],
+            z: [FAR; CLUSTER_CAP + LANES],
+            len: 0,
+        }
+    }
+}
+
+impl Cluster {
+    /// Empties the cluster.
+    pub fn clear(&mut self) {
+        self.len = 0;
+    }
+
+    /// Number of candidates.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// No candidate.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Whether another block of `LANES` fits.
+    pub fn has_room(&self) -> bool {
+        self.len <= CLUSTER_CAP - LANES
+    }
+
+    /// Fills the cluster with the points of `pts` in the slot ranges `rows` within
+    /// `sqrt(r2)` of the box `[lo, hi]` ([`Cluster::push_block`], padding sealed);
+    /// false, and the cluster unusable, if they do not fit.
+    #[inline(always)]
+    pub fn fill(
+        &mut self,
+        pts: &SoaPoints,
+        rows: impl IntoIterator<Item = std::ops::Range<usize>>,
+        lo: glam::Vec3,
+        hi: glam::Vec3,
+        r2: f32,
+    ) -> bool {
+        self.clear();
+        for row in rows {
+            let mut k = row.start;
+            while k < row.end {
+                if !self.has_room() {
+                    return false;
+                }
+                self.push_block(pts, k, lo, hi, r2, row.end - k);
+                k += LANES;
+            }
+        }
+        self.seal();
+        true
+    }
+
+    /// Puts the far padding after the last candidate (call once the cluster is complete).
+    pub fn seal(&mut self) {
+        let n = self.len;
+        self.x[n..n + LANES].fill(FAR);
+        self.y[n..n + LANES].fill(FAR);
+        self.z[n..n + LANES].fill(FAR);
+    }
+
+    /// Appends those of the points `k..k + LANES` of `pts` in lanes `l < live` whose
+    /// squared distance to the box `[lo, hi]` is below `r2`, in slot order; returns how
+    /// many. The box test never drops a point that some query inside the box would keep
+    /// (float rounding is monotone). Needs [`Cluster::has_room`].
+    #[inline(always)]
+    pub fn push_block(
+        &mut self,
+        pts: &SoaPoints,
+        k: usize,
+        lo: glam::Vec3,
+        hi: glam::Vec3,
+        r2: f32,
+        live: usize,
+    ) -> u32 {
+        let x: &[f32; LANES] = pts.x[k..k + LANES].try_into().unwrap();
+        let y: &[f32; LANES] = pts.y[k..k + LANES].try_into().unwrap();
+        let z: &[f32; LANES] = pts.z[k..k + LANES].try_into().unwrap();
+        let gap = |a: f32, lo: f32, hi: f32| {
+            let below = lo - a;
+            let above = a - hi;
+            let g = if below > above { below } else { above };
+            if g > 0.0 { g } else { 0.0 }
+        };
+        let mut d2 = [0.0f32; LANES];
+        for l in 0..LANES {
+            let (dx, dy, dz) = (
+                gap(x[l], lo.x, hi.x),
+                gap(y[l], lo.y, hi.y),
+                gap(z[l], lo.z, hi.z),
+            );
+            d2[l] = dx * dx + dy * dy + dz * dz;
+        }
+        let mut mask = below(&d2, r2);
+        if live < LANES {
+            mask &= (1u32 << live) - 1;
+        }
+        let n = self.len;
+        let lanes = &PACK[mask as usize];
+        for (t, &l) in lanes.iter().enumerate() {
+            let l = l as usize;
+            self.slot[n + t] = (k + l) as u32;
+            self.x[n + t] = x[l];
+            self.y[n + t] = y[l];
+            self.z[n + t] = z[l];
+        }
+        self.len += mask.count_ones() as usize;
+        mask.count_ones()
+    }
+
+    /// The squared distances from `q` to the candidates `b..b + LANES` (as
+    /// [`SoaPoints::block`] computes them; the far padding gives infinity) and which are
+    /// below `r2`.
+    #[inline(always)]
+    pub fn block(&self, b: usize, q: glam::Vec3, r2: f32) -> ([f32; LANES], u32) {
+        let mut d2 = [0.0f32; LANES];
+        for (l, d2) in d2.iter_mut().enumerate() {
+            let dx = q.x - self.x[b + l];
+            let dy = q.y - self.y[b + l];
+            let dz = q.z - self.z[b + l];
+            *d2 = dx * dx + dy * dy + dz * dz;
+        }
+        let mask = below(&d2, r2);
+        (d2, mask)
+    }
+
+    /// The coordinates of the candidates `b..b + LANES`.
+    #[inline(always)]
+    #[allow(clippy::type_complexity)]
+    pub fn coords(&self, b: usize) -> (&[f32; LANES], &[f32; LANES], &[f32; LANES]) {
+        (
+            self.x[b..b + LANES].try_into().unwrap(),
+            self.y[b..b + LANES].try_into().unwrap(),
+            self.z[b..b + LANES].try_into().unwrap(),
+        )
+    }
+
+    /// The slots of the candidates `b..b + LANES`.
+    #[inline(always)]
+    pub fn slots(&self, b: usize) -> &[u32; LANES] {
+        self.slot[b..b + LANES].try_into().unwrap()
+    }
+
+    /// Like [`pack_block`] on the cluster's candidates `b..b + LANES`: those other than
+    /// slot `own` with `|q - p|^2 < r2` (the distances computed as there) written to the
+    /// front of `out` as their slots, their number returned, `closest` lowered.
+    #[inline(always)]
+    pub fn query_block(
+        &self,
+        b: usize,
+        q: glam::Vec3,
+        r2: f32,
+        own: u32,
+        out: &mut [u32; LANES],
+        closest: &mut [f32; LANES],
+    ) -> u32 {
+        let mut d2 = [0.0f32; LANES];
+        for (l, d2) in d2.iter_mut().enumerate() {
+            let dx = q.x - self.x[b + l];
+            let dy = q.y - self.y[b + l];
+            let dz = q.z - self.z[b + l];
+            *d2 = dx * dx + dy * dy + dz * dz;
+        }
+        let mut mask = below(&d2, r2);
+        for l in 0..LANES {
+            mask &= !(((self.slot[b + l] == own) as u32) << l);
+        }
+        for (l, c) in closest.iter_mut().enumerate() {
+            let d = if mask & (1 << l) != 0 {
+                d2[l]
+            } else {
+                f32::INFINITY
+            };
+            *c = if d < *c { d } else { *c };
+        }
+        for (o, &l) in out.iter_mut().zip(&PACK[mask as usize]) {
+            *o = self.slot[b + l as usize];
+        }
+        mask.count_ones()
+    }
+
+    /// [`Cluster::query_block`] with AVX2 (same lanes, slots and distances).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 (see [`wide_available`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub fn query_block_avx2(
+        &self,
+        b: usize,
+        q: glam::Vec3,
+        r2: f32,
+        own: u32,
+        out: &mut [u32; LANES],
+        closest: &mut [f32; LANES],
+    ) -> u32 {
+        use std::arch::x86_64::*;
+        let x: &[f32; LANES] = self.x[b..b + LANES].try_into().unwrap();
+        let y: &[f32; LANES] = self.y[b..b + LANES].try_into().unwrap();
+        let z: &[f32; LANES] = self.z[b..b + LANES].try_into().unwrap();
+        let s: &[u32; LANES] = self.slot[b..b + LANES].try_into().unwrap();
+        // SAFETY: every load and store reads or writes exactly one eight-element array
+        // through its own pointer (unaligned forms), and AVX2 is enabled here.
+        unsafe {
+            let dx = _mm256_sub_ps(_mm256_set1_ps(q.x), _mm256_loadu_ps(x.as_ptr()));
+            let dy = _mm256_sub_ps(_mm256_set1_ps(q.y), _mm256_loadu_ps(y.as_ptr()));
+            let dz = _mm256_sub_ps(_mm256_set1_ps(q.z), _mm256_loadu_ps(z.as_ptr()));
+            let d2 = _mm256_add_ps(
+                _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)),
+                _mm256_mul_ps(dz, dz),
+            );
+            let slots = _mm256_loadu_si256(s.as_ptr().cast());
+            let near = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(d2, _mm256_set1_ps(r2)));
+            let mine = _mm256_cmpeq_epi32(slots, _mm256_set1_epi32(own as i32));
+            let keep = _mm256_castsi256_ps(_mm256_andnot_si256(mine, near));
+            let mask = _mm256_movemask_ps(keep) as u32;
+            let d = _mm256_blendv_ps(_mm256_set1_ps(f32::INFINITY), d2, keep);
+            let c = _mm256_loadu_ps(closest.as_ptr());
+            let lower = _mm256_cmp_ps::<_CMP_LT_OQ>(d, c);
+            _mm256_storeu_ps(closest.as_mut_ptr(), _mm256_blendv_ps(c, d, lower));
+            let perm = _mm256_loadu_si256(PACK[mask as usize].as_ptr().cast());
+            _mm256_storeu_si256(
+                out.as_mut_ptr().cast(),
+                _mm256_permutevar8x32_epi32(slots, perm),
+            );
+            mask.count_ones()
+        }
+    }
+}
+
 /// Cell-ordered coordinates as separate x / y / z arrays, so `LANES` consecutive points
 /// load as one vector per axis. Each array holds `LANES` entries more than there are
 /// points, far away ([`FAR`]), so a block of lanes may start at any point: the filters

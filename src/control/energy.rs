@@ -11,7 +11,7 @@
 
 use crate::grid::NeighbourGrid;
 use crate::kernel::SphKernel;
-use crate::simd::{LANES, lane_weights};
+use crate::simd::{Cluster, LANES, lane_weights};
 use glam::Vec3;
 
 /// One control particle set as the terms read it: a grid with cells of `H / SET_REACH`
@@ -238,10 +238,45 @@ fn fused<K: SphKernel, const C: bool, const S: bool, const V: bool>(args: Args<K
     } else {
         kernel.support()
     };
-    crate::parallel::for_each_mut(out, |j, e| {
-        let pj = fluid_position[j];
-        if set.near(pj, reach) {
-            *e += control_at::<K, C, S, V>(kernel, set, pj, fluid_velocity[j], t);
+    let h2 = kernel.support() * kernel.support();
+    crate::parallel::for_each_part_mut(out, 512, |start, part| {
+        // The fluid comes in cell order: consecutive particles in the same cell of the
+        // set's grid form a run with one cluster of candidates, the control particles
+        // within H of the run's bounding box (the same candidates each would find, in the
+        // same order), tested by each particle of the run instead of the 27 cells.
+        let mut cluster = Cluster::default();
+        let mut run = 0;
+        while run < part.len() {
+            let first = fluid_position[start + run];
+            let cell = set.grid.cell_coords(first);
+            let (mut lo, mut hi) = (first, first);
+            let mut end = run + 1;
+            while end < part.len() && set.grid.cell_coords(fluid_position[start + end]) == cell {
+                let p = fluid_position[start + end];
+                (lo, hi) = (lo.min(p), hi.max(p));
+                end += 1;
+            }
+            // Built when the run's first particle near the set needs it.
+            let mut built = None;
+            for (k, e) in part[run..end].iter_mut().enumerate() {
+                let j = start + run + k;
+                let pj = fluid_position[j];
+                if set.near(pj, reach) {
+                    let clustered = *built.get_or_insert_with(|| {
+                        end - run >= 2
+                            && cluster.fill(
+                                set.grid.points(),
+                                set.grid.rows_around(cell).iter(),
+                                lo,
+                                hi,
+                                h2,
+                            )
+                    });
+                    let c = clustered.then_some(&cluster);
+                    *e += control_at::<K, C, S, V>(kernel, set, c, pj, fluid_velocity[j], t);
+                }
+            }
+            run = end;
         }
     });
 }
@@ -253,6 +288,7 @@ crate::wide_fn! {
     fn control_at<K: SphKernel> [const C: bool, const S: bool, const V: bool] (
         kernel: &K,
         set: &ControlSet,
+        cluster: Option<&Cluster>,
         pj: Vec3,
         vj: Vec3,
         t: &Terms,
@@ -308,35 +344,63 @@ crate::wide_fn! {
                 }
             };
         }
-        let pts = set.grid.points();
-        let block = set.grid.block(pj, SET_REACH);
-        for z in block.z0..=block.z1 {
-            for y in block.y0..=block.y1 {
-                let row = set.grid.row(&block, y, z);
-                let mut k = row.start;
-                while k < row.end {
-                    let (d2s, mask) = pts.block(k, row.end, pj, h2);
-                    if S {
-                        let live = row.end - k;
-                        for (l, &d2) in d2s.iter().enumerate() {
-                            let d = if l < live { d2 } else { f32::INFINITY };
-                            lowest = if d < lowest { d } else { lowest };
+        if let Some(cl) = cluster {
+            let mut b = 0;
+            while b < cl.len() {
+                let (d2s, mask) = cl.block(b, pj, h2);
+                if S {
+                    for &d in &d2s {
+                        lowest = if d < lowest { d } else { lowest };
+                    }
+                }
+                let lanes = &crate::simd::PACK[mask as usize];
+                let ids = cl.slots(b);
+                let out: &mut [u32; LANES] = (&mut slots[n..n + LANES]).try_into().unwrap();
+                let out_d2: &mut [f32; LANES] =
+                    (&mut d2s_kept[n..n + LANES]).try_into().unwrap();
+                for t in 0..LANES {
+                    out[t] = ids[lanes[t] as usize];
+                    out_d2[t] = d2s[lanes[t] as usize];
+                }
+                n += mask.count_ones() as usize;
+                if n > CAP - LANES {
+                    terms!(&slots[..n], &d2s_kept[..n]);
+                    n = 0;
+                }
+                b += LANES;
+            }
+        } else {
+            let pts = set.grid.points();
+            let block = set.grid.block(pj, SET_REACH);
+            for z in block.z0..=block.z1 {
+                for y in block.y0..=block.y1 {
+                    let row = set.grid.row(&block, y, z);
+                    let mut k = row.start;
+                    while k < row.end {
+                        let (d2s, mask) = pts.block(k, row.end, pj, h2);
+                        if S {
+                            let live = row.end - k;
+                            for (l, &d2) in d2s.iter().enumerate() {
+                                let d = if l < live { d2 } else { f32::INFINITY };
+                                lowest = if d < lowest { d } else { lowest };
+                            }
                         }
+                        let lanes = &crate::simd::PACK[mask as usize];
+                        let out: &mut [u32; LANES] =
+                            (&mut slots[n..n + LANES]).try_into().unwrap();
+                        let out_d2: &mut [f32; LANES] =
+                            (&mut d2s_kept[n..n + LANES]).try_into().unwrap();
+                        for t in 0..LANES {
+                            out[t] = k as u32 + lanes[t];
+                            out_d2[t] = d2s[lanes[t] as usize];
+                        }
+                        n += mask.count_ones() as usize;
+                        if n > CAP - LANES {
+                            terms!(&slots[..n], &d2s_kept[..n]);
+                            n = 0;
+                        }
+                        k += LANES;
                     }
-                    let lanes = &crate::simd::PACK[mask as usize];
-                    let out: &mut [u32; LANES] = (&mut slots[n..n + LANES]).try_into().unwrap();
-                    let out_d2: &mut [f32; LANES] =
-                        (&mut d2s_kept[n..n + LANES]).try_into().unwrap();
-                    for t in 0..LANES {
-                        out[t] = k as u32 + lanes[t];
-                        out_d2[t] = d2s[lanes[t] as usize];
-                    }
-                    n += mask.count_ones() as usize;
-                    if n > CAP - LANES {
-                        terms!(&slots[..n], &d2s_kept[..n]);
-                        n = 0;
-                    }
-                    k += LANES;
                 }
             }
         }

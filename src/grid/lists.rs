@@ -19,6 +19,10 @@ pub struct NeighbourLists {
 /// Query points per chunk of the search (a power of two).
 pub const CHUNK: usize = 512;
 
+/// Queries sharing a cell from which they search one cluster of candidates instead of the
+/// cells (fewer: the cells directly).
+const MIN_RUN: usize = 2;
+
 impl NeighbourLists {
     /// Neighbours of particle `i`.
     #[inline]
@@ -194,61 +198,110 @@ fn search_body<const WIDE: bool>(
     let r2 = radius * radius;
     let (points, entries) = (grid.points(), grid.sorted_indices());
     let identity = grid.is_identity();
-    // Queries come in cell order (the fluid is reordered by cell), so the rows around a
-    // cell are looked up once for all its queries.
-    let mut cell = [u32::MAX; 3];
-    let mut rows = grid.rows_around([0; 3]);
+    // Queries come in cell order (the fluid is reordered by cell): the queries of one
+    // cell form a run, and the run shares the rows around the cell and, with the points
+    // in cell order, one cluster of candidates (those within the radius of the run's
+    // bounding box), which each query of the run tests instead of the 27 cells.
+    let mut cluster = crate::simd::Cluster::default();
     let mut len = 0usize;
-    for (k, count) in counts.iter_mut().enumerate() {
-        let i = start + k;
-        let before = len;
-        let q = queries[i];
-        let cq = grid.cell_coords(q);
-        if cq != cell {
-            cell = cq;
-            rows = grid.rows_around(cq);
+    let mut run = 0usize;
+    while run < counts.len() {
+        let first = queries[start + run];
+        let cell = grid.cell_coords(first);
+        let (mut lo, mut hi) = (first, first);
+        let mut end = run + 1;
+        while end < counts.len() && grid.cell_coords(queries[start + end]) == cell {
+            let q = queries[start + end];
+            (lo, hi) = (lo.min(q), hi.max(q));
+            end += 1;
         }
-        for row in rows.iter() {
-            let mut k = row.start;
-            while k < row.end {
-                let live = row.end - k;
-                // The query's own lane (LANES or more: none).
-                let mut own = LANES;
-                if exclude_self {
-                    if identity {
-                        own = i.wrapping_sub(k);
+        let rows = grid.rows_around(cell);
+        // One query alone tests the cells directly (a cluster would cost a second pass).
+        let clustered =
+            identity && end - run >= MIN_RUN && cluster.fill(points, rows.iter(), lo, hi, r2);
+        for (kq, count) in counts[run..end].iter_mut().enumerate() {
+            let i = start + run + kq;
+            let before = len;
+            let q = queries[i];
+            // The query's own slot (identity: slot = index), if it is one of the points.
+            let own_slot = if exclude_self { i as u32 } else { u32::MAX };
+            if clustered {
+                let mut b = 0;
+                while b < cluster.len() {
+                    if buf.len() < len + LANES {
+                        buf.resize(len + LANES + (len + LANES) / 8, 0);
+                    }
+                    let out: &mut [u32; LANES] = (&mut buf[len..len + LANES]).try_into().unwrap();
+                    let kept = if WIDE {
+                        #[cfg(target_arch = "x86_64")]
+                        // SAFETY: `WIDE` is true only in `search_chunk_avx2`, called after
+                        // `wide_available` found AVX2.
+                        unsafe {
+                            cluster.query_block_avx2(b, q, r2, own_slot, out, &mut closest)
+                        }
+                        #[cfg(not(target_arch = "x86_64"))]
+                        unreachable!()
                     } else {
-                        for (l, &e) in entries[k..k + live.min(LANES)].iter().enumerate() {
-                            own = if e as usize == i { l } else { own };
+                        cluster.query_block(b, q, r2, own_slot, out, &mut closest)
+                    } as usize;
+                    len += kept;
+                    b += LANES;
+                }
+                *count = (len - before) as u32;
+                continue;
+            }
+            for row in rows.iter() {
+                let mut k = row.start;
+                while k < row.end {
+                    let live = row.end - k;
+                    // The query's own lane (LANES or more: none).
+                    let mut own = LANES;
+                    if exclude_self {
+                        if identity {
+                            own = i.wrapping_sub(k);
+                        } else {
+                            for (l, &e) in entries[k..k + live.min(LANES)].iter().enumerate() {
+                                own = if e as usize == i { l } else { own };
+                            }
                         }
                     }
-                }
-                if buf.len() < len + LANES {
-                    buf.resize(len + LANES + (len + LANES) / 8, 0);
-                }
-                let out: &mut [u32; LANES] = (&mut buf[len..len + LANES]).try_into().unwrap();
-                let kept = if WIDE {
-                    #[cfg(target_arch = "x86_64")]
-                    // SAFETY: `WIDE` is true only in `search_chunk_avx2`, called after
-                    // `wide_available` found AVX2.
-                    unsafe {
-                        crate::simd::pack_block_avx2(points, k, q, r2, live, own, out, &mut closest)
+                    if buf.len() < len + LANES {
+                        buf.resize(len + LANES + (len + LANES) / 8, 0);
                     }
-                    #[cfg(not(target_arch = "x86_64"))]
-                    unreachable!()
-                } else {
-                    crate::simd::pack_block(points, k, q, r2, live, own, out, &mut closest)
-                } as usize;
-                if !identity {
-                    for o in &mut out[..kept] {
-                        *o = entries[*o as usize];
+                    let out: &mut [u32; LANES] = (&mut buf[len..len + LANES]).try_into().unwrap();
+                    let kept = if WIDE {
+                        #[cfg(target_arch = "x86_64")]
+                        // SAFETY: `WIDE` is true only in `search_chunk_avx2`, called after
+                        // `wide_available` found AVX2.
+                        unsafe {
+                            crate::simd::pack_block_avx2(
+                                points,
+                                k,
+                                q,
+                                r2,
+                                live,
+                                own,
+                                out,
+                                &mut closest,
+                            )
+                        }
+                        #[cfg(not(target_arch = "x86_64"))]
+                        unreachable!()
+                    } else {
+                        crate::simd::pack_block(points, k, q, r2, live, own, out, &mut closest)
+                    } as usize;
+                    if !identity {
+                        for o in &mut out[..kept] {
+                            *o = entries[*o as usize];
+                        }
                     }
+                    len += kept;
+                    k += LANES;
                 }
-                len += kept;
-                k += LANES;
             }
+            *count = (len - before) as u32;
         }
-        *count = (len - before) as u32;
+        run = end;
     }
     if buf.capacity() > capacity {
         // Grown (by doubling) this step: keep the 1/8 of headroom the resizes asked for
@@ -256,4 +309,53 @@ fn search_body<const WIDE: bool>(
         buf.shrink_to(buf.len());
     }
     closest.into_iter().fold(f32::INFINITY, f32::min)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wide_and_plain_searches_give_the_same_lists() {
+        let mut s = 7u32;
+        let mut rnd = move || {
+            s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (s >> 8) as f32 / (1u32 << 24) as f32
+        };
+        let pts: Vec<Vec3> = (0..3000)
+            .map(|_| Vec3::new(rnd(), rnd(), rnd()) * 0.5)
+            .collect();
+        let r = 0.04;
+        let mut grid = NeighbourGrid::new(Vec3::ZERO, Vec3::splat(0.5), r);
+        grid.build(&pts);
+        let ordered: Vec<Vec3> = grid
+            .sorted_indices()
+            .iter()
+            .map(|&i| pts[i as usize])
+            .collect();
+        for (points, reorder) in [(&pts, false), (&ordered, true)] {
+            if reorder {
+                grid.build(&ordered);
+            }
+            for exclude_self in [true, false] {
+                let mut plain = (Vec::new(), vec![0u32; CHUNK]);
+                let c0 = search_body::<false>(
+                    &grid,
+                    points,
+                    r,
+                    exclude_self,
+                    1,
+                    &mut plain.0,
+                    &mut plain.1,
+                );
+                let mut wide = (Vec::new(), vec![0u32; CHUNK]);
+                let c1 = search_chunk(&grid, points, r, exclude_self, 1, &mut wide.0, &mut wide.1);
+                let n: usize = plain.1.iter().map(|&c| c as usize).sum();
+                assert!(n > CHUNK, "too few pairs to compare ({n})");
+                assert_eq!(plain.1, wide.1);
+                assert_eq!(plain.0[..n], wide.0[..n]);
+                assert_eq!(c0.to_bits(), c1.to_bits());
+            }
+        }
+    }
 }

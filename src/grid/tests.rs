@@ -45,6 +45,39 @@ fn check(points: &[Vec3], min: Vec3, max: Vec3, r: f32) {
     let mut s = grid.sorted_indices().to_vec();
     s.sort();
     assert_eq!(s, (0..points.len() as u32).collect::<Vec<_>>());
+    check_cell_ordered(points, min, max, r);
+}
+
+/// With the points put in cell order (the step's state), the search takes the cluster
+/// path for queries that share a cell: the lists must hold every neighbour in increasing
+/// slot order, exactly as the cells would give them; the same for cross lists.
+fn check_cell_ordered(points: &[Vec3], min: Vec3, max: Vec3, r: f32) {
+    let mut grid = NeighbourGrid::new(min, max, r);
+    grid.build(points);
+    let ordered: Vec<Vec3> = grid
+        .sorted_indices()
+        .iter()
+        .map(|&i| points[i as usize])
+        .collect();
+    grid.build(&ordered);
+    assert!(grid.is_identity());
+    let mut lists = NeighbourLists::default();
+    let closest = lists.build(&grid, &ordered, r, true);
+    let expected = brute(&ordered, &ordered, r, true);
+    let mut low = f32::INFINITY;
+    for (i, e) in expected.iter().enumerate() {
+        assert_eq!(lists.of(i), &e[..], "cell-ordered neighbours of {i}");
+        for &j in e {
+            low = low.min((ordered[i] - ordered[j as usize]).length_squared());
+        }
+    }
+    assert_eq!(closest.to_bits(), low.to_bits());
+    // Cross lists: queries shifted off the points, none excluded.
+    let queries: Vec<Vec3> = ordered.iter().map(|p| *p + Vec3::splat(0.1 * r)).collect();
+    lists.build(&grid, &queries, r, false);
+    for (i, e) in brute(&ordered, &queries, r, false).iter().enumerate() {
+        assert_eq!(lists.of(i), &e[..], "cross neighbours of {i}");
+    }
 }
 
 /// Deterministic pseudo-random numbers in [0, 1) (splitmix64).
@@ -74,6 +107,16 @@ fn all_points_in_one_cell() {
     let mut r = rand_iter(2);
     let pts: Vec<Vec3> = (0..300)
         .map(|_| Vec3::new(0.5, 0.5, 0.5) + Vec3::new(r(), r(), r()) * 0.01)
+        .collect();
+    check(&pts, Vec3::ZERO, Vec3::ONE, 0.1);
+}
+
+#[test]
+fn more_candidates_than_a_cluster_holds() {
+    // 1,500 points in one cell: the cluster overflows and the cells are searched directly.
+    let mut r = rand_iter(3);
+    let pts: Vec<Vec3> = (0..1500)
+        .map(|_| Vec3::new(0.5, 0.5, 0.5) + Vec3::new(r(), r(), r()) * 0.05)
         .collect();
     check(&pts, Vec3::ZERO, Vec3::ONE, 0.1);
 }
