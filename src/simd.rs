@@ -304,12 +304,14 @@ impl Cluster {
     }
 
     /// Fills the cluster with the points of `pts` in the slot ranges `rows` within
-    /// `sqrt(r2)` of the box `[lo, hi]` ([`Cluster::push_block`], padding sealed);
+    /// `sqrt(r2)` of the box `[lo, hi]`, as `ids[slot]` or slots ([`Cluster::push_block`],
+    /// padding sealed);
     /// false, and the cluster unusable, if they do not fit.
     #[inline(always)]
     pub fn fill(
         &mut self,
         pts: &SoaPoints,
+        ids: Option<&[u32]>,
         rows: impl IntoIterator<Item = std::ops::Range<usize>>,
         lo: glam::Vec3,
         hi: glam::Vec3,
@@ -322,7 +324,7 @@ impl Cluster {
                 if !self.has_room() {
                     return false;
                 }
-                self.push_block(pts, k, lo, hi, r2, row.end - k);
+                self.push_block(pts, ids, k, lo, hi, r2, row.end - k);
                 k += LANES;
             }
         }
@@ -339,13 +341,15 @@ impl Cluster {
     }
 
     /// Appends those of the points `k..k + LANES` of `pts` in lanes `l < live` whose
-    /// squared distance to the box `[lo, hi]` is below `r2`, in slot order; returns how
-    /// many. The box test never drops a point that some query inside the box would keep
+    /// squared distance to the box `[lo, hi]` is below `r2`, in slot order, each as
+    /// `ids[slot]` (`None`: the slot itself); returns how many. The box test never drops a point that some query inside the box would keep
     /// (float rounding is monotone). Needs [`Cluster::has_room`].
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     pub fn push_block(
         &mut self,
         pts: &SoaPoints,
+        ids: Option<&[u32]>,
         k: usize,
         lo: glam::Vec3,
         hi: glam::Vec3,
@@ -378,7 +382,12 @@ impl Cluster {
         let lanes = &PACK[mask as usize];
         for (t, &l) in lanes.iter().enumerate() {
             let l = l as usize;
-            self.slot[n + t] = (k + l) as u32;
+            // Unused lanes of `PACK` are 0 and slot `k` exists, so the lookup stays in
+            // bounds without a branch.
+            self.slot[n + t] = match ids {
+                Some(ids) => ids[k + l],
+                None => (k + l) as u32,
+            };
             self.x[n + t] = x[l];
             self.y[n + t] = y[l];
             self.z[n + t] = z[l];
@@ -414,14 +423,14 @@ impl Cluster {
         )
     }
 
-    /// The slots of the candidates `b..b + LANES`.
+    /// The ids (or slots) of the candidates `b..b + LANES`.
     #[inline(always)]
     pub fn slots(&self, b: usize) -> &[u32; LANES] {
         self.slot[b..b + LANES].try_into().unwrap()
     }
 
     /// Like [`pack_block`] on the cluster's candidates `b..b + LANES`: those other than
-    /// slot `own` with `|q - p|^2 < r2` (the distances computed as there) written to the
+    /// the id `own` with `|q - p|^2 < r2` (the distances computed as there) written to the
     /// front of `out` as their slots, their number returned, `closest` lowered.
     #[inline(always)]
     pub fn query_block(

@@ -266,6 +266,7 @@ fn fused<K: SphKernel, const C: bool, const S: bool, const V: bool>(args: Args<K
                         end - run >= 2
                             && cluster.fill(
                                 set.grid.points(),
+                                None,
                                 set.grid.rows_around(cell).iter(),
                                 lo,
                                 hi,

@@ -217,13 +217,14 @@ fn search_body<const WIDE: bool>(
         }
         let rows = grid.rows_around(cell);
         // One query alone tests the cells directly (a cluster would cost a second pass).
-        let clustered =
-            identity && end - run >= MIN_RUN && cluster.fill(points, rows.iter(), lo, hi, r2);
+        // The cluster holds point indices (slot = index in cell order).
+        let ids = (!identity).then_some(entries);
+        let clustered = end - run >= MIN_RUN && cluster.fill(points, ids, rows.iter(), lo, hi, r2);
         for (kq, count) in counts[run..end].iter_mut().enumerate() {
             let i = start + run + kq;
             let before = len;
             let q = queries[i];
-            // The query's own slot (identity: slot = index), if it is one of the points.
+            // The query's own index, if it is one of the points.
             let own_slot = if exclude_self { i as u32 } else { u32::MAX };
             if clustered {
                 let mut b = 0;
@@ -260,8 +261,10 @@ fn search_body<const WIDE: bool>(
                         if identity {
                             own = i.wrapping_sub(k);
                         } else {
-                            for (l, &e) in entries[k..k + live.min(LANES)].iter().enumerate() {
-                                own = if e as usize == i { l } else { own };
+                            // Selects over all lanes (indices clamped), no branch.
+                            for l in 0..LANES {
+                                let e = entries[(k + l).min(entries.len() - 1)];
+                                own = if l < live && e as usize == i { l } else { own };
                             }
                         }
                     }
@@ -291,7 +294,8 @@ fn search_body<const WIDE: bool>(
                         crate::simd::pack_block(points, k, q, r2, live, own, out, &mut closest)
                     } as usize;
                     if !identity {
-                        for o in &mut out[..kept] {
+                        // All lanes: the unused ones hold slot `k`, which exists.
+                        for o in out.iter_mut() {
                             *o = entries[*o as usize];
                         }
                     }
