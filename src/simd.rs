@@ -183,6 +183,16 @@ pub fn pack_block(
 ) -> u32 {
     let (d2, mut mask) = pts.block(k, k + live.min(LANES), q, r2);
     mask &= !(1u32 << own.min(LANES));
+    lower_kept(&d2, mask, closest);
+    for (o, &l) in out.iter_mut().zip(&PACK[mask as usize]) {
+        *o = (k as u32).wrapping_add(l);
+    }
+    mask.count_ones()
+}
+
+/// `closest[l] = min(closest[l], d2[l])` for the lanes set in `mask` (selects).
+#[inline(always)]
+fn lower_kept(d2: &[f32; LANES], mask: u32, closest: &mut [f32; LANES]) {
     for (l, c) in closest.iter_mut().enumerate() {
         let d = if mask & (1 << l) != 0 {
             d2[l]
@@ -191,10 +201,6 @@ pub fn pack_block(
         };
         *c = if d < *c { d } else { *c };
     }
-    for (o, &l) in out.iter_mut().zip(&PACK[mask as usize]) {
-        *o = (k as u32).wrapping_add(l);
-    }
-    mask.count_ones()
 }
 
 /// [`pack_block`] with AVX2: the same lanes kept, the same slots written, the same
@@ -442,25 +448,11 @@ impl Cluster {
         out: &mut [u32; LANES],
         closest: &mut [f32; LANES],
     ) -> u32 {
-        let mut d2 = [0.0f32; LANES];
-        for (l, d2) in d2.iter_mut().enumerate() {
-            let dx = q.x - self.x[b + l];
-            let dy = q.y - self.y[b + l];
-            let dz = q.z - self.z[b + l];
-            *d2 = dx * dx + dy * dy + dz * dz;
-        }
-        let mut mask = below(&d2, r2);
+        let (d2, mut mask) = self.block(b, q, r2);
         for l in 0..LANES {
             mask &= !(((self.slot[b + l] == own) as u32) << l);
         }
-        for (l, c) in closest.iter_mut().enumerate() {
-            let d = if mask & (1 << l) != 0 {
-                d2[l]
-            } else {
-                f32::INFINITY
-            };
-            *c = if d < *c { d } else { *c };
-        }
+        lower_kept(&d2, mask, closest);
         for (o, &l) in out.iter_mut().zip(&PACK[mask as usize]) {
             *o = self.slot[b + l as usize];
         }

@@ -138,6 +138,15 @@ impl NeighbourLists {
     }
 }
 
+/// The `LANES` entries of `buf` from `len` on, growing it by 1/8 when it is too short.
+#[inline(always)]
+fn block_out(buf: &mut Vec<u32>, len: usize) -> &mut [u32; LANES] {
+    if buf.len() < len + LANES {
+        buf.resize(len + LANES + (len + LANES) / 8, 0);
+    }
+    (&mut buf[len..len + LANES]).try_into().unwrap()
+}
+
 /// Lists the neighbours of the queries of chunk `c` into `buf` and their counts into
 /// `counts`; returns the smallest squared distance listed.
 ///
@@ -229,10 +238,7 @@ fn search_body<const WIDE: bool>(
             if clustered {
                 let mut b = 0;
                 while b < cluster.len() {
-                    if buf.len() < len + LANES {
-                        buf.resize(len + LANES + (len + LANES) / 8, 0);
-                    }
-                    let out: &mut [u32; LANES] = (&mut buf[len..len + LANES]).try_into().unwrap();
+                    let out = block_out(buf, len);
                     let kept = if WIDE {
                         #[cfg(target_arch = "x86_64")]
                         // SAFETY: `WIDE` is true only in `search_chunk_avx2`, called after
@@ -268,10 +274,7 @@ fn search_body<const WIDE: bool>(
                             }
                         }
                     }
-                    if buf.len() < len + LANES {
-                        buf.resize(len + LANES + (len + LANES) / 8, 0);
-                    }
-                    let out: &mut [u32; LANES] = (&mut buf[len..len + LANES]).try_into().unwrap();
+                    let out = block_out(buf, len);
                     let kept = if WIDE {
                         #[cfg(target_arch = "x86_64")]
                         // SAFETY: `WIDE` is true only in `search_chunk_avx2`, called after
