@@ -126,6 +126,45 @@ pub fn for_each_segment<T: Send>(
     });
 }
 
+/// [`for_each_segment`] with a per-particle array beside the per-pair one:
+/// `f(i, &mut data[lists.range(i)], &mut per_particle[i])`.
+pub fn for_each_segment_with<T: Send, P: Send>(
+    data: &mut [T],
+    lists: &crate::grid::NeighbourLists,
+    per_particle: &mut [P],
+    f: impl Fn(usize, &mut [T], &mut P) + Sync + Send,
+) {
+    assert_eq!(
+        data.len(),
+        lists.pairs(),
+        "per-pair array does not match the lists"
+    );
+    assert_eq!(
+        per_particle.len(),
+        lists.len(),
+        "per-particle array does not match"
+    );
+    let base = SharedMut(data.as_mut_ptr());
+    let base = &base;
+    let each = SharedMut(per_particle.as_mut_ptr());
+    let each = &each;
+    for_each_chunk(lists.len(), 512, |range| {
+        for i in range {
+            let r = lists.range(i);
+            // SAFETY: as in `for_each_segment` for the pair ranges; `i < lists.len()`,
+            // the per-particle array's length (checked above), and each `i` is visited by
+            // exactly one chunk, so the element `i` is borrowed once.
+            let (seg, p) = unsafe {
+                (
+                    std::slice::from_raw_parts_mut(base.0.add(r.start), r.len()),
+                    &mut *each.0.add(i),
+                )
+            };
+            f(i, seg, p);
+        }
+    });
+}
+
 /// `v.resize(n, fill)`, growing the capacity to `n` plus 1/8 instead of doubling it: for
 /// per-pair arrays whose length drifts a little from step to step, this bounds the slack
 /// at 12.5 % while still reallocating only rarely.

@@ -97,12 +97,14 @@ pub fn update_neighbours(
     }
 }
 
-/// Density: `rho_i`, and the start-of-step acceleration (gravity).
+/// Density: `rho_i`, and the start-of-step acceleration (gravity); in DFSPH scenes with
+/// the vector pair cache also the pair gradients, from the same sweep over the lists.
 pub fn compute_densities(
     params: Res<FluidParams>,
     mut fluid: ResMut<FluidParticles>,
     nb: Res<FluidNeighbours>,
     boundary: Res<BoundaryParticles>,
+    dfsph_state: Option<ResMut<dfsph::DfsphState>>,
 ) {
     let FluidParticles {
         position,
@@ -110,9 +112,18 @@ pub fn compute_densities(
         acceleration,
         ..
     } = &mut *fluid;
+    let fuse = params.scene.performance.pair_cache == crate::scene::PairCache::Vector;
     with_kernel!(params.kernel, params.support_radius, |k| {
         let ctx = ctx!(k, params, position, nb, boundary);
-        compute_density(&ctx, density);
+        match dfsph_state {
+            // DFSPH's pair gradients come from the same sweep (see
+            // `dfsph::density_and_pair_gradients`).
+            Some(mut st) if fuse => {
+                st.resize(density.len());
+                dfsph::density_and_pair_gradients(&ctx, &mut st, density);
+            }
+            _ => compute_density(&ctx, density),
+        }
     });
     let g = params.gravity;
     acceleration.iter_mut().for_each(|a| *a = g);

@@ -224,3 +224,63 @@ fn pair_gradient_cache_does_not_change_the_physics() {
         );
     }
 }
+
+/// The density system of a DFSPH scene with the vector cache fills the pair gradients in
+/// the same sweep: the densities, gradients and factors are bit for bit those of the
+/// separate passes (the factor finds the gradients filled and skips its own fill).
+#[test]
+fn fused_density_and_pair_gradients_match_the_separate_passes() {
+    use bevy_fluid_morph::density::compute_density;
+    use bevy_fluid_morph::kernel::{CubicSpline, SphKernel};
+    use bevy_fluid_morph::particles::BoundaryParticles;
+    use bevy_fluid_morph::pressure::dfsph::{
+        PairCache, compute_factor, density_and_pair_gradients,
+    };
+    use bevy_fluid_morph::setup::FluidNeighbours;
+    use bevy_fluid_morph::sph::SphContext;
+    let s = small("Dfsph()", "");
+    let mut app = app_with(&s);
+    run_until(&mut app, 0.05, |_| {});
+    let w = app.world();
+    let params = w.resource::<FluidParams>();
+    let fluid = w.resource::<FluidParticles>();
+    let nb = w.resource::<FluidNeighbours>();
+    let b = w.resource::<BoundaryParticles>();
+    assert!(nb.boundary.pairs() > 0, "the block should touch the walls");
+    let ctx = SphContext {
+        kernel: CubicSpline::new(params.support_radius),
+        position: &fluid.position,
+        fluid_nb: &nb.fluid,
+        boundary_nb: &nb.boundary,
+        boundary_position: &b.position,
+        boundary_volume: &b.volume,
+        mass: params.particle_mass,
+        rest_density: params.rest_density,
+    };
+    let n = fluid.len();
+    let mut separate = DfsphState::default();
+    separate.resize(n);
+    let mut rho_separate = vec![0.0f32; n];
+    compute_density(&ctx, &mut rho_separate);
+    compute_factor(&ctx, &mut separate, PairCache::Vector);
+    let mut fused = DfsphState::default();
+    fused.resize(n);
+    let mut rho_fused = vec![0.0f32; n];
+    density_and_pair_gradients(&ctx, &mut fused, &mut rho_fused);
+    assert_eq!(fused.pair_gradient_of, Some(nb.fluid.generation()));
+    compute_factor(&ctx, &mut fused, PairCache::Vector);
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&rho_fused), bits(&rho_separate));
+    assert_eq!(fused.pair_gradient, separate.pair_gradient);
+    assert_eq!(bits(&fused.factor), bits(&separate.factor));
+    assert!(rho_fused.iter().all(|r| *r > 0.5 * params.rest_density));
+    // The factor reads the filled gradients (it does not refill them): a changed
+    // gradient changes its particle's factor.
+    let mut marked = DfsphState::default();
+    marked.resize(n);
+    density_and_pair_gradients(&ctx, &mut marked, &mut rho_fused);
+    let i = (0..n).find(|&i| nb.fluid.count(i) > 0).unwrap();
+    marked.pair_gradient[nb.fluid.range(i).start] *= 2.0;
+    compute_factor(&ctx, &mut marked, PairCache::Vector);
+    assert_ne!(marked.factor[i].to_bits(), separate.factor[i].to_bits());
+}

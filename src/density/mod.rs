@@ -6,14 +6,31 @@ use crate::sph::SphContext;
 
 /// Density of every fluid particle (kg/m^3) into `out`.
 pub fn compute_density<K: SphKernel>(ctx: &SphContext<K>, out: &mut [f32]) {
-    let k = ctx.kernel;
     crate::parallel::for_each_mut(out, |i, rho| {
-        let mut s = k.w_zero();
-        ctx.for_fluid(i, |_, _, r| s += k.w(r));
-        let mut b = 0.0;
-        ctx.for_boundary(i, |_, _, r, v| b += v * k.w(r));
-        *rho = ctx.mass * s + ctx.rest_density * b;
+        *rho = density_of(ctx, i, |_, _, _| {});
     });
+}
+
+/// Density of particle `i`, calling `per_pair(l, x_ij, r_ij)` for its `l`-th fluid
+/// neighbour on the way, for a pass that needs the same offsets and distances (the DFSPH
+/// pair gradients: one sweep over the lists instead of two).
+#[inline(always)]
+pub fn density_of<K: SphKernel>(
+    ctx: &SphContext<K>,
+    i: usize,
+    mut per_pair: impl FnMut(usize, glam::Vec3, f32),
+) -> f32 {
+    let k = ctx.kernel;
+    let mut s = k.w_zero();
+    let mut l = 0;
+    ctx.for_fluid(i, |_, x, r| {
+        s += k.w(r);
+        per_pair(l, x, r);
+        l += 1;
+    });
+    let mut b = 0.0;
+    ctx.for_boundary(i, |_, _, r, v| b += v * k.w(r));
+    ctx.mass * s + ctx.rest_density * b
 }
 
 /// Density error statistics in percent of the rest density, over compression only

@@ -11,6 +11,9 @@ use glam::Vec3;
 #[derive(Debug, Clone, Default)]
 pub struct NeighbourLists {
     offsets: Vec<u32>,
+    /// Counts the builds (and [`NeighbourLists::set_empty`] calls): data kept per pair can
+    /// tell whether it belongs to the current lists.
+    generation: u64,
     /// The indices of chunk `c` (query points `c * CHUNK ..`), starting at flat position
     /// `offsets[c * CHUNK]`.
     chunks: Vec<Vec<u32>>,
@@ -47,6 +50,7 @@ impl NeighbourLists {
 
     /// Lists for `n` query points with no neighbours at all (e.g. no boundary).
     pub fn set_empty(&mut self, n: usize) {
+        self.generation += 1;
         self.offsets.clear();
         self.offsets.resize(n + 1, 0);
         let nchunks = n.div_ceil(CHUNK);
@@ -54,6 +58,13 @@ impl NeighbourLists {
             self.chunks.resize_with(nchunks, Vec::new);
         }
         self.chunks.iter_mut().for_each(Vec::clear);
+    }
+
+    /// Which build the lists are: changes with every [`NeighbourLists::build`] and
+    /// [`NeighbourLists::set_empty`], so per-pair data tagged with it is known to be
+    /// aligned with these lists.
+    pub fn generation(&self) -> u64 {
+        self.generation
     }
 
     /// Number of query points the lists are for.
@@ -95,6 +106,7 @@ impl NeighbourLists {
         radius: f32,
         exclude_self: bool,
     ) -> f32 {
+        self.generation += 1;
         let n = queries.len();
         let nchunks = n.div_ceil(CHUNK);
         self.offsets.resize(n + 1, 0);

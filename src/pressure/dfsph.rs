@@ -34,6 +34,9 @@ pub struct DfsphState {
     /// `V grad W_ij` per fluid pair, aligned with the fluid neighbour lists
     /// ([`PairCache::Vector`]; empty otherwise).
     pub pair_gradient: Vec<Vec3>,
+    /// The [`crate::grid::NeighbourLists::generation`] `pair_gradient` was filled for by
+    /// [`density_and_pair_gradients`] (`None`: not filled by it).
+    pub pair_gradient_of: Option<u64>,
     /// `s_ij` per fluid pair with `V grad W_ij = s_ij (x_i - x_j)` (the gradient of a
     /// radial kernel is its offset scaled), aligned with the fluid neighbour lists
     /// ([`PairCache::Radial`]; empty otherwise).
@@ -89,6 +92,7 @@ pub fn compute_factor<K: SphKernel>(ctx: &SphContext<K>, state: &mut DfsphState,
         factor,
         boundary_gradient,
         pair_gradient,
+        pair_gradient_of,
         pair_radial,
         ..
     } = state;
@@ -110,6 +114,7 @@ pub fn compute_factor<K: SphKernel>(ctx: &SphContext<K>, state: &mut DfsphState,
     });
     if cache != PairCache::Vector {
         pair_gradient.clear();
+        *pair_gradient_of = None;
     }
     if cache != PairCache::Radial {
         pair_radial.clear();
@@ -119,14 +124,18 @@ pub fn compute_factor<K: SphKernel>(ctx: &SphContext<K>, state: &mut DfsphState,
     match cache {
         PairCache::Off => {}
         PairCache::Vector => {
-            crate::parallel::resize_with_headroom(pair_gradient, pairs, Vec3::ZERO);
-            crate::parallel::for_each_segment(pair_gradient, ctx.fluid_nb, |i, out| {
-                let xi = ctx.position[i];
-                for (o, &j) in out.iter_mut().zip(ctx.fluid_nb.of(i)) {
-                    let x = xi - ctx.position[j as usize];
-                    *o = v * k.grad_w(x, x.length());
-                }
-            });
+            let filled = *pair_gradient_of == Some(ctx.fluid_nb.generation())
+                && pair_gradient.len() == pairs;
+            if !filled {
+                crate::parallel::resize_with_headroom(pair_gradient, pairs, Vec3::ZERO);
+                crate::parallel::for_each_segment(pair_gradient, ctx.fluid_nb, |i, out| {
+                    let xi = ctx.position[i];
+                    for (o, &j) in out.iter_mut().zip(ctx.fluid_nb.of(i)) {
+                        let x = xi - ctx.position[j as usize];
+                        *o = v * k.grad_w(x, x.length());
+                    }
+                });
+            }
             let pg: &[Vec3] = pair_gradient;
             crate::parallel::for_each_mut(factor, |i, a| {
                 let mut sum_sq = 0.0f32;
@@ -161,6 +170,25 @@ pub fn compute_factor<K: SphKernel>(ctx: &SphContext<K>, state: &mut DfsphState,
             });
         }
     }
+}
+
+/// The density pass ([`crate::density::compute_density`], the same values) and the
+/// [`PairCache::Vector`] pair gradients `V grad W_ij` in one sweep over the lists: both
+/// read the same neighbours and distances. [`compute_factor`] then finds the gradients
+/// filled for the current lists and skips its own fill (the same values as that fill).
+pub fn density_and_pair_gradients<K: SphKernel>(
+    ctx: &SphContext<K>,
+    state: &mut DfsphState,
+    density: &mut [f32],
+) {
+    let k = ctx.kernel;
+    let v = ctx.rest_volume();
+    let g = &mut state.pair_gradient;
+    crate::parallel::resize_with_headroom(g, ctx.fluid_nb.pairs(), Vec3::ZERO);
+    crate::parallel::for_each_segment_with(g, ctx.fluid_nb, density, |i, out, rho| {
+        *rho = crate::density::density_of(ctx, i, |l, x, r| out[l] = v * k.grad_w(x, r));
+    });
+    state.pair_gradient_of = Some(ctx.fluid_nb.generation());
 }
 
 /// The step's gradient data (see [`compute_factor`]).
