@@ -227,36 +227,75 @@ pub fn pack_block_avx2(
     let x: &[f32; LANES] = pts.x[k..k + LANES].try_into().unwrap();
     let y: &[f32; LANES] = pts.y[k..k + LANES].try_into().unwrap();
     let z: &[f32; LANES] = pts.z[k..k + LANES].try_into().unwrap();
-    // SAFETY: every load and store reads or writes exactly one `[f32; 8]` / `[u32; 8]`
-    // array through its own pointer (unaligned forms), and AVX2 is enabled here.
+    let d2 = dist2_avx2(q, x, y, z);
+    let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    let near = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(d2, _mm256_set1_ps(r2)));
+    let live = _mm256_cmpgt_epi32(_mm256_set1_epi32(live.min(LANES) as i32), lane);
+    let own = _mm256_cmpeq_epi32(_mm256_set1_epi32(own.min(LANES) as i32), lane);
+    let keep = _mm256_andnot_si256(own, _mm256_and_si256(near, live));
+    let slots = _mm256_add_epi32(_mm256_set1_epi32(k as i32), lane);
+    keep_and_pack_avx2(d2, keep, slots, out, closest)
+}
+
+/// `|q - p|^2` of eight points, as [`SoaPoints::block`] computes it (no FMA).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn dist2_avx2(
+    q: glam::Vec3,
+    x: &[f32; LANES],
+    y: &[f32; LANES],
+    z: &[f32; LANES],
+) -> std::arch::x86_64::__m256 {
+    use std::arch::x86_64::*;
+    // SAFETY: each load reads exactly one `[f32; 8]` through its own pointer (unaligned
+    // form), and AVX2 is enabled here.
+    let (x, y, z) = unsafe {
+        (
+            _mm256_loadu_ps(x.as_ptr()),
+            _mm256_loadu_ps(y.as_ptr()),
+            _mm256_loadu_ps(z.as_ptr()),
+        )
+    };
+    let dx = _mm256_sub_ps(_mm256_set1_ps(q.x), x);
+    let dy = _mm256_sub_ps(_mm256_set1_ps(q.y), y);
+    let dz = _mm256_sub_ps(_mm256_set1_ps(q.z), z);
+    _mm256_add_ps(
+        _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)),
+        _mm256_mul_ps(dz, dz),
+    )
+}
+
+/// The kept lanes (`keep`, all bits set per lane) of `ids` packed to the front of `out`,
+/// `closest` lowered by their `d2` (`d < c ? d : c`, as the plain versions); returns how
+/// many were kept.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn keep_and_pack_avx2(
+    d2: std::arch::x86_64::__m256,
+    keep: std::arch::x86_64::__m256i,
+    ids: std::arch::x86_64::__m256i,
+    out: &mut [u32; LANES],
+    closest: &mut [f32; LANES],
+) -> u32 {
+    use std::arch::x86_64::*;
+    let keep = _mm256_castsi256_ps(keep);
+    let mask = _mm256_movemask_ps(keep) as u32;
+    let d = _mm256_blendv_ps(_mm256_set1_ps(f32::INFINITY), d2, keep);
+    // SAFETY: the loads and stores touch exactly `closest`, `out` and one row of `PACK`
+    // (eight lanes each) through their own pointers (unaligned forms); AVX2 is enabled.
     unsafe {
-        let dx = _mm256_sub_ps(_mm256_set1_ps(q.x), _mm256_loadu_ps(x.as_ptr()));
-        let dy = _mm256_sub_ps(_mm256_set1_ps(q.y), _mm256_loadu_ps(y.as_ptr()));
-        let dz = _mm256_sub_ps(_mm256_set1_ps(q.z), _mm256_loadu_ps(z.as_ptr()));
-        let d2 = _mm256_add_ps(
-            _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)),
-            _mm256_mul_ps(dz, dz),
-        );
-        let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-        let near = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(d2, _mm256_set1_ps(r2)));
-        let live = _mm256_cmpgt_epi32(_mm256_set1_epi32(live.min(LANES) as i32), lane);
-        let own = _mm256_cmpeq_epi32(_mm256_set1_epi32(own.min(LANES) as i32), lane);
-        let keep = _mm256_andnot_si256(own, _mm256_and_si256(near, live));
-        let keep_ps = _mm256_castsi256_ps(keep);
-        let mask = _mm256_movemask_ps(keep_ps) as u32;
-        let d = _mm256_blendv_ps(_mm256_set1_ps(f32::INFINITY), d2, keep_ps);
         let c = _mm256_loadu_ps(closest.as_ptr());
-        // `d < c ? d : c`, as the plain version.
         let lower = _mm256_cmp_ps::<_CMP_LT_OQ>(d, c);
         _mm256_storeu_ps(closest.as_mut_ptr(), _mm256_blendv_ps(c, d, lower));
         let perm = _mm256_loadu_si256(PACK[mask as usize].as_ptr().cast());
-        let slots = _mm256_add_epi32(_mm256_set1_epi32(k as i32), lane);
         _mm256_storeu_si256(
             out.as_mut_ptr().cast(),
-            _mm256_permutevar8x32_epi32(slots, perm),
+            _mm256_permutevar8x32_epi32(ids, perm),
         );
-        mask.count_ones()
     }
+    mask.count_ones()
 }
 
 /// Most candidates a [`Cluster`] holds (more: the caller searches without one).
@@ -476,36 +515,13 @@ impl Cluster {
         closest: &mut [f32; LANES],
     ) -> u32 {
         use std::arch::x86_64::*;
-        let x: &[f32; LANES] = self.x[b..b + LANES].try_into().unwrap();
-        let y: &[f32; LANES] = self.y[b..b + LANES].try_into().unwrap();
-        let z: &[f32; LANES] = self.z[b..b + LANES].try_into().unwrap();
-        let s: &[u32; LANES] = self.slot[b..b + LANES].try_into().unwrap();
-        // SAFETY: every load and store reads or writes exactly one eight-element array
-        // through its own pointer (unaligned forms), and AVX2 is enabled here.
-        unsafe {
-            let dx = _mm256_sub_ps(_mm256_set1_ps(q.x), _mm256_loadu_ps(x.as_ptr()));
-            let dy = _mm256_sub_ps(_mm256_set1_ps(q.y), _mm256_loadu_ps(y.as_ptr()));
-            let dz = _mm256_sub_ps(_mm256_set1_ps(q.z), _mm256_loadu_ps(z.as_ptr()));
-            let d2 = _mm256_add_ps(
-                _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)),
-                _mm256_mul_ps(dz, dz),
-            );
-            let slots = _mm256_loadu_si256(s.as_ptr().cast());
-            let near = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(d2, _mm256_set1_ps(r2)));
-            let mine = _mm256_cmpeq_epi32(slots, _mm256_set1_epi32(own as i32));
-            let keep = _mm256_castsi256_ps(_mm256_andnot_si256(mine, near));
-            let mask = _mm256_movemask_ps(keep) as u32;
-            let d = _mm256_blendv_ps(_mm256_set1_ps(f32::INFINITY), d2, keep);
-            let c = _mm256_loadu_ps(closest.as_ptr());
-            let lower = _mm256_cmp_ps::<_CMP_LT_OQ>(d, c);
-            _mm256_storeu_ps(closest.as_mut_ptr(), _mm256_blendv_ps(c, d, lower));
-            let perm = _mm256_loadu_si256(PACK[mask as usize].as_ptr().cast());
-            _mm256_storeu_si256(
-                out.as_mut_ptr().cast(),
-                _mm256_permutevar8x32_epi32(slots, perm),
-            );
-            mask.count_ones()
-        }
+        let (x, y, z) = self.coords(b);
+        let d2 = dist2_avx2(q, x, y, z);
+        // SAFETY: the load reads exactly one `[u32; 8]` through its own pointer.
+        let ids = unsafe { _mm256_loadu_si256(self.slots(b).as_ptr().cast()) };
+        let near = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(d2, _mm256_set1_ps(r2)));
+        let mine = _mm256_cmpeq_epi32(ids, _mm256_set1_epi32(own as i32));
+        keep_and_pack_avx2(d2, _mm256_andnot_si256(mine, near), ids, out, closest)
     }
 }
 
