@@ -2,7 +2,8 @@
 //!
 //! `cargo bench --bench morph -- table1`: the paper's Table 1 scenes (Fig. 6, 7, 8 at the
 //! paper's particle counts): ms per step, steps/s and the time split over the stages, with
-//! all cores; 5 warm-up steps after 0.1 s of morph, then 10 timed steps. Scene names
+//! all cores; 5 warm-up steps after 0.1 s of morph, then 10 timed steps, and the mean
+//! solver iterations of the timed steps below the table. Scene names
 //! after `table1` (e.g. `fig7_transfer`) run only those; `preview`, `balanced` or
 //! `accurate` after it runs the scenes at that `quality:` (default: the scenes' own).
 //!
@@ -58,6 +59,7 @@ fn table1(only: &[String], quality: Option<Quality>) {
         stages.join(" | ")
     );
     println!("|---|---|---|---|---|---|---|{}", "---|".repeat(6));
+    let mut iteration_lines = Vec::new();
     for (name, paper) in [
         ("fig6_bunny_to_star", 16.235),
         ("fig7_transfer", 20.224),
@@ -94,8 +96,12 @@ fn table1(only: &[String], quality: Option<Quality>) {
         }
         *w.resource_mut::<Stamps>() = Stamps::default();
         let t0 = Instant::now();
+        let mut iterations = (0u32, 0u32);
         for _ in 0..10 {
             w.run_schedule(FluidStep);
+            let st = w.resource::<StepStats>();
+            iterations.0 += st.divergence_iterations;
+            iterations.1 += st.pressure_iterations;
         }
         let ms = t0.elapsed().as_secs_f64() * 100.0;
         let st = w.resource::<Stamps>();
@@ -114,6 +120,14 @@ fn table1(only: &[String], quality: Option<Quality>) {
             1e3 / ms,
             split.join(" | ")
         );
+        iteration_lines.push(format!(
+            "{name}: {:.1} divergence and {:.1} pressure iterations per timed step",
+            iterations.0 as f64 / 10.0,
+            iterations.1 as f64 / 10.0
+        ));
+    }
+    for l in iteration_lines {
+        println!("{l}");
     }
 }
 
