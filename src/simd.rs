@@ -190,6 +190,16 @@ pub fn pack_block(
     mask.count_ones()
 }
 
+/// `|q - p_l|^2` of eight points, computed as `(dx dx + dy dy) + dz dz` with `d = q - p_l`
+/// (the bits of `glam::Vec3::length_squared` of the difference; [`dist2_avx2`] matches).
+#[inline(always)]
+fn dist2(q: glam::Vec3, x: &[f32; LANES], y: &[f32; LANES], z: &[f32; LANES]) -> [f32; LANES] {
+    std::array::from_fn(|l| {
+        let (dx, dy, dz) = (q.x - x[l], q.y - y[l], q.z - z[l]);
+        dx * dx + dy * dy + dz * dz
+    })
+}
+
 /// `closest[l] = min(closest[l], d2[l])` for the lanes set in `mask` (selects).
 #[inline(always)]
 fn lower_kept(d2: &[f32; LANES], mask: u32, closest: &mut [f32; LANES]) {
@@ -329,7 +339,7 @@ impl Default for Cluster {
 
 impl Cluster {
     /// Empties the cluster.
-    pub fn clear(&mut self) {
+    fn clear(&mut self) {
         self.len = 0;
     }
 
@@ -344,7 +354,7 @@ impl Cluster {
     }
 
     /// Whether another block of `LANES` fits.
-    pub fn has_room(&self) -> bool {
+    fn has_room(&self) -> bool {
         self.len <= CLUSTER_CAP - LANES
     }
 
@@ -378,7 +388,7 @@ impl Cluster {
     }
 
     /// Puts the far padding after the last candidate (call once the cluster is complete).
-    pub fn seal(&mut self) {
+    fn seal(&mut self) {
         let n = self.len;
         self.x[n..n + LANES].fill(FAR);
         self.y[n..n + LANES].fill(FAR);
@@ -391,7 +401,7 @@ impl Cluster {
     /// (float rounding is monotone). Needs [`Cluster::has_room`].
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    pub fn push_block(
+    fn push_block(
         &mut self,
         pts: &SoaPoints,
         ids: Option<&[u32]>,
@@ -446,13 +456,8 @@ impl Cluster {
     /// below `r2`.
     #[inline(always)]
     pub fn block(&self, b: usize, q: glam::Vec3, r2: f32) -> ([f32; LANES], u32) {
-        let mut d2 = [0.0f32; LANES];
-        for (l, d2) in d2.iter_mut().enumerate() {
-            let dx = q.x - self.x[b + l];
-            let dy = q.y - self.y[b + l];
-            let dz = q.z - self.z[b + l];
-            *d2 = dx * dx + dy * dy + dz * dz;
-        }
+        let (x, y, z) = self.coords(b);
+        let d2 = dist2(q, x, y, z);
         let mask = below(&d2, r2);
         (d2, mask)
     }
@@ -573,50 +578,21 @@ impl SoaPoints {
     }
 
     /// Squared distances from `q` to the points `k..k + LANES`, and which of them are
-    /// below `r2` and before `end` (bit `l` for point `k + l`). The filters below are
-    /// loops over these blocks; a hot caller can write the loop itself (a closure the
-    /// compiler does not inline loses the wide instructions).
+    /// below `r2` and before `end` (bit `l` for point `k + l`). The searches are loops
+    /// over these blocks, written out by their callers (a closure the compiler does not
+    /// inline loses the wide instructions).
     #[inline(always)]
     pub fn block(&self, k: usize, end: usize, q: glam::Vec3, r2: f32) -> ([f32; LANES], u32) {
         let x: &[f32; LANES] = self.x[k..k + LANES].try_into().unwrap();
         let y: &[f32; LANES] = self.y[k..k + LANES].try_into().unwrap();
         let z: &[f32; LANES] = self.z[k..k + LANES].try_into().unwrap();
-        let mut d2 = [0.0f32; LANES];
-        for l in 0..LANES {
-            let dx = q.x - x[l];
-            let dy = q.y - y[l];
-            let dz = q.z - z[l];
-            d2[l] = dx * dx + dy * dy + dz * dz;
-        }
+        let d2 = dist2(q, x, y, z);
         let mut mask = below(&d2, r2);
         let live = end - k;
         if live < LANES {
             mask &= (1u32 << live) - 1;
         }
         (d2, mask)
-    }
-
-    /// Calls `f(k, d2)` for every point `k` in `range` with `d2 = |q - p_k|^2 < r2`, in
-    /// increasing `k`. `d2` is computed as `(dx dx + dy dy) + dz dz` with `d = q - p_k`,
-    /// the same bits as `glam::Vec3::length_squared` of the difference.
-    #[inline(always)]
-    pub fn for_each_within(
-        &self,
-        range: std::ops::Range<usize>,
-        q: glam::Vec3,
-        r2: f32,
-        mut f: impl FnMut(usize, f32),
-    ) {
-        let mut k = range.start;
-        while k < range.end {
-            let (d2, mut mask) = self.block(k, range.end, q, r2);
-            while mask != 0 {
-                let l = mask.trailing_zeros() as usize;
-                f(k + l, d2[l]);
-                mask &= mask - 1;
-            }
-            k += LANES;
-        }
     }
 }
 
@@ -648,7 +624,16 @@ mod tests {
 
     fn filtered(s: &SoaPoints, range: std::ops::Range<usize>, q: Vec3) -> Vec<(usize, u32)> {
         let mut out = Vec::new();
-        s.for_each_within(range, q, 0.09, |k, d2| out.push((k, d2.to_bits())));
+        let mut k = range.start;
+        while k < range.end {
+            let (d2, mask) = s.block(k, range.end, q, 0.09);
+            for (l, d) in d2.iter().enumerate() {
+                if mask & (1 << l) != 0 {
+                    out.push((k + l, d.to_bits()));
+                }
+            }
+            k += LANES;
+        }
         out
     }
 

@@ -284,8 +284,9 @@ fn fused<K: SphKernel, const C: bool, const S: bool, const V: bool>(args: Args<K
 
 crate::wide_fn! {
     /// The enabled terms at one fluid particle `(pj, vj)` (see [`add_control`]): the
-    /// control particles of the 27 cells of `H` around it are tested `LANES` at a time,
-    /// and those within `H` add their terms in slot order.
+    /// control particles of `cluster` (its run's candidates), or else of the 27 cells of
+    /// `H` around it, are tested `LANES` at a time, and those within `H` add their terms
+    /// in slot order.
     fn control_at<K: SphKernel> [const C: bool, const S: bool, const V: bool] (
         kernel: &K,
         set: &ControlSet,
@@ -345,6 +346,26 @@ crate::wide_fn! {
                 }
             };
         }
+        // The kept lanes of a block (`id(l)`: lane `l`'s slot) appended to the buffer,
+        // which is emptied into the terms when it nears full.
+        macro_rules! keep {
+            ($d2s:expr, $mask:expr, $id:expr) => {
+                let id = $id;
+                let lanes = &crate::simd::PACK[$mask as usize];
+                let out: &mut [u32; LANES] = (&mut slots[n..n + LANES]).try_into().unwrap();
+                let out_d2: &mut [f32; LANES] =
+                    (&mut d2s_kept[n..n + LANES]).try_into().unwrap();
+                for t in 0..LANES {
+                    out[t] = id(lanes[t] as usize);
+                    out_d2[t] = $d2s[lanes[t] as usize];
+                }
+                n += $mask.count_ones() as usize;
+                if n > CAP - LANES {
+                    terms!(&slots[..n], &d2s_kept[..n]);
+                    n = 0;
+                }
+            };
+        }
         if let Some(cl) = cluster {
             let mut b = 0;
             while b < cl.len() {
@@ -354,20 +375,8 @@ crate::wide_fn! {
                         lowest = if d < lowest { d } else { lowest };
                     }
                 }
-                let lanes = &crate::simd::PACK[mask as usize];
                 let ids = cl.slots(b);
-                let out: &mut [u32; LANES] = (&mut slots[n..n + LANES]).try_into().unwrap();
-                let out_d2: &mut [f32; LANES] =
-                    (&mut d2s_kept[n..n + LANES]).try_into().unwrap();
-                for t in 0..LANES {
-                    out[t] = ids[lanes[t] as usize];
-                    out_d2[t] = d2s[lanes[t] as usize];
-                }
-                n += mask.count_ones() as usize;
-                if n > CAP - LANES {
-                    terms!(&slots[..n], &d2s_kept[..n]);
-                    n = 0;
-                }
+                keep!(d2s, mask, |l: usize| ids[l]);
                 b += LANES;
             }
         } else {
@@ -386,20 +395,7 @@ crate::wide_fn! {
                                 lowest = if d < lowest { d } else { lowest };
                             }
                         }
-                        let lanes = &crate::simd::PACK[mask as usize];
-                        let out: &mut [u32; LANES] =
-                            (&mut slots[n..n + LANES]).try_into().unwrap();
-                        let out_d2: &mut [f32; LANES] =
-                            (&mut d2s_kept[n..n + LANES]).try_into().unwrap();
-                        for t in 0..LANES {
-                            out[t] = k as u32 + lanes[t];
-                            out_d2[t] = d2s[lanes[t] as usize];
-                        }
-                        n += mask.count_ones() as usize;
-                        if n > CAP - LANES {
-                            terms!(&slots[..n], &d2s_kept[..n]);
-                            n = 0;
-                        }
+                        keep!(d2s, mask, |l: usize| (k + l) as u32);
                         k += LANES;
                     }
                 }
