@@ -17,6 +17,10 @@ pub struct NeighbourLists {
     /// The indices of chunk `c` (query points `c * CHUNK ..`), starting at flat position
     /// `offsets[c * CHUNK]`.
     chunks: Vec<Vec<u32>>,
+    /// Per chunk, the smallest and largest index among its queries' neighbours and its own
+    /// queries (`[lo, hi]`, inclusive): which chunks a pass over the chunk's pairs reads
+    /// ([`crate::parallel::pipelined`]).
+    reach: Vec<[u32; 2]>,
 }
 
 /// Query points per chunk of the search (a power of two).
@@ -58,6 +62,27 @@ impl NeighbourLists {
             self.chunks.resize_with(nchunks, Vec::new);
         }
         self.chunks.iter_mut().for_each(Vec::clear);
+        self.reach.clear();
+        self.reach.extend((0..nchunks).map(|c| own_reach(c, n)));
+    }
+
+    /// Number of chunks of `CHUNK` query points.
+    #[inline]
+    pub fn chunk_count(&self) -> usize {
+        self.len().div_ceil(CHUNK)
+    }
+
+    /// The query points of chunk `c`.
+    #[inline]
+    pub fn chunk_range(&self, c: usize) -> std::ops::Range<usize> {
+        c * CHUNK..((c + 1) * CHUNK).min(self.len())
+    }
+
+    /// The smallest and largest index among chunk `c`'s queries and their neighbours
+    /// (inclusive).
+    #[inline]
+    pub fn reach(&self, c: usize) -> [u32; 2] {
+        self.reach[c]
     }
 
     /// Which build the lists are: changes with every [`NeighbourLists::build`] and
@@ -84,7 +109,7 @@ impl NeighbourLists {
 
     /// Bytes held by the buffers (capacity).
     pub fn heap_bytes(&self) -> usize {
-        self.offsets.capacity() * 4 + self.scratch_bytes()
+        self.offsets.capacity() * 4 + self.reach.capacity() * 8 + self.scratch_bytes()
     }
 
     /// For each query point `queries[i]`, lists the points `grid` was last built over
@@ -114,28 +139,37 @@ impl NeighbourLists {
         if self.chunks.len() < nchunks {
             self.chunks.resize_with(nchunks, Vec::new);
         }
-        let search = |c: usize, buf: &mut Vec<u32>, counts: &mut [u32]| {
-            search_chunk(grid, queries, radius, exclude_self, c, buf, counts)
+        self.reach.resize(nchunks, [0, 0]);
+        let search = |c: usize, buf: &mut Vec<u32>, counts: &mut [u32], reach: &mut [u32; 2]| {
+            let closest = search_chunk(grid, queries, radius, exclude_self, c, buf, counts);
+            let total: u32 = counts.iter().sum();
+            *reach = buf[..total as usize]
+                .iter()
+                .fold(own_reach(c, n), |[lo, hi], &j| [lo.min(j), hi.max(j)]);
+            closest
         };
         let closest = {
             let chunks = &mut self.chunks[..nchunks];
             let counts = &mut self.offsets[1..];
+            let reach = &mut self.reach[..];
             #[cfg(feature = "parallel")]
             {
                 use rayon::prelude::*;
                 chunks
                     .par_iter_mut()
                     .zip(counts.par_chunks_mut(CHUNK))
+                    .zip(reach.par_iter_mut())
                     .enumerate()
-                    .map(|(c, (buf, cnt))| search(c, buf, cnt))
+                    .map(|(c, ((buf, cnt), r))| search(c, buf, cnt, r))
                     .reduce(|| f32::INFINITY, f32::min)
             }
             #[cfg(not(feature = "parallel"))]
             chunks
                 .iter_mut()
                 .zip(counts.chunks_mut(CHUNK))
+                .zip(reach.iter_mut())
                 .enumerate()
-                .map(|(c, (buf, cnt))| search(c, buf, cnt))
+                .map(|(c, ((buf, cnt), r))| search(c, buf, cnt, r))
                 .fold(f32::INFINITY, f32::min)
         };
         for i in 1..=n {
@@ -148,6 +182,11 @@ impl NeighbourLists {
     pub fn scratch_bytes(&self) -> usize {
         self.chunks.iter().map(|c| c.capacity() * 4).sum()
     }
+}
+
+/// Chunk `c`'s own query points of `n` as an inclusive `[lo, hi]`.
+fn own_reach(c: usize, n: usize) -> [u32; 2] {
+    [(c * CHUNK) as u32, (((c + 1) * CHUNK).min(n) - 1) as u32]
 }
 
 /// The `LANES` entries of `buf` from `len` on, growing it by 1/8 when it is too short.

@@ -202,69 +202,99 @@ struct Gradients<'a> {
 }
 
 /// `sum_j V (v_i - v_j) . grad W_ij + sum_b V_b v_i . grad W_ib` (1/s): the rate of
-/// density change over rest density.
-#[inline]
+/// density change over rest density, with the velocities read through `velocity(j)`.
+#[inline(always)]
 fn density_rate<K: SphKernel>(
     ctx: &SphContext<K>,
     grads: Gradients,
-    velocity: &[Vec3],
+    velocity: impl Fn(usize) -> Vec3,
     i: usize,
 ) -> f32 {
-    let vi = velocity[i];
+    let vi = velocity(i);
     let mut s = vi.dot(grads.boundary[i]);
     let nb = ctx.fluid_nb.of(i);
     if !grads.pairs.is_empty() {
         for (g, &j) in grads.pairs[ctx.fluid_nb.range(i)].iter().zip(nb) {
-            s += (vi - velocity[j as usize]).dot(*g);
+            s += (vi - velocity(j as usize)).dot(*g);
         }
     } else if !grads.radial.is_empty() {
         let xi = ctx.position[i];
         for (g, &j) in grads.radial[ctx.fluid_nb.range(i)].iter().zip(nb) {
             let j = j as usize;
-            s += *g * (vi - velocity[j]).dot(xi - ctx.position[j]);
+            s += *g * (vi - velocity(j)).dot(xi - ctx.position[j]);
         }
     } else {
         let k = ctx.kernel;
         let v = ctx.rest_volume();
-        ctx.for_fluid(i, |j, x, r| s += v * (vi - velocity[j]).dot(k.grad_w(x, r)));
+        ctx.for_fluid(i, |j, x, r| s += v * (vi - velocity(j)).dot(k.grad_w(x, r)));
     }
     s
 }
 
-/// Applies `dv_i = -dt sum_j V (kappa_i + kappa_j) grad W_ij - dt kappa_i sum_b V_b grad W_ib`.
-fn apply_kappa<K: SphKernel>(
+/// `-sum_j V (kappa_i + kappa_j) grad W_ij - kappa_i sum_b V_b grad W_ib`: the velocity
+/// change per unit time of a stiffness step.
+#[inline(always)]
+fn kappa_rate<K: SphKernel>(
+    ctx: &SphContext<K>,
+    grads: Gradients,
+    kappa: &[f32],
+    i: usize,
+) -> Vec3 {
+    let ki = kappa[i];
+    let mut dv = -ki * grads.boundary[i];
+    let nb = ctx.fluid_nb.of(i);
+    if !grads.pairs.is_empty() {
+        for (g, &j) in grads.pairs[ctx.fluid_nb.range(i)].iter().zip(nb) {
+            dv -= (ki + kappa[j as usize]) * *g;
+        }
+    } else if !grads.radial.is_empty() {
+        let xi = ctx.position[i];
+        for (g, &j) in grads.radial[ctx.fluid_nb.range(i)].iter().zip(nb) {
+            let j = j as usize;
+            dv -= ((ki + kappa[j]) * *g) * (xi - ctx.position[j]);
+        }
+    } else {
+        let k = ctx.kernel;
+        let v = ctx.rest_volume();
+        ctx.for_fluid(i, |j, x, r| {
+            let ks = ki + kappa[j];
+            if ks != 0.0 {
+                dv -= (v * ks) * k.grad_w(x, r);
+            }
+        });
+    }
+    dv
+}
+
+/// Applies `dv_i = -dt sum_j V (kappa_i + kappa_j) grad W_ij - dt kappa_i sum_b V_b grad W_ib`
+/// to `velocity`, then sets `out[i] = then(i, rate_i)` from the density rate
+/// ([`density_rate`]) of the new velocities (`out[i] = 0` where `keep(i)` is false): the two
+/// passes as one sweep ([`crate::parallel::pipelined`]: the same values as running them
+/// one after the other).
+#[allow(clippy::too_many_arguments)]
+fn apply_kappa_then_rate<K: SphKernel>(
     ctx: &SphContext<K>,
     grads: Gradients,
     kappa: &[f32],
     dt: f32,
     velocity: &mut [Vec3],
+    out: &mut [f32],
+    keep: impl Fn(usize) -> bool + Sync + Send,
+    then: impl Fn(usize, f32) -> f32 + Sync + Send,
 ) {
-    crate::parallel::for_each_mut(velocity, |i, vel| {
-        let ki = kappa[i];
-        let mut dv = -ki * grads.boundary[i];
-        let nb = ctx.fluid_nb.of(i);
-        if !grads.pairs.is_empty() {
-            for (g, &j) in grads.pairs[ctx.fluid_nb.range(i)].iter().zip(nb) {
-                dv -= (ki + kappa[j as usize]) * *g;
+    crate::parallel::pipelined(
+        ctx.fluid_nb,
+        velocity,
+        out,
+        |i, vel| *vel += dt * kappa_rate(ctx, grads, kappa, i),
+        |i, vel, o| {
+            *o = if keep(i) {
+                then(i, density_rate(ctx, grads, |j| vel.get(j), i))
+            } else {
+                0.0
             }
-        } else if !grads.radial.is_empty() {
-            let xi = ctx.position[i];
-            for (g, &j) in grads.radial[ctx.fluid_nb.range(i)].iter().zip(nb) {
-                let j = j as usize;
-                dv -= ((ki + kappa[j]) * *g) * (xi - ctx.position[j]);
-            }
-        } else {
-            let k = ctx.kernel;
-            let v = ctx.rest_volume();
-            ctx.for_fluid(i, |j, x, r| {
-                let ks = ki + kappa[j];
-                if ks != 0.0 {
-                    dv -= (v * ks) * k.grad_w(x, r);
-                }
-            });
-        }
-        *vel += dt * dv;
-    });
+        },
+    );
 }
 
 /// Constant-density solve: corrects `velocity` so the density predicted after a step of
@@ -303,16 +333,25 @@ pub fn pressure_solve<K: SphKernel>(
         pairs: pair_gradient,
         radial: pair_radial,
     };
-    let predict = |velocity: &[Vec3], adv: &mut [f32]| {
-        crate::parallel::for_each_mut(adv, |i, a| {
-            *a = density[i] / rho0 + dt * density_rate(ctx, grads, velocity, i);
-        });
-    };
+    let predicted = |i: usize, rate: f32| density[i] / rho0 + dt * rate;
     let error = |adv: &[f32], ks: &[f32]| complementarity_residual(adv, ks, 1.0);
     if kappa_sum.iter().any(|&k| k != 0.0) {
-        apply_kappa(ctx, grads, kappa_sum, dt, velocity);
+        apply_kappa_then_rate(
+            ctx,
+            grads,
+            kappa_sum,
+            dt,
+            velocity,
+            density_adv,
+            |_| true,
+            predicted,
+        );
+    } else {
+        let velocity: &[Vec3] = velocity;
+        crate::parallel::for_each_mut(density_adv, |i, a| {
+            *a = predicted(i, density_rate(ctx, grads, |j| velocity[j], i));
+        });
     }
-    predict(velocity, density_adv);
     let tol = tolerance_percent * 0.01;
     let mut err = error(density_adv, kappa_sum);
     let mut it = 0;
@@ -322,8 +361,16 @@ pub fn pressure_solve<K: SphKernel>(
             *k = total - *ks;
             *ks = total;
         });
-        apply_kappa(ctx, grads, kappa, dt, velocity);
-        predict(velocity, density_adv);
+        apply_kappa_then_rate(
+            ctx,
+            grads,
+            kappa,
+            dt,
+            velocity,
+            density_adv,
+            |_| true,
+            predicted,
+        );
         err = error(density_adv, kappa_sum);
         it += 1;
     }
@@ -364,15 +411,6 @@ pub fn divergence_solve<K: SphKernel>(
         radial: pair_radial,
     };
     let constrained = |i: usize| ctx.fluid_nb.count(i) + ctx.boundary_nb.count(i) >= min_neighbours;
-    let rate = |velocity: &[Vec3], adv: &mut [f32]| {
-        crate::parallel::for_each_mut(adv, |i, a| {
-            *a = if constrained(i) {
-                density_rate(ctx, grads, velocity, i)
-            } else {
-                0.0
-            };
-        });
-    };
     // A particle the solve leaves alone carries no stiffness (it may have dropped under
     // `min_neighbours` since last step, e.g. bouncing off the floor): its old stiffness
     // would push it and its neighbours with nothing to correct the push.
@@ -384,9 +422,26 @@ pub fn divergence_solve<K: SphKernel>(
         }
     });
     if kappa_v_sum.iter().any(|&k| k != 0.0) {
-        apply_kappa(ctx, grads, kappa_v_sum, dt, velocity);
+        apply_kappa_then_rate(
+            ctx,
+            grads,
+            kappa_v_sum,
+            dt,
+            velocity,
+            density_adv,
+            constrained,
+            |_, r| r,
+        );
+    } else {
+        let velocity: &[Vec3] = velocity;
+        crate::parallel::for_each_mut(density_adv, |i, a| {
+            *a = if constrained(i) {
+                density_rate(ctx, grads, |j| velocity[j], i)
+            } else {
+                0.0
+            };
+        });
     }
-    rate(velocity, density_adv);
     let tol = tolerance_percent * 0.01;
     let mut err = complementarity_residual(density_adv, kappa_v_sum, 0.0) * dt;
     let mut it = 0;
@@ -396,8 +451,16 @@ pub fn divergence_solve<K: SphKernel>(
             *k = total - *ks;
             *ks = total;
         });
-        apply_kappa(ctx, grads, kappa, dt, velocity);
-        rate(velocity, density_adv);
+        apply_kappa_then_rate(
+            ctx,
+            grads,
+            kappa,
+            dt,
+            velocity,
+            density_adv,
+            constrained,
+            |_, r| r,
+        );
         err = complementarity_residual(density_adv, kappa_v_sum, 0.0) * dt;
         it += 1;
     }
