@@ -7,8 +7,8 @@
 //! after `table1` (e.g. `fig7_transfer`) run only those; `preview`, `balanced` or
 //! `accurate` after it runs the scenes at that `quality:` (default: the scenes' own).
 //!
-//! `cargo bench --bench morph -- systems fig7_transfer`: the heavy systems one by one
-//! (ms per call) on the named scenes.
+//! `cargo bench --bench morph -- systems fig7_transfer`: the step's systems one by one,
+//! timed inside real steps (ms per step), on the named scenes.
 //!
 //! `cargo bench --bench morph -- correspondence`: the paper's eq. 4 clusters (two sort
 //! orders) against the transport assignment on the Fig. 6 quick scene: mean and largest
@@ -131,54 +131,141 @@ fn table1(only: &[String], quality: Option<Quality>) {
     }
 }
 
-/// Times the heavy systems one by one (each run alone 5 times on the warmed-up state) on
-/// the named Table 1 scenes.
+/// Time spent between consecutive stamps of [`sys_stamp`], per system of the real step.
+#[derive(Resource, Default)]
+struct SysStamps {
+    last: Option<Instant>,
+    total: [f64; SYSTEMS.len()],
+}
+
+/// The step's systems in schedule order (the ones the `systems` bench times).
+const SYSTEMS: [&str; 11] = [
+    "update_neighbours",
+    "compute_densities",
+    "compute_dfsph_factors",
+    "control_energy",
+    "transfer_blend",
+    "choose_time_step",
+    "dfsph_divergence",
+    "apply_viscosity",
+    "advance_velocities",
+    "dfsph_pressure",
+    "advance_positions",
+];
+
+/// Stamp `K` runs after system `K - 1` of [`SYSTEMS`] and before system `K`.
+fn sys_stamp<const K: usize>(mut s: ResMut<SysStamps>) {
+    let now = Instant::now();
+    if K > 0
+        && let Some(prev) = s.last
+    {
+        s.total[K - 1] += (now - prev).as_secs_f64();
+    }
+    s.last = Some(now);
+}
+
+/// Times the heavy systems inside real steps of the named Table 1 scenes: a stamp system
+/// between each two systems of the step (the executor is single-threaded and the systems
+/// chained, so the time between two stamps is the system's), 10 steps after 0.1 s of
+/// morph and 5 warm-up steps, ms per step. Each system sees the state the step gives it
+/// (an earlier version ran each system alone 5 times on one state, which understated the
+/// solves: the repeated pressure solve started from corrected velocities and stopped at
+/// its minimum iterations).
 fn systems(only: &[String]) {
-    use bevy::ecs::system::RunSystemOnce;
     use bevy_fluid_morph::control::systems as cs;
     use bevy_fluid_morph::systems as fs;
-    println!("| scene | system | ms per call |");
+    println!("| scene | system | ms per step |");
     println!("|---|---|---|");
     for name in only {
         let s = scene(name);
         let mut app = app(&s);
+        {
+            let w = app.world_mut();
+            w.init_resource::<SysStamps>();
+            let mut sched = w.resource_mut::<Schedules>();
+            let step = sched.get_mut(FluidStep).unwrap();
+            step.add_systems(sys_stamp::<0>.before(fs::update_neighbours));
+            step.add_systems(
+                sys_stamp::<1>
+                    .after(fs::update_neighbours)
+                    .before(fs::compute_densities),
+            );
+            step.add_systems(
+                sys_stamp::<2>
+                    .after(fs::compute_densities)
+                    .before(fs::compute_dfsph_factors),
+            );
+            step.add_systems(
+                sys_stamp::<3>
+                    .after(fs::compute_dfsph_factors)
+                    .before(cs::control_energy),
+            );
+            step.add_systems(
+                sys_stamp::<4>
+                    .after(cs::control_energy)
+                    .before(cs::transfer_blend),
+            );
+            step.add_systems(
+                sys_stamp::<5>
+                    .after(cs::transfer_blend)
+                    .before(fs::choose_time_step),
+            );
+            step.add_systems(
+                sys_stamp::<6>
+                    .after(fs::choose_time_step)
+                    .before(fs::dfsph_divergence),
+            );
+            step.add_systems(
+                sys_stamp::<7>
+                    .after(fs::dfsph_divergence)
+                    .before(fs::apply_viscosity),
+            );
+            step.add_systems(
+                sys_stamp::<8>
+                    .after(fs::apply_viscosity)
+                    .before(fs::advance_velocities),
+            );
+            step.add_systems(
+                sys_stamp::<9>
+                    .after(fs::advance_velocities)
+                    .before(fs::dfsph_pressure),
+            );
+            step.add_systems(
+                sys_stamp::<10>
+                    .after(fs::dfsph_pressure)
+                    .before(fs::advance_positions),
+            );
+            step.add_systems(sys_stamp::<11>.after(fs::advance_positions));
+        }
         let w = app.world_mut();
         while w.resource::<SimulationClock>().time < 0.1 {
             w.run_schedule(FluidStep);
         }
-        {
-            // The counters a pass's cost follows: pairs per particle and iterations.
-            let nb = w.resource::<bevy_fluid_morph::setup::FluidNeighbours>();
-            let n = nb.fluid.len().max(1) as f64;
+        for _ in 0..5 {
+            w.run_schedule(FluidStep);
+        }
+        *w.resource_mut::<SysStamps>() = SysStamps::default();
+        let mut iterations = (0u32, 0u32);
+        for _ in 0..10 {
+            w.run_schedule(FluidStep);
             let st = w.resource::<StepStats>();
-            println!(
-                "| {name} | counters | {:.1} fluid and {:.1} boundary pairs per particle, {} divergence and {} pressure iterations |",
-                nb.fluid.pairs() as f64 / n,
-                nb.boundary.pairs() as f64 / n,
-                st.divergence_iterations,
-                st.pressure_iterations
-            );
+            iterations.0 += st.divergence_iterations;
+            iterations.1 += st.pressure_iterations;
         }
-        macro_rules! time {
-            ($label:expr, $sys:expr) => {{
-                let t0 = Instant::now();
-                for _ in 0..5 {
-                    w.run_system_once($sys).unwrap();
-                }
-                let ms = t0.elapsed().as_secs_f64() * 200.0;
-                println!("| {name} | {} | {ms:.1} |", $label);
-            }};
+        // The counters a pass's cost follows: pairs per particle and iterations.
+        let nb = w.resource::<bevy_fluid_morph::setup::FluidNeighbours>();
+        let n = nb.fluid.len().max(1) as f64;
+        println!(
+            "| {name} | counters | {:.1} fluid and {:.1} boundary pairs per particle, {:.1} divergence and {:.1} pressure iterations per step |",
+            nb.fluid.pairs() as f64 / n,
+            nb.boundary.pairs() as f64 / n,
+            iterations.0 as f64 / 10.0,
+            iterations.1 as f64 / 10.0
+        );
+        let st = w.resource::<SysStamps>();
+        for (label, t) in SYSTEMS.iter().zip(st.total) {
+            println!("| {name} | {label} | {:.1} |", t * 100.0);
         }
-        time!("update_neighbours", fs::update_neighbours);
-        time!("compute_densities", fs::compute_densities);
-        time!("compute_dfsph_factors", fs::compute_dfsph_factors);
-        time!("choose_time_step", fs::choose_time_step);
-        time!("dfsph_divergence", fs::dfsph_divergence);
-        time!("apply_viscosity", fs::apply_viscosity);
-        time!("advance_velocities", fs::advance_velocities);
-        time!("dfsph_pressure", fs::dfsph_pressure);
-        time!("control_energy", cs::control_energy);
-        time!("transfer_blend", cs::transfer_blend);
     }
 }
 
