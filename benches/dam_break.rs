@@ -19,6 +19,8 @@ use std::time::Instant;
 mod counting_alloc;
 #[path = "common/cpu.rs"]
 mod cpu;
+#[path = "common/step.rs"]
+mod step;
 
 #[global_allocator]
 static ALLOC: counting_alloc::Counting = counting_alloc::Counting;
@@ -86,17 +88,17 @@ fn case(particles: usize, solver: &'static str, threads: usize) -> Row {
         sim.insert_into(app.world_mut());
         let w = app.world_mut();
         while w.resource::<SimulationClock>().time < 0.05 {
-            w.run_schedule(FluidStep);
+            step::step(w);
         }
         for _ in 0..5 {
-            w.run_schedule(FluidStep);
+            step::step(w);
         }
         let mut times = Vec::new();
         let mut sim_time = 0.0;
         let mut its = 0.0;
         for _ in 0..10 {
             let t0 = Instant::now();
-            w.run_schedule(FluidStep);
+            step::step(w);
             times.push(t0.elapsed().as_secs_f64());
             sim_time += w.resource::<StepStats>().dt as f64;
             let st = w.resource::<StepStats>();
@@ -178,7 +180,7 @@ fn lists_against_cells(sizes: &[usize]) {
                 sim.insert_into(app.world_mut());
                 let w = app.world_mut();
                 while w.resource::<SimulationClock>().time < 0.05 {
-                    w.run_schedule(FluidStep);
+                    step::step(w);
                 }
                 let f = w.resource::<FluidParticles>();
                 let x = f.position.clone();

@@ -17,6 +17,8 @@
 
 #[path = "common/cpu.rs"]
 mod cpu;
+#[path = "common/step.rs"]
+mod step;
 
 use bevy::prelude::*;
 use bevy_fluid_morph::morph::correspond::{CorrespondenceSpec, SortOrder};
@@ -89,16 +91,16 @@ fn table1(only: &[String], quality: Option<Quality>) {
         }
         let w = app.world_mut();
         while w.resource::<SimulationClock>().time < 0.1 {
-            w.run_schedule(FluidStep);
+            step::step(w);
         }
         for _ in 0..5 {
-            w.run_schedule(FluidStep);
+            step::step(w);
         }
         *w.resource_mut::<Stamps>() = Stamps::default();
         let t0 = Instant::now();
         let mut iterations = (0u32, 0u32);
         for _ in 0..10 {
-            w.run_schedule(FluidStep);
+            step::step(w);
             let st = w.resource::<StepStats>();
             iterations.0 += st.divergence_iterations;
             iterations.1 += st.pressure_iterations;
@@ -239,15 +241,15 @@ fn systems(only: &[String]) {
         }
         let w = app.world_mut();
         while w.resource::<SimulationClock>().time < 0.1 {
-            w.run_schedule(FluidStep);
+            step::step(w);
         }
         for _ in 0..5 {
-            w.run_schedule(FluidStep);
+            step::step(w);
         }
         *w.resource_mut::<SysStamps>() = SysStamps::default();
         let mut iterations = (0u32, 0u32);
         for _ in 0..10 {
-            w.run_schedule(FluidStep);
+            step::step(w);
             let st = w.resource::<StepStats>();
             iterations.0 += st.divergence_iterations;
             iterations.1 += st.pressure_iterations;
@@ -313,7 +315,7 @@ fn correspondence() {
         };
         let w = app.world_mut();
         while w.resource::<SimulationClock>().time < 2.5 {
-            w.run_schedule(FluidStep);
+            step::step(w);
         }
         let m = bevy_fluid_morph::metrics::measure(w).unwrap();
         println!(

@@ -35,6 +35,8 @@ use std::time::Instant;
 mod counting_alloc;
 #[path = "common/cpu.rs"]
 mod cpu;
+#[path = "common/step.rs"]
+mod step;
 
 #[global_allocator]
 static ALLOC: counting_alloc::Counting = counting_alloc::Counting;
@@ -291,7 +293,7 @@ fn morph(d: &Dials) -> (Cost, f32, usize, f32) {
     w.resource_mut::<SimulationClock>().stop_at = Some(t_end);
     let t0 = Instant::now();
     while w.resource::<SimulationClock>().time < t_end - 1e-9 {
-        w.run_schedule(FluidStep);
+        step::step(w);
     }
     let wall = t0.elapsed().as_secs_f64();
     let steps = w.resource::<SimulationClock>().steps;
