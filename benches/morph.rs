@@ -187,55 +187,23 @@ fn systems(only: &[String]) {
             let mut sched = w.resource_mut::<Schedules>();
             let step = sched.get_mut(FluidStep).unwrap();
             step.add_systems(sys_stamp::<0>.before(fs::update_neighbours));
-            step.add_systems(
-                sys_stamp::<1>
-                    .after(fs::update_neighbours)
-                    .before(fs::compute_densities),
-            );
-            step.add_systems(
-                sys_stamp::<2>
-                    .after(fs::compute_densities)
-                    .before(fs::compute_dfsph_factors),
-            );
-            step.add_systems(
-                sys_stamp::<3>
-                    .after(fs::compute_dfsph_factors)
-                    .before(cs::control_energy),
-            );
-            step.add_systems(
-                sys_stamp::<4>
-                    .after(cs::control_energy)
-                    .before(cs::transfer_blend),
-            );
-            step.add_systems(
-                sys_stamp::<5>
-                    .after(cs::transfer_blend)
-                    .before(fs::choose_time_step),
-            );
-            step.add_systems(
-                sys_stamp::<6>
-                    .after(fs::choose_time_step)
-                    .before(fs::dfsph_divergence),
-            );
-            step.add_systems(
-                sys_stamp::<7>
-                    .after(fs::dfsph_divergence)
-                    .before(fs::apply_viscosity),
-            );
-            step.add_systems(
-                sys_stamp::<8>
-                    .after(fs::apply_viscosity)
-                    .before(fs::advance_velocities),
-            );
-            step.add_systems(
-                sys_stamp::<9>
-                    .after(fs::advance_velocities)
-                    .before(fs::dfsph_pressure),
-            );
-            step.add_systems(
-                sys_stamp::<10>
-                    .after(fs::dfsph_pressure)
-                    .before(fs::advance_positions),
+            // Stamp `K` between two consecutive systems of the step.
+            macro_rules! between {
+                ($($k:literal: $a:path => $b:path),* $(,)?) => {
+                    $(step.add_systems(sys_stamp::<$k>.after($a).before($b));)*
+                };
+            }
+            between!(
+                1: fs::update_neighbours => fs::compute_densities,
+                2: fs::compute_densities => fs::compute_dfsph_factors,
+                3: fs::compute_dfsph_factors => cs::control_energy,
+                4: cs::control_energy => cs::transfer_blend,
+                5: cs::transfer_blend => fs::choose_time_step,
+                6: fs::choose_time_step => fs::dfsph_divergence,
+                7: fs::dfsph_divergence => fs::apply_viscosity,
+                8: fs::apply_viscosity => fs::advance_velocities,
+                9: fs::advance_velocities => fs::dfsph_pressure,
+                10: fs::dfsph_pressure => fs::advance_positions,
             );
             step.add_systems(sys_stamp::<11>.after(fs::advance_positions));
         }

@@ -107,23 +107,9 @@ pub fn for_each_segment<T: Send>(
     lists: &crate::grid::NeighbourLists,
     f: impl Fn(usize, &mut [T]) + Sync + Send,
 ) {
-    assert_eq!(
-        data.len(),
-        lists.pairs(),
-        "per-pair array does not match the lists"
-    );
-    let base = SharedMut(data.as_mut_ptr());
-    let base = &base;
-    for_each_chunk(lists.len(), 512, |range| {
-        for i in range {
-            let r = lists.range(i);
-            // SAFETY: the CSR offsets are non-decreasing and end at `pairs()`, so the ranges
-            // of different particles are disjoint and inside `data` (length checked above);
-            // each `i` is visited by exactly one chunk.
-            let seg = unsafe { std::slice::from_raw_parts_mut(base.0.add(r.start), r.len()) };
-            f(i, seg);
-        }
-    });
+    // A `Vec<()>` holds no memory: the per-particle side is empty.
+    let mut none = vec![(); lists.len()];
+    for_each_segment_with(data, lists, &mut none, |i, seg, _| f(i, seg));
 }
 
 /// [`for_each_segment`] with a per-particle array beside the per-pair one:

@@ -75,7 +75,7 @@ impl NeighbourLists {
     /// The query points of chunk `c`.
     #[inline]
     pub fn chunk_range(&self, c: usize) -> std::ops::Range<usize> {
-        c * CHUNK..((c + 1) * CHUNK).min(self.len())
+        chunk_span(c, self.len())
     }
 
     /// The smallest and largest index among chunk `c`'s queries and their neighbours
@@ -184,9 +184,15 @@ impl NeighbourLists {
     }
 }
 
+/// The query points of chunk `c` of `n`.
+fn chunk_span(c: usize, n: usize) -> std::ops::Range<usize> {
+    c * CHUNK..((c + 1) * CHUNK).min(n)
+}
+
 /// Chunk `c`'s own query points of `n` as an inclusive `[lo, hi]`.
 fn own_reach(c: usize, n: usize) -> [u32; 2] {
-    [(c * CHUNK) as u32, (((c + 1) * CHUNK).min(n) - 1) as u32]
+    let r = chunk_span(c, n);
+    [r.start as u32, (r.end - 1) as u32]
 }
 
 /// The `LANES` entries of `buf` from `len` on, growing it by 1/8 when it is too short.

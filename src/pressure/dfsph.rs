@@ -297,6 +297,34 @@ fn apply_kappa_then_rate<K: SphKernel>(
     );
 }
 
+/// A solve's warm start: [`apply_kappa_then_rate`] with last step's total stiffness
+/// `kappa_sum`, or, where that is zero everywhere, only the density rate of the current
+/// velocities (same `keep` and `then`).
+#[allow(clippy::too_many_arguments)]
+fn warm_start_then_rate<K: SphKernel>(
+    ctx: &SphContext<K>,
+    grads: Gradients,
+    kappa_sum: &[f32],
+    dt: f32,
+    velocity: &mut [Vec3],
+    out: &mut [f32],
+    keep: impl Fn(usize) -> bool + Sync + Send,
+    then: impl Fn(usize, f32) -> f32 + Sync + Send,
+) {
+    if kappa_sum.iter().any(|&k| k != 0.0) {
+        apply_kappa_then_rate(ctx, grads, kappa_sum, dt, velocity, out, keep, then);
+    } else {
+        let velocity: &[Vec3] = velocity;
+        crate::parallel::for_each_mut(out, |i, o| {
+            *o = if keep(i) {
+                then(i, density_rate(ctx, grads, |j| velocity[j], i))
+            } else {
+                0.0
+            };
+        });
+    }
+}
+
 /// Constant-density solve: corrects `velocity` so the density predicted after a step of
 /// `dt` is at most `rho_0` within `tolerance_percent` on average.
 ///
@@ -335,23 +363,17 @@ pub fn pressure_solve<K: SphKernel>(
     };
     let predicted = |i: usize, rate: f32| density[i] / rho0 + dt * rate;
     let error = |adv: &[f32], ks: &[f32]| complementarity_residual(adv, ks, 1.0);
-    if kappa_sum.iter().any(|&k| k != 0.0) {
-        apply_kappa_then_rate(
-            ctx,
-            grads,
-            kappa_sum,
-            dt,
-            velocity,
-            density_adv,
-            |_| true,
-            predicted,
-        );
-    } else {
-        let velocity: &[Vec3] = velocity;
-        crate::parallel::for_each_mut(density_adv, |i, a| {
-            *a = predicted(i, density_rate(ctx, grads, |j| velocity[j], i));
-        });
-    }
+    let all = |_: usize| true;
+    warm_start_then_rate(
+        ctx,
+        grads,
+        kappa_sum,
+        dt,
+        velocity,
+        density_adv,
+        all,
+        predicted,
+    );
     let tol = tolerance_percent * 0.01;
     let mut err = error(density_adv, kappa_sum);
     let mut it = 0;
@@ -361,16 +383,7 @@ pub fn pressure_solve<K: SphKernel>(
             *k = total - *ks;
             *ks = total;
         });
-        apply_kappa_then_rate(
-            ctx,
-            grads,
-            kappa,
-            dt,
-            velocity,
-            density_adv,
-            |_| true,
-            predicted,
-        );
+        apply_kappa_then_rate(ctx, grads, kappa, dt, velocity, density_adv, all, predicted);
         err = error(density_adv, kappa_sum);
         it += 1;
     }
@@ -421,27 +434,17 @@ pub fn divergence_solve<K: SphKernel>(
             *k = 0.0;
         }
     });
-    if kappa_v_sum.iter().any(|&k| k != 0.0) {
-        apply_kappa_then_rate(
-            ctx,
-            grads,
-            kappa_v_sum,
-            dt,
-            velocity,
-            density_adv,
-            constrained,
-            |_, r| r,
-        );
-    } else {
-        let velocity: &[Vec3] = velocity;
-        crate::parallel::for_each_mut(density_adv, |i, a| {
-            *a = if constrained(i) {
-                density_rate(ctx, grads, |j| velocity[j], i)
-            } else {
-                0.0
-            };
-        });
-    }
+    let rate = |_: usize, r: f32| r;
+    warm_start_then_rate(
+        ctx,
+        grads,
+        kappa_v_sum,
+        dt,
+        velocity,
+        density_adv,
+        constrained,
+        rate,
+    );
     let tol = tolerance_percent * 0.01;
     let mut err = complementarity_residual(density_adv, kappa_v_sum, 0.0) * dt;
     let mut it = 0;
@@ -459,7 +462,7 @@ pub fn divergence_solve<K: SphKernel>(
             velocity,
             density_adv,
             constrained,
-            |_, r| r,
+            rate,
         );
         err = complementarity_residual(density_adv, kappa_v_sum, 0.0) * dt;
         it += 1;
