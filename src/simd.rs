@@ -387,6 +387,49 @@ impl Cluster {
         true
     }
 
+    /// [`Cluster::fill`] in pieces, for candidate sets that may not fit: empties the
+    /// cluster and fills it from the slot ranges `rows`, starting at `cursor` (row index,
+    /// slot; `(0, 0)` to begin), until it is full or the rows are done, then seals it and
+    /// moves `cursor` to where the next piece starts. Returns whether the rows are done.
+    /// The pieces, in turn, hold the candidates one unbounded fill would, in the same
+    /// order (the slots `ids` would give are the slots themselves).
+    #[inline(always)]
+    pub fn fill_from(
+        &mut self,
+        pts: &SoaPoints,
+        rows: &[std::ops::Range<usize>],
+        cursor: &mut (usize, usize),
+        lo: glam::Vec3,
+        hi: glam::Vec3,
+        r2: f32,
+    ) -> bool {
+        self.clear();
+        while let Some(row) = rows.get(cursor.0) {
+            let mut k = cursor.1.max(row.start);
+            while k < row.end {
+                if !self.has_room() {
+                    cursor.1 = k;
+                    self.seal();
+                    return false;
+                }
+                self.push_block(pts, None, k, lo, hi, r2, row.end - k);
+                k += LANES;
+            }
+            *cursor = (cursor.0 + 1, 0);
+        }
+        self.seal();
+        true
+    }
+
+    /// The coordinates and slot of candidate `c` (`c < len`).
+    #[inline(always)]
+    pub fn candidate(&self, c: usize) -> (glam::Vec3, u32) {
+        (
+            glam::Vec3::new(self.x[c], self.y[c], self.z[c]),
+            self.slot[c],
+        )
+    }
+
     /// Puts the far padding after the last candidate (call once the cluster is complete).
     fn seal(&mut self) {
         let n = self.len;

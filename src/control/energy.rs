@@ -93,15 +93,15 @@ impl ControlSet {
 /// the rows are long either way).
 pub const GRID_REACH: u32 = 2;
 
-/// The control sets' own grids have cells of `H / SET_REACH` and the terms search
-/// `SET_REACH` cells around a fluid particle. Control sets are sparse (about one
-/// particle per cell of `H / 2`), so with cells of `H / 2` the 25 rows of a search held
-/// about two candidates each and the walk cost more than the candidates; cells of `H`
-/// give 9 rows of about 13, tested `LANES` at a time. The spring's nearest control
-/// particle is found exactly up to `2 H`: when none lies within `H` (the distance the
-/// block guarantees), a ball search up to the nearest candidate seen, at most `2 H`,
-/// follows. (Cells of `H / 2` with a search cut to `H` once doubled the leaked particles
-/// of the Fig. 7 quick scene, 50 to 95.)
+/// The control sets' own grids have cells of `H / SET_REACH`; a tile of fluid particles
+/// (a bounding box at most `H` wide) searches the rows of the cells within `H` of its box.
+/// Control sets are sparse (about one particle per cell of `H / 2`), so with cells of
+/// `H / 2` the rows of a search held about two candidates each and the walk cost more than
+/// the candidates; cells of `H` give 9-16 rows of a few blocks of `LANES`. The spring's
+/// nearest control particle is found exactly up to `2 H`: when none lies within `H` (the
+/// distance the tile's candidates guarantee), a ball search up to the nearest candidate
+/// seen, at most `2 H`, follows. (Cells of `H / 2` with a search cut to `H` once doubled
+/// the leaked particles of the Fig. 7 quick scene, 50 to 95.)
 pub const SET_REACH: u32 = 1;
 
 /// Eq. 9: fluid density at every control particle, `rho_i = sum_j m W(x_ij, H)`
@@ -233,202 +233,216 @@ type Args<'a, K> = (
 
 fn fused<K: SphKernel, const C: bool, const S: bool, const V: bool>(args: Args<K>) {
     let (kernel, set, fluid_position, fluid_velocity, t, out) = args;
-    let reach = if S {
-        2.0 * kernel.support()
-    } else {
-        kernel.support()
-    };
-    let h2 = kernel.support() * kernel.support();
+    let h = kernel.support();
+    let reach = if S { 2.0 * h } else { h };
     crate::parallel::for_each_part_mut(out, 512, |start, part| {
-        // The fluid comes in cell order: consecutive particles in the same cell of the
-        // set's grid form a run with one cluster of candidates, the control particles
-        // within H of the run's bounding box (the same candidates each would find, in the
-        // same order), tested by each particle of the run instead of the 27 cells.
+        // The fluid comes in cell order, so consecutive particles lie close together:
+        // those near the set go in tiles of up to `LANES`, one lane each, a tile closing
+        // early where its bounding box would grow past `H` on an axis.
         let mut cluster = Cluster::default();
-        let mut run = 0;
-        while run < part.len() {
-            let first = fluid_position[start + run];
-            let cell = set.grid.cell_coords(first);
-            let (mut lo, mut hi) = (first, first);
-            let mut end = run + 1;
-            while end < part.len() && set.grid.cell_coords(fluid_position[start + end]) == cell {
-                let p = fluid_position[start + end];
-                (lo, hi) = (lo.min(p), hi.max(p));
-                end += 1;
+        let mut k = 0;
+        while k < part.len() {
+            let mut lanes = [0usize; LANES];
+            let mut n = 0;
+            let (mut lo, mut hi) = (Vec3::INFINITY, Vec3::NEG_INFINITY);
+            while k < part.len() && n < LANES {
+                let p = fluid_position[start + k];
+                if set.near(p, reach) {
+                    let (l, u) = (lo.min(p), hi.max(p));
+                    if n > 0 && (u - l).max_element() > h {
+                        break;
+                    }
+                    (lo, hi) = (l, u);
+                    lanes[n] = start + k;
+                    n += 1;
+                }
+                k += 1;
             }
-            // Built when the run's first particle near the set needs it.
-            let mut built = None;
-            for (k, e) in part[run..end].iter_mut().enumerate() {
-                let j = start + run + k;
-                let pj = fluid_position[j];
-                if set.near(pj, reach) {
-                    let clustered = *built.get_or_insert_with(|| {
-                        end - run >= 2
-                            && cluster.fill(
-                                set.grid.points(),
-                                None,
-                                set.grid.rows_around(cell).iter(),
-                                lo,
-                                hi,
-                                h2,
-                            )
-                    });
-                    let c = clustered.then_some(&cluster);
-                    *e += control_at::<K, C, S, V>(kernel, set, c, pj, fluid_velocity[j], t);
+            if n == 0 {
+                continue;
+            }
+            // The rows of the set's cells within H of the box (it spans at most H, so with
+            // H on either side at most `3 SET_REACH + 1` cells an axis, one more with
+            // rounding).
+            let block = set.grid.box_block(lo - Vec3::splat(h), hi + Vec3::splat(h));
+            const ROWS: usize = (3 * SET_REACH as usize + 2) * (3 * SET_REACH as usize + 2);
+            let mut rows: [std::ops::Range<usize>; ROWS] = Default::default();
+            let mut n_rows = 0;
+            for z in block.z0..=block.z1 {
+                for y in block.y0..=block.y1 {
+                    let r = set.grid.row(&block, y, z);
+                    if !r.is_empty() {
+                        rows[n_rows] = r;
+                        n_rows += 1;
+                    }
                 }
             }
-            run = end;
+            let tile = Tile {
+                lanes: &lanes[..n],
+                position: fluid_position,
+                velocity: fluid_velocity,
+            };
+            let acc = tile_at::<K, C, S, V>(kernel, set, &rows[..n_rows], &mut cluster, &tile, t);
+            for (&j, a) in tile.lanes.iter().zip(acc) {
+                part[j - start] += a;
+            }
         }
     });
 }
 
+/// The nearest control particle of `set` to `p` among those in the cells of the ball of
+/// radius `r` around `p` (distance squared, slot; ties to the lower slot; infinity if
+/// none), tested `LANES` at a time.
+#[inline(always)]
+fn nearest_in_ball(set: &ControlSet, p: Vec3, r: f32) -> (f32, u32) {
+    let pts = set.grid.points();
+    let mut best = [f32::INFINITY; LANES];
+    let mut slot = [u32::MAX; LANES];
+    for row in set.grid.ball_rows(p, r) {
+        let mut k = row.start;
+        while k < row.end {
+            // Every live lane counts (the radius only chose the cells).
+            let (d2, live) = pts.block(k, row.end, p, f32::INFINITY);
+            for l in 0..LANES {
+                let d = if live & (1 << l) != 0 {
+                    d2[l]
+                } else {
+                    f32::INFINITY
+                };
+                let lower = ((d < best[l]) as u32).wrapping_neg();
+                best[l] = if d < best[l] { d } else { best[l] };
+                slot[l] = ((k + l) as u32 & lower) | (slot[l] & !lower);
+            }
+            k += LANES;
+        }
+    }
+    let mut near = (f32::INFINITY, u32::MAX);
+    for l in 0..LANES {
+        if best[l] < near.0 || (best[l] == near.0 && slot[l] < near.1) {
+            near = (best[l], slot[l]);
+        }
+    }
+    near
+}
+
+/// Up to `LANES` fluid particles (indices into `position` and `velocity`) whose control
+/// terms are computed together, one per lane.
+struct Tile<'a> {
+    lanes: &'a [usize],
+    position: &'a [Vec3],
+    velocity: &'a [Vec3],
+}
+
 crate::wide_fn! {
-    /// The enabled terms at one fluid particle `(pj, vj)` (see [`add_control`]): the
-    /// control particles of `cluster` (its run's candidates), or else of the 27 cells of
-    /// `H` around it, are tested `LANES` at a time, and those within `H` add their terms
-    /// in slot order.
-    fn control_at<K: SphKernel> [const C: bool, const S: bool, const V: bool] (
+    /// The enabled terms (see [`add_control`]) at the fluid particles of `tile`, one per
+    /// lane (lanes past the tile's end repeat its last particle; their results are
+    /// dropped). The candidates are the control particles of the slot ranges `rows` (the
+    /// rows of the set's cells within `H` of the tile's bounding box) within `H` of the tile's
+    /// bounding box, copied into `cluster` in slot order (in pieces if they do not fit);
+    /// each is tested against all lanes at once and adds its terms where it lies within
+    /// `H` (a weight of 0 elsewhere), so no lane branches and each lane sums its control
+    /// particles in slot order, whatever tile it is in.
+    fn tile_at<K: SphKernel> [const C: bool, const S: bool, const V: bool] (
         kernel: &K,
         set: &ControlSet,
-        cluster: Option<&Cluster>,
-        pj: Vec3,
-        vj: Vec3,
+        rows: &[std::ops::Range<usize>],
+        cluster: &mut Cluster,
+        tile: &Tile,
         t: &Terms,
-    ) -> Vec3 {
+    ) -> [Vec3; LANES] {
         let h = kernel.support();
         let h2 = h * h;
-        // The spring reaches 2 H; the other terms H.
-        let reach2 = if S { 4.0 * h2 } else { h2 };
         let inv_w0 = 1.0 / kernel.w(0.0);
+        let (vel, scale) = (&set.velocity[..], &set.scale[..]);
+        let p: [Vec3; LANES] =
+            std::array::from_fn(|l| tile.position[tile.lanes[l.min(tile.lanes.len() - 1)]]);
+        let (lo, hi) = p.iter().fold((p[0], p[0]), |(a, b), q| (a.min(*q), b.max(*q)));
+        let px: [f32; LANES] = std::array::from_fn(|l| p[l].x);
+        let py: [f32; LANES] = std::array::from_fn(|l| p[l].y);
+        let pz: [f32; LANES] = std::array::from_fn(|l| p[l].z);
+        // Per lane: the attraction sum, `sum W~ v_i`, `sum W~`, and the nearest candidate
+        // (distance squared, slot).
+        let mut fa = [[0.0f32; LANES]; 3];
+        let mut wv = [[0.0f32; LANES]; 3];
+        let mut sw = [0.0f32; LANES];
+        let mut best = [f32::INFINITY; LANES];
+        let mut best_slot = [u32::MAX; LANES];
+        let mut cursor = (0, 0);
+        loop {
+            let done = cluster.fill_from(set.grid.points(), rows, &mut cursor, lo, hi, h2);
+            for c in 0..cluster.len() {
+                let (q, i) = cluster.candidate(c);
+                let dx: [f32; LANES] = std::array::from_fn(|l| px[l] - q.x);
+                let dy: [f32; LANES] = std::array::from_fn(|l| py[l] - q.y);
+                let dz: [f32; LANES] = std::array::from_fn(|l| pz[l] - q.z);
+                let d2: [f32; LANES] =
+                    std::array::from_fn(|l| dx[l] * dx[l] + dy[l] * dy[l] + dz[l] * dz[l]);
+                if S {
+                    for l in 0..LANES {
+                        // All ones where lower: a select on bits, which vectorises.
+                        let lower = ((d2[l] < best[l]) as u32).wrapping_neg();
+                        best[l] = if d2[l] < best[l] { d2[l] } else { best[l] };
+                        best_slot[l] = (i & lower) | (best_slot[l] & !lower);
+                    }
+                }
+                if C || V {
+                    let r: [f32; LANES] = std::array::from_fn(|l| d2[l].sqrt());
+                    let w = kernel.w_lanes(&r);
+                    let v = vel[i as usize];
+                    let s = scale[i as usize];
+                    for l in 0..LANES {
+                        let wn = if d2[l] < h2 { w[l] * inv_w0 } else { 0.0 };
+                        if C {
+                            // x = p_j - p_i; the attraction points from p_j to p_i.
+                            let a = if r[l] > 0.0 { s * wn / r[l] } else { 0.0 };
+                            fa[0][l] -= a * dx[l];
+                            fa[1][l] -= a * dy[l];
+                            fa[2][l] -= a * dz[l];
+                        }
+                        wv[0][l] += wn * v.x;
+                        wv[1][l] += wn * v.y;
+                        wv[2][l] += wn * v.z;
+                        sw[l] += wn;
+                    }
+                }
+            }
+            if done {
+                break;
+            }
+        }
+        let pos = &set.position[..];
         let (psi, gamma, delta) = t.spring.unwrap_or((0.0, 0.0, 1.0));
         let eta = t.eta.unwrap_or(0.0);
-        let (pos, vel, scale) = (&set.position[..], &set.velocity[..], &set.scale[..]);
-        let mut fa = Vec3::ZERO;
-        let mut fv = Vec3::ZERO;
-        let mut sv = Vec3::ZERO;
-        let mut sw = 0.0f32;
-        // The nearest within H (distance squared, slot), and the smallest distance squared
-        // of any candidate.
-        let mut best = (f32::INFINITY, u32::MAX);
-        let mut lowest = f32::INFINITY;
-        // The candidates within H are packed (slot, distance squared) into a small
-        // buffer without branches, then their terms added in slot order: a loop over the
-        // kept lanes of each block mispredicted its exit about once a block.
-        const CAP: usize = 128;
-        let mut slots = [0u32; CAP];
-        let mut d2s_kept = [0.0f32; CAP];
-        let mut n = 0usize;
-        // Written as a macro, used twice: a closure here was not inlined (and so not
-        // compiled with the wide instructions).
-        macro_rules! terms {
-            ($slots:expr, $d2s:expr) => {
-                for (&i, &d2) in $slots.iter().zip($d2s) {
-                    let i = i as usize;
-                    if S && d2 < best.0 {
-                        best = (d2, i as u32);
-                    }
-                    if C || V {
-                        let r = d2.sqrt();
-                        let w = kernel.w(r);
-                        if C {
-                            let wn = w * inv_w0;
-                            if r > 0.0 {
-                                // x = p_j - p_i; the attraction points from p_j to p_i.
-                                fa -= (scale[i] * wn / r) * (pj - pos[i]);
-                            }
-                            fv += wn * (vel[i] - vj);
-                        }
-                        if V {
-                            sv += w * vel[i];
-                            sw += w;
-                        }
-                    }
-                }
-            };
-        }
-        // The kept lanes of a block (`id(l)`: lane `l`'s slot) appended to the buffer,
-        // which is emptied into the terms when it nears full.
-        macro_rules! keep {
-            ($d2s:expr, $mask:expr, $id:expr) => {
-                let id = $id;
-                let lanes = &crate::simd::PACK[$mask as usize];
-                let out: &mut [u32; LANES] = (&mut slots[n..n + LANES]).try_into().unwrap();
-                let out_d2: &mut [f32; LANES] =
-                    (&mut d2s_kept[n..n + LANES]).try_into().unwrap();
-                for t in 0..LANES {
-                    out[t] = id(lanes[t] as usize);
-                    out_d2[t] = $d2s[lanes[t] as usize];
-                }
-                n += $mask.count_ones() as usize;
-                if n > CAP - LANES {
-                    terms!(&slots[..n], &d2s_kept[..n]);
-                    n = 0;
-                }
-            };
-        }
-        if let Some(cl) = cluster {
-            let mut b = 0;
-            while b < cl.len() {
-                let (d2s, mask) = cl.block(b, pj, h2);
-                if S {
-                    for &d in &d2s {
-                        lowest = if d < lowest { d } else { lowest };
-                    }
-                }
-                let ids = cl.slots(b);
-                keep!(d2s, mask, |l: usize| ids[l]);
-                b += LANES;
+        let mut out = [Vec3::ZERO; LANES];
+        for (l, &j) in tile.lanes.iter().enumerate() {
+            let (pj, vj) = (p[l], tile.velocity[j]);
+            let mut acc = Vec3::ZERO;
+            let wv = Vec3::new(wv[0][l], wv[1][l], wv[2][l]);
+            if C {
+                let fa = Vec3::new(fa[0][l], fa[1][l], fa[2][l]);
+                acc += t.zeta * (t.w_a * fa + t.w_v * (wv - sw[l] * vj));
             }
-        } else {
-            let pts = set.grid.points();
-            let block = set.grid.block(pj, SET_REACH);
-            for z in block.z0..=block.z1 {
-                for y in block.y0..=block.y1 {
-                    let row = set.grid.row(&block, y, z);
-                    let mut k = row.start;
-                    while k < row.end {
-                        let (d2s, mask) = pts.block(k, row.end, pj, h2);
-                        if S {
-                            let live = row.end - k;
-                            for (l, &d2) in d2s.iter().enumerate() {
-                                let d = if l < live { d2 } else { f32::INFINITY };
-                                lowest = if d < lowest { d } else { lowest };
-                            }
-                        }
-                        keep!(d2s, mask, |l: usize| (k + l) as u32);
-                        k += LANES;
-                    }
+            if S {
+                let mut near = (best[l], best_slot[l]);
+                if near.0 >= h2 {
+                    // Every control particle within H was a candidate: the nearest is
+                    // farther. Search the ball up to the nearest candidate (padded
+                    // against rounding), at most 2 H.
+                    let r = near.0.min(4.0 * h2).sqrt() * (1.0 + 1e-5);
+                    near = nearest_in_ball(set, pj, r);
+                }
+                if near.0 < 4.0 * h2 && near.0 > 0.0 {
+                    let d = near.0.sqrt();
+                    let f = 1.0 / (1.0 + (gamma - delta * d).exp());
+                    acc += (psi * (2.0 * f - 1.0) / d) * (pos[near.1 as usize] - pj);
                 }
             }
-        }
-        terms!(&slots[..n], &d2s_kept[..n]);
-        if S && best.0 >= h2 {
-            // Every control particle within H was seen (the block of cells reaches at
-            // least H from `p_j`): the nearest is farther. Search the ball up to the
-            // nearest candidate seen (padded against rounding), at most 2 H.
-            let r = lowest.min(reach2).sqrt() * (1.0 + 1e-5);
-            for row in set.grid.ball_rows(pj, r) {
-                for i in row {
-                    let d2 = (pj - pos[i]).length_squared();
-                    if d2 < best.0 {
-                        best = (d2, i as u32);
-                    }
-                }
+            if V && sw[l] > 0.0 {
+                acc += eta * (wv / sw[l] - vj);
             }
+            out[l] = acc;
         }
-        let mut acc = Vec3::ZERO;
-        if C {
-            acc += t.zeta * (t.w_a * fa + t.w_v * fv);
-        }
-        if S && best.0 < reach2 && best.0 > 0.0 {
-            let d = best.0.sqrt();
-            let f = 1.0 / (1.0 + (gamma - delta * d).exp());
-            acc += (psi * (2.0 * f - 1.0) / d) * (pos[best.1 as usize] - pj);
-        }
-        if V && sw > 0.0 {
-            acc += eta * (sv / sw - vj);
-        }
-        acc
+        out
     }
 }
 
@@ -449,6 +463,165 @@ mod tests {
         s.set_points(position, velocity);
         s.set_scale(scale);
         s
+    }
+
+    /// A deterministic scrambled cloud in `[c - a, c + a]^3` (no rand dependency).
+    fn cloud(n: usize, c: Vec3, a: f32, seed: u32) -> Vec<Vec3> {
+        let mut x = seed.wrapping_mul(2_654_435_761).wrapping_add(1);
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            (x as f32 / u32::MAX as f32) * 2.0 - 1.0
+        };
+        (0..n)
+            .map(|_| c + a * Vec3::new(next(), next(), next()))
+            .collect()
+    }
+
+    /// Eq. 5-15 summed directly in f64 over every control particle (the nearest for the
+    /// spring by a full scan), with the kernel's scalar `w`.
+    fn reference(
+        k: &CubicSpline,
+        cp: &[Vec3],
+        cv: &[Vec3],
+        sc: &[f32],
+        p: Vec3,
+        v: Vec3,
+        t: &Terms,
+    ) -> Vec3 {
+        let h = k.support() as f64;
+        let w0 = k.w(0.0) as f64;
+        let (p, v) = (p.as_dvec3(), v.as_dvec3());
+        let (mut fa, mut fv, mut sv, mut sw) =
+            (glam::DVec3::ZERO, glam::DVec3::ZERO, glam::DVec3::ZERO, 0.0);
+        let mut near = (f64::INFINITY, 0);
+        for (i, q) in cp.iter().enumerate() {
+            let x = p - q.as_dvec3();
+            let r = x.length();
+            if r < near.0 {
+                near = (r, i);
+            }
+            if r < h {
+                let w = k.w(r as f32) as f64;
+                if r > 0.0 {
+                    fa -= sc[i] as f64 * w / w0 / r * x;
+                }
+                fv += w / w0 * (cv[i].as_dvec3() - v);
+                sv += w * cv[i].as_dvec3();
+                sw += w;
+            }
+        }
+        let mut acc = glam::DVec3::ZERO;
+        acc += t.zeta as f64 * (t.w_a as f64 * fa + t.w_v as f64 * fv);
+        if let Some((psi, gamma, delta)) = t.spring
+            && near.0 < 2.0 * h
+            && near.0 > 0.0
+        {
+            let f = 1.0 / (1.0 + (gamma as f64 - delta as f64 * near.0).exp());
+            acc += psi as f64 * (2.0 * f - 1.0) / near.0 * (cp[near.1].as_dvec3() - p);
+        }
+        if let Some(eta) = t.eta
+            && sw > 0.0
+        {
+            acc += eta as f64 * (sv / sw - v);
+        }
+        acc.as_vec3()
+    }
+
+    const ALL: Terms = Terms {
+        w_a: 3.0,
+        w_v: 2.0,
+        zeta: 1.5,
+        spring: Some((2.0, 5.0, 100.0)),
+        eta: Some(4.0),
+    };
+
+    /// Control positions, velocities and scalings, fluid positions and velocities.
+    type Scene = (Vec<Vec3>, Vec<Vec3>, Vec<f32>, Vec<Vec3>, Vec<Vec3>);
+
+    /// Fluid in and around a control set (inside it, between H and 2 H of it, beyond 2 H),
+    /// cell-ordered by a fine grid as the simulation keeps it.
+    fn scene(n_cp: usize, n_fluid: usize) -> Scene {
+        let cp = cloud(n_cp, Vec3::ZERO, 0.2, 1);
+        let cv = cloud(n_cp, Vec3::ZERO, 1.0, 2);
+        let sc: Vec<f32> = cloud(n_cp, Vec3::splat(2.0), 1.0, 3)
+            .iter()
+            .map(|s| s.x)
+            .collect();
+        let fp = cloud(n_fluid, Vec3::ZERO, 0.45, 4);
+        let mut g = NeighbourGrid::new(Vec3::splat(-1.0), Vec3::splat(1.0), 0.02);
+        g.build(&fp);
+        let fp: Vec<Vec3> = g.sorted_indices().iter().map(|&i| fp[i as usize]).collect();
+        let fv = cloud(n_fluid, Vec3::ZERO, 1.0, 5);
+        (cp, cv, sc, fp, fv)
+    }
+
+    #[test]
+    fn tiled_terms_match_a_direct_sum() {
+        // 0.1 m radius: about 75 control particles within H of a fluid particle here; the
+        // denser case (4,000 in the 0.4 m cube, H = 0.2) needs several cluster pieces
+        // per tile (more than 512 candidates).
+        for (n_cp, h) in [(300, 0.1), (4000, 0.2)] {
+            let k = CubicSpline::new(h);
+            let (cp, cv, sc, fp, fv) = scene(n_cp, 2000);
+            let set = &control_set(&cp, &cv, &sc, h);
+            let mut out = vec![Vec3::ZERO; fp.len()];
+            add_control(&k, set, &fp, &fv, &ALL, &mut out);
+            let mut springs = 0;
+            for j in 0..fp.len() {
+                let want = reference(&k, &cp, &cv, &sc, fp[j], fv[j], &ALL);
+                let err = (out[j] - want).length();
+                assert!(
+                    err <= 1e-4 * want.length().max(1.0),
+                    "particle {j}: {} against {want}",
+                    out[j]
+                );
+                let nearest = cp
+                    .iter()
+                    .map(|q| (fp[j] - *q).length())
+                    .fold(f32::INFINITY, f32::min);
+                springs += (nearest > h && nearest < 2.0 * h) as usize;
+            }
+            assert!(
+                springs > 20,
+                "the spring's ball search ran for {springs} particles"
+            );
+        }
+    }
+
+    #[test]
+    fn terms_do_not_depend_on_the_tiles() {
+        // Each particle alone (a tile of one), the whole array in cell order, and the array
+        // reversed (other tiles): the same bits per particle.
+        let h = 0.1;
+        let k = CubicSpline::new(h);
+        let (cp, cv, sc, fp, fv) = scene(300, 1500);
+        let set = &control_set(&cp, &cv, &sc, h);
+        let mut all = vec![Vec3::ZERO; fp.len()];
+        add_control(&k, set, &fp, &fv, &ALL, &mut all);
+        let (rp, rv): (Vec<Vec3>, Vec<Vec3>) = (
+            fp.iter().rev().copied().collect(),
+            fv.iter().rev().copied().collect(),
+        );
+        let mut rev = vec![Vec3::ZERO; fp.len()];
+        add_control(&k, set, &rp, &rv, &ALL, &mut rev);
+        for j in 0..fp.len() {
+            let mut one = [Vec3::ZERO];
+            add_control(&k, set, &fp[j..=j], &fv[j..=j], &ALL, &mut one);
+            assert_eq!(
+                one[0].to_array().map(f32::to_bits),
+                all[j].to_array().map(f32::to_bits),
+                "particle {j}"
+            );
+            assert_eq!(
+                rev[fp.len() - 1 - j].to_array().map(f32::to_bits),
+                all[j].to_array().map(f32::to_bits),
+                "particle {j} reversed"
+            );
+        }
+        let felt = all.iter().filter(|a| **a != Vec3::ZERO).count();
+        assert!(felt > 500, "{felt} particles feel the set");
     }
 
     #[test]

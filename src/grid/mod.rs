@@ -339,6 +339,21 @@ impl NeighbourGrid {
         self.block_of_cell(self.cell_coords(p), reach)
     }
 
+    /// The cells that overlap the box `[lo, hi]` (clamped into the grid), to walk row by
+    /// row as [`NeighbourGrid::block`].
+    #[inline(always)]
+    pub fn box_block(&self, lo: Vec3, hi: Vec3) -> CellBlock {
+        let (a, b) = (self.cell_coords(lo), self.cell_coords(hi));
+        CellBlock {
+            x0: a[0],
+            x1: b[0],
+            y0: a[1],
+            y1: b[1],
+            z0: a[2],
+            z1: b[2],
+        }
+    }
+
     /// [`NeighbourGrid::block`] around the cell with coordinates `c`.
     #[inline(always)]
     fn block_of_cell(&self, c: [u32; 3], reach: u32) -> CellBlock {
