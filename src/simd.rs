@@ -308,6 +308,43 @@ fn keep_and_pack_avx2(
     mask.count_ones()
 }
 
+/// The lanes set in `mask` of `slots`, `x`, `y` and `z` written to the front of the four
+/// destinations, in lane order (all eight lanes written), with `vpermd` / `vpermps` and
+/// the permutes of [`PACK`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+#[allow(clippy::type_complexity)]
+fn pack_avx2(
+    mask: u32,
+    slots: &[u32; LANES],
+    x: &[f32; LANES],
+    y: &[f32; LANES],
+    z: &[f32; LANES],
+    dst: (
+        &mut [u32; LANES],
+        &mut [f32; LANES],
+        &mut [f32; LANES],
+        &mut [f32; LANES],
+    ),
+) {
+    use std::arch::x86_64::*;
+    // SAFETY: every load and store touches exactly one `[_; 8]` (or one row of `PACK`)
+    // through its own pointer, in unaligned form; AVX2 is enabled.
+    unsafe {
+        let perm = _mm256_loadu_si256(PACK[mask as usize].as_ptr().cast());
+        let s = _mm256_loadu_si256(slots.as_ptr().cast());
+        _mm256_storeu_si256(
+            dst.0.as_mut_ptr().cast(),
+            _mm256_permutevar8x32_epi32(s, perm),
+        );
+        for (src, out) in [(x, dst.1), (y, dst.2), (z, dst.3)] {
+            let v = _mm256_loadu_ps(src.as_ptr());
+            _mm256_storeu_ps(out.as_mut_ptr(), _mm256_permutevar8x32_ps(v, perm));
+        }
+    }
+}
+
 /// Most candidates a [`Cluster`] holds (more: the caller searches without one).
 pub const CLUSTER_CAP: usize = 512;
 
@@ -363,7 +400,7 @@ impl Cluster {
     /// padding sealed);
     /// false, and the cluster unusable, if they do not fit.
     #[inline(always)]
-    pub fn fill(
+    pub fn fill<const WIDE: bool>(
         &mut self,
         pts: &SoaPoints,
         ids: Option<&[u32]>,
@@ -379,7 +416,7 @@ impl Cluster {
                 if !self.has_room() {
                     return false;
                 }
-                self.push_block(pts, ids, k, lo, hi, r2, row.end - k);
+                self.push_block::<WIDE>(pts, ids, k, lo, hi, r2, row.end - k);
                 k += LANES;
             }
         }
@@ -394,7 +431,7 @@ impl Cluster {
     /// The pieces, in turn, hold the candidates one unbounded fill would, in the same
     /// order (the slots `ids` would give are the slots themselves).
     #[inline(always)]
-    pub fn fill_from(
+    pub fn fill_from<const WIDE: bool>(
         &mut self,
         pts: &SoaPoints,
         rows: &[std::ops::Range<usize>],
@@ -412,7 +449,7 @@ impl Cluster {
                     self.seal();
                     return false;
                 }
-                self.push_block(pts, None, k, lo, hi, r2, row.end - k);
+                self.push_block::<WIDE>(pts, None, k, lo, hi, r2, row.end - k);
                 k += LANES;
             }
             *cursor = (cursor.0 + 1, 0);
@@ -440,11 +477,13 @@ impl Cluster {
 
     /// Appends those of the points `k..k + LANES` of `pts` in lanes `l < live` whose
     /// squared distance to the box `[lo, hi]` is below `r2`, in slot order, each as
-    /// `ids[slot]` (`None`: the slot itself); returns how many. The box test never drops a point that some query inside the box would keep
-    /// (float rounding is monotone). Needs [`Cluster::has_room`].
+    /// `ids[slot]` (`None`: the slot itself); returns how many. The box test never drops a
+    /// point that some query inside the box would keep (float rounding is monotone). Needs
+    /// [`Cluster::has_room`]. `WIDE` packs with AVX2 permutes (the same lanes in the same
+    /// order): only from code compiled with AVX2 on a CPU that has it.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    fn push_block(
+    fn push_block<const WIDE: bool>(
         &mut self,
         pts: &SoaPoints,
         ids: Option<&[u32]>,
@@ -477,6 +516,28 @@ impl Cluster {
             mask &= (1u32 << live) - 1;
         }
         let n = self.len;
+        #[cfg(target_arch = "x86_64")]
+        if WIDE {
+            let slots: [u32; LANES] = match ids {
+                Some(ids) => match ids.get(k..k + LANES) {
+                    Some(s) => s.try_into().unwrap(),
+                    // The last block: lanes past the points are never kept.
+                    None => std::array::from_fn(|l| ids[(k + l).min(ids.len() - 1)]),
+                },
+                None => std::array::from_fn(|l| (k + l) as u32),
+            };
+            let dst = (
+                (&mut self.slot[n..n + LANES]).try_into().unwrap(),
+                (&mut self.x[n..n + LANES]).try_into().unwrap(),
+                (&mut self.y[n..n + LANES]).try_into().unwrap(),
+                (&mut self.z[n..n + LANES]).try_into().unwrap(),
+            );
+            // SAFETY: `WIDE` is true only in functions compiled with AVX2 that run after
+            // `wide_available` found it on this CPU.
+            unsafe { pack_avx2(mask, &slots, x, y, z, dst) };
+            self.len += mask.count_ones() as usize;
+            return mask.count_ones();
+        }
         let lanes = &PACK[mask as usize];
         for (t, &l) in lanes.iter().enumerate() {
             let l = l as usize;
@@ -748,6 +809,76 @@ mod tests {
                 assert_eq!(below(&d2, r2), below_portable(&d2, r2), "{d2:?} < {r2}");
             }
         }
+    }
+
+    #[test]
+    fn cluster_fills_pack_the_same_candidates_wide_and_plain() {
+        let (p, s) = points(1000);
+        let ids: Vec<u32> = (0..1000u32).map(|i| (i * 7919) % 1000).collect();
+        let (lo, hi) = (p[400], p[400] + Vec3::splat(0.02));
+        let rows = [0..1000, 3..45, 990..1000, 7..7];
+        let read = |c: &Cluster| -> Vec<(u32, [u32; 3])> {
+            (0..c.len())
+                .map(|i| {
+                    let (q, slot) = c.candidate(i);
+                    (slot, q.to_array().map(f32::to_bits))
+                })
+                .collect()
+        };
+        // Every point of the rows within sqrt(r2) of the box, in row order.
+        let want = |r2: f32, ids: Option<&[u32]>| -> Vec<u32> {
+            rows.iter()
+                .flat_map(|r| r.clone())
+                .filter(|&k| {
+                    let g = (lo - p[k]).max(p[k] - hi).max(Vec3::ZERO);
+                    g.length_squared() < r2
+                })
+                .map(|k| ids.map_or(k as u32, |ids| ids[k]))
+                .collect()
+        };
+        for ids in [None, Some(&ids[..])] {
+            let r2 = 0.09;
+            let mut plain = Cluster::default();
+            assert!(plain.fill::<false>(&s, ids, rows.iter().cloned(), lo, hi, r2));
+            let want = want(r2, ids);
+            assert!(want.len() > 50, "{} candidates", want.len());
+            assert_eq!(read(&plain).iter().map(|c| c.0).collect::<Vec<_>>(), want);
+            #[cfg(target_arch = "x86_64")]
+            if wide_available() {
+                #[target_feature(enable = "avx2")]
+                fn wide_fill(
+                    c: &mut Cluster,
+                    s: &SoaPoints,
+                    ids: Option<&[u32]>,
+                    rows: &[std::ops::Range<usize>],
+                    (lo, hi, r2): (Vec3, Vec3, f32),
+                ) -> bool {
+                    c.fill::<true>(s, ids, rows.iter().cloned(), lo, hi, r2)
+                }
+                let mut wide = Cluster::default();
+                // SAFETY: `wide_available` found AVX2 on this CPU.
+                assert!(unsafe { wide_fill(&mut wide, &s, ids, &rows, (lo, hi, r2)) });
+                assert_eq!(read(&wide), read(&plain));
+            }
+        }
+        // More candidates than a cluster holds (every point of the rows): in pieces, the
+        // same candidates in order.
+        let r2 = 3.0;
+        let want = want(r2, None);
+        assert!(want.len() > 2 * CLUSTER_CAP, "{} candidates", want.len());
+        let mut slots = Vec::new();
+        let (mut cursor, mut pieces) = ((0, 0), 0);
+        let mut c = Cluster::default();
+        loop {
+            let done = c.fill_from::<false>(&s, &rows, &mut cursor, lo, hi, r2);
+            slots.extend(read(&c).iter().map(|c| c.0));
+            pieces += 1;
+            if done {
+                break;
+            }
+        }
+        assert_eq!(slots, want);
+        assert!(pieces >= 3);
     }
 
     #[test]

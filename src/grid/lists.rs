@@ -285,7 +285,8 @@ fn search_body<const WIDE: bool>(
         // One query alone tests the cells directly (a cluster would cost a second pass).
         // The cluster holds point indices (slot = index in cell order).
         let ids = (!identity).then_some(entries);
-        let clustered = end - run >= MIN_RUN && cluster.fill(points, ids, rows.iter(), lo, hi, r2);
+        let clustered =
+            end - run >= MIN_RUN && cluster.fill::<WIDE>(points, ids, rows.iter(), lo, hi, r2);
         for (kq, count) in counts[run..end].iter_mut().enumerate() {
             let i = start + run + kq;
             let before = len;
