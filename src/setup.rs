@@ -461,7 +461,6 @@ fn build_control(
     let pad = Vec3::splat(params.radius.max(h_fluid));
     let radius = params.radius;
     let grid = |cell: f32| NeighbourGrid::new(cmin - pad, cmax + pad, cell);
-    let fine = radius / crate::control::energy::GRID_REACH as f32;
     let set_cell = radius / crate::control::energy::SET_REACH as f32;
     let n = source.len();
     let mut state = MorphState {
@@ -476,7 +475,6 @@ fn build_control(
         finished: false,
         source_set: ControlSet::new(grid(set_cell)),
         target_set: ControlSet::new(grid(set_cell)),
-        fluid_grid: grid(fine),
         source_density: vec![0.0; n],
         target_density: Vec::new(),
         source_scale: vec![1.0; n],

@@ -87,12 +87,6 @@ impl ControlSet {
     }
 }
 
-/// The grid over the fluid for eq. 9 has cells of `H / GRID_REACH` and is searched
-/// `GRID_REACH` cells around a control particle: `(2 GRID_REACH + 1)^3 / GRID_REACH^3 =
-/// 15.6 H^3` of candidates against `27 H^3` with cells of `H` (the fluid is dense, so
-/// the rows are long either way).
-pub const GRID_REACH: u32 = 2;
-
 /// The control sets' own grids have cells of `H / SET_REACH`; a tile of fluid particles
 /// (a bounding box at most `H` wide) searches the rows of the cells within `H` of its box.
 /// Control sets are sparse (about one particle per cell of `H / 2`), so with cells of
@@ -105,7 +99,8 @@ pub const GRID_REACH: u32 = 2;
 pub const SET_REACH: u32 = 1;
 
 /// Eq. 9: fluid density at every control particle, `rho_i = sum_j m W(x_ij, H)`
-/// (`fluid_grid`: cells of `H / GRID_REACH`, built over the fluid positions).
+/// (`fluid_grid`: any grid built over the fluid positions; the simulation passes its
+/// neighbour grid, so eq. 9 needs no grid of its own).
 pub fn control_density<K: SphKernel>(
     kernel: &K,
     control: &[Vec3],
@@ -119,28 +114,25 @@ pub fn control_density<K: SphKernel>(
 }
 
 crate::wide_fn! {
-    /// `sum_j W(|p - x_j|, H)` over the points of `grid` (cells of `H / GRID_REACH`) within
-    /// `H`: candidates `LANES` at a time, every lane weighed (0 outside `H`) and summed in
-    /// its own lane, the lanes added in order at the end (no branch per candidate).
+    /// `sum_j W(|p - x_j|, H)` over the points of `grid` within `H`: the rows of cells
+    /// the ball of `H` touches ([`NeighbourGrid::ball_rows`]), candidates `LANES` at a
+    /// time, every lane weighed (0 outside `H`) and summed in its own lane, the lanes added
+    /// in order at the end (no branch per candidate).
     fn density_at<K: SphKernel>(kernel: &K, p: Vec3, grid: &NeighbourGrid) -> f32 {
         let h = kernel.support();
         let pts = grid.points();
         let mut s = [0.0f32; LANES];
-        let block = grid.block(p, GRID_REACH);
-        for z in block.z0..=block.z1 {
-            for y in block.y0..=block.y1 {
-                let row = grid.row(&block, y, z);
-                let mut k = row.start;
-                while k < row.end {
-                    let (d2, mask) = pts.block(k, row.end, p, h * h);
-                    let m = lane_weights(mask);
-                    let r: [f32; LANES] = std::array::from_fn(|l| d2[l].sqrt());
-                    let w = kernel.w_lanes(&r);
-                    for l in 0..LANES {
-                        s[l] += w[l] * m[l];
-                    }
-                    k += LANES;
+        for row in grid.ball_rows(p, h) {
+            let mut k = row.start;
+            while k < row.end {
+                let (d2, mask) = pts.block(k, row.end, p, h * h);
+                let m = lane_weights(mask);
+                let r: [f32; LANES] = std::array::from_fn(|l| d2[l].sqrt());
+                let w = kernel.w_lanes(&r);
+                for l in 0..LANES {
+                    s[l] += w[l] * m[l];
                 }
+                k += LANES;
             }
         }
         s.iter().sum()

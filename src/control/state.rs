@@ -3,7 +3,6 @@
 
 use crate::control::energy::ControlSet;
 use crate::control::spec::{ControlParams, Matching as MatchingMode};
-use crate::grid::NeighbourGrid;
 use crate::morph::correspond::{Matching, cluster, correspond, sorted};
 use bevy::prelude::*;
 use glam::Vec3;
@@ -35,9 +34,6 @@ pub struct MorphState {
     /// The target control particles as the control energy reads them (binned when a morph
     /// begins; only their scalings change between steps).
     pub target_set: ControlSet,
-    /// Grid over the fluid (cells of `H / GRID_REACH`) for the density at control
-    /// particles.
-    pub fluid_grid: NeighbourGrid,
     /// Fluid density at each source / target control particle (eq. 9).
     pub source_density: Vec<f32>,
     /// See `source_density`.

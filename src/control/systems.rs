@@ -10,7 +10,7 @@ use crate::control::state::MorphState;
 use crate::morph::mover::{MoverSpec, constant_speed_step, geometric_step, progress};
 use crate::morph::shape::ShapeSpec;
 use crate::particles::{FluidParticles, SourceControlParticles, TargetControlParticles};
-use crate::setup::{FluidParams, SimulationClock};
+use crate::setup::{FluidNeighbours, FluidParams, SimulationClock};
 use crate::with_kernel;
 use bevy::prelude::*;
 use glam::Vec3;
@@ -84,6 +84,7 @@ pub fn control_enabled(state: Option<Res<MorphState>>) -> bool {
 pub fn control_energy(
     params: Res<FluidParams>,
     fluid: Res<FluidParticles>,
+    nb: Res<FluidNeighbours>,
     source: Res<SourceControlParticles>,
     target: Res<TargetControlParticles>,
     mut state: ResMut<MorphState>,
@@ -97,13 +98,8 @@ pub fn control_energy(
     st.energy_source.resize(n, Vec3::ZERO);
     st.energy_target.clear();
     st.energy_target.resize(n, Vec3::ZERO);
-    let needs_density = matches!(
-        p.attraction.map(|a| a.scaling),
-        Some(AttractionScaling::FillDensity { .. } | AttractionScaling::Thuerey)
-    );
-    if needs_density {
-        st.fluid_grid.build(&fluid.position);
-    }
+    // Eq. 9 searches the fluid's neighbour grid, built this step over these positions.
+    debug_assert_eq!(nb.grid.points().len(), n);
     st.source_set
         .set_points(&source.0.position, &source.0.velocity);
     with_kernel!(params.kernel, p.radius, |k| {
@@ -115,7 +111,6 @@ pub fn control_energy(
             let MorphState {
                 source_set,
                 target_set,
-                fluid_grid,
                 source_density,
                 target_density,
                 source_scale,
@@ -147,7 +142,7 @@ pub fn control_energy(
                 Some(
                     scaling @ (AttractionScaling::FillDensity { .. } | AttractionScaling::Thuerey),
                 ) => {
-                    control_density(&k, pos, fluid_grid, params.particle_mass, density);
+                    control_density(&k, pos, &nb.grid, params.particle_mass, density);
                     match scaling {
                         AttractionScaling::FillDensity { mu } => {
                             fill_density_scaling(density, params.rest_density, mu, scale)

@@ -310,7 +310,7 @@ impl FluidScene {
             let cells = NeighbourGrid::cell_count(
                 cmin - pad,
                 cmax + pad,
-                radius / crate::control::energy::GRID_REACH as f32,
+                radius / crate::control::energy::SET_REACH as f32,
             );
             if cells > limits.max_grid_cells {
                 return Err(FieldError::new(
