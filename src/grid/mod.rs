@@ -458,7 +458,9 @@ fn slab_gap(v: f32, k: u32, n: u32) -> f32 {
 impl Iterator for BallRows<'_> {
     type Item = std::ops::Range<usize>;
 
-    #[inline]
+    // Always inlined: called once per row from the hot loops, it cost more than the
+    // loop over the row's points of eq. 9 when it was a call.
+    #[inline(always)]
     fn next(&mut self) -> Option<Self::Item> {
         let g = self.grid;
         loop {
