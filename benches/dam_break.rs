@@ -340,6 +340,10 @@ fn scaling(sizes: &[usize]) {
                 .collect::<Vec<_>>(),
         )
     };
+    if rows.len() < 2 {
+        println!("\nlog-log slope: needs two sizes or more");
+        return;
+    }
     println!(
         "\nlog-log slope of ms/step against particles: {:.3} (1 thread), {:.3} (2 threads)",
         slope(|r| &r.0),
