@@ -6,7 +6,8 @@
 //! runs the sizes given; `-- scaling` runs the default DFSPH from 10k to 400k particles on
 //! 1 and 2 threads and prints the log-log slope and the parallel efficiency; `-- memory`
 //! runs about 150k particles on 2 threads (the memory target); `-- lists` times neighbour
-//! lists against iterating the grid's cells in every pass (50k and 150k particles). Each case: 5 warm-up steps after 0.05 s of collapse, then 10
+//! lists against iterating the grid's cells in every pass (50k and 150k particles); `-- half`
+//! times symmetric (half) pair loops against the full lists on one thread. Each case: 5 warm-up steps after 0.05 s of collapse, then 10
 //! timed steps. DFSPH runs with each `performance.pair_cache` (`Vector`, the default;
 //! `Radial`; `Off`): the memory/speed trade of the solver.
 
@@ -267,6 +268,135 @@ fn lists_against_cells(sizes: &[usize]) {
     }
 }
 
+/// `half` mode: how much a symmetric (half) pair loop would save, on one thread (where a
+/// scatter needs no colouring), before building one into the solver (issue 14). On the
+/// dam break's state after 0.05 s, cell-ordered: the density sum over the full lists
+/// against each pair once (`j > i`) added to both ends, and a pair-cache pass of the
+/// DFSPH kind (`sum_j g_ij . (v_i - v_j)` from stored `g_ij = grad W_ij`) over full
+/// against half caches (`g_ji = -g_ij`, so the pair's term is the same at both ends).
+fn half_pairs(sizes: &[usize]) {
+    use bevy_fluid_morph::grid::NeighbourLists;
+    use bevy_fluid_morph::kernel::{CubicSpline, SphKernel};
+    println!(
+        "| fluid particles | pairs/particle (full) | density: full / half lists (ms) | cached-gradient pass: full / half (ms) | gradients + indices bytes/particle: full / half |"
+    );
+    println!("|---|---|---|---|---|");
+    for &particles in sizes {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let s = scene(particles, "Dfsph()", "Vector");
+            let mut app = App::new();
+            app.add_plugins(FluidMorphPlugin::new());
+            let sim = SimulationResources::from_scene(&s, &SimulationLimits::default()).unwrap();
+            sim.insert_into(app.world_mut());
+            let w = app.world_mut();
+            while w.resource::<SimulationClock>().time < 0.05 {
+                step::step(w);
+            }
+            let f = w.resource::<FluidParticles>();
+            let h = w.resource::<FluidParams>().support_radius;
+            let mut grid = w
+                .resource::<bevy_fluid_morph::setup::FluidNeighbours>()
+                .grid
+                .clone();
+            grid.build(&f.position);
+            // In cell order, as a step keeps them.
+            let order = grid.sorted_indices().to_vec();
+            let x: Vec<Vec3> = order.iter().map(|&i| f.position[i as usize]).collect();
+            let v: Vec<Vec3> = order.iter().map(|&i| f.velocity[i as usize]).collect();
+            grid.build(&x);
+            let n = x.len();
+            let k = CubicSpline::new(h);
+            let mut lists = NeighbourLists::default();
+            lists.build(&grid, &x, h, true);
+            // Half lists (j > i) in CSR form, and both pair caches.
+            let mut start = vec![0u32; n + 1];
+            let mut half = Vec::new();
+            let (mut g_full, mut g_half) = (Vec::new(), Vec::new());
+            for i in 0..n {
+                for &j in lists.of(i) {
+                    let d = x[i] - x[j as usize];
+                    let g = k.grad_w(d, d.length());
+                    g_full.push(g);
+                    if j as usize > i {
+                        half.push(j);
+                        g_half.push(g);
+                    }
+                }
+                start[i + 1] = half.len() as u32;
+            }
+            let mut out = vec![0.0f32; n];
+            let dens_full = median_ms(11, || {
+                for (i, o) in out.iter_mut().enumerate() {
+                    let xi = x[i];
+                    let mut s = k.w_zero();
+                    for &j in lists.of(i) {
+                        s += k.w(xi.distance(x[j as usize]));
+                    }
+                    *o = s;
+                }
+            });
+            let full_sum: f64 = out.iter().map(|&a| a as f64).sum();
+            let dens_half = median_ms(11, || {
+                out.iter_mut().for_each(|o| *o = k.w_zero());
+                for i in 0..n {
+                    let xi = x[i];
+                    let mut s = 0.0;
+                    for &j in &half[start[i] as usize..start[i + 1] as usize] {
+                        let w = k.w(xi.distance(x[j as usize]));
+                        s += w;
+                        out[j as usize] += w;
+                    }
+                    out[i] += s;
+                }
+            });
+            let half_sum: f64 = out.iter().map(|&a| a as f64).sum();
+            assert!((full_sum - half_sum).abs() <= 1e-4 * full_sum, "{full_sum} {half_sum}");
+            let grad_full = median_ms(11, || {
+                let mut p = 0;
+                for (i, o) in out.iter_mut().enumerate() {
+                    let vi = v[i];
+                    let mut s = 0.0;
+                    for &j in lists.of(i) {
+                        s += g_full[p].dot(vi - v[j as usize]);
+                        p += 1;
+                    }
+                    *o = s;
+                }
+            });
+            let gfull_sum: f64 = out.iter().map(|&a| a.abs() as f64).sum();
+            let grad_half = median_ms(11, || {
+                out.iter_mut().for_each(|o| *o = 0.0);
+                for i in 0..n {
+                    let vi = v[i];
+                    let mut s = 0.0;
+                    let (a, b) = (start[i] as usize, start[i + 1] as usize);
+                    for (&j, g) in half[a..b].iter().zip(&g_half[a..b]) {
+                        let d = g.dot(vi - v[j as usize]);
+                        s += d;
+                        out[j as usize] += d;
+                    }
+                    out[i] += s;
+                }
+            });
+            let ghalf_sum: f64 = out.iter().map(|&a| a.abs() as f64).sum();
+            assert!(
+                (gfull_sum - ghalf_sum).abs() <= 1e-3 * gfull_sum.max(1e-9),
+                "{gfull_sum} {ghalf_sum}"
+            );
+            println!(
+                "| {n} | {:.1} | {dens_full:.2} / {dens_half:.2} | {grad_full:.2} / {grad_half:.2} | {:.0} / {:.0} |",
+                lists.pairs() as f64 / n as f64,
+                (g_full.len() * 16) as f64 / n as f64,
+                (g_half.len() * 16) as f64 / n as f64,
+            );
+        });
+    }
+}
+
 /// Least-squares slope of `ln y` against `ln x`.
 fn log_log_slope(points: &[(f64, f64)]) -> f64 {
     let n = points.len() as f64;
@@ -360,6 +490,13 @@ fn main() {
             sizes = vec![10_000, 25_000, 50_000, 100_000, 200_000, 400_000];
         }
         scaling(&sizes);
+        return;
+    }
+    if args.iter().any(|a| a == "half") {
+        if sizes.is_empty() {
+            sizes = vec![50_000, 150_000];
+        }
+        half_pairs(&sizes);
         return;
     }
     if args.iter().any(|a| a == "lists") {
