@@ -287,6 +287,67 @@ pub fn pipelined<T: Copy + Send + Sync, U: Send>(
     }
 }
 
+/// The part of a [`scatter_pairs`] pass's `out` that one call may write: its chunk and the
+/// next.
+pub struct Window<'a, T> {
+    start: usize,
+    data: &'a mut [T],
+}
+
+impl<T> Window<'_, T> {
+    /// Element `j` of `out`.
+    ///
+    /// # Panics
+    /// If `j` lies outside the caller's chunk and the next (the chunk size given to
+    /// [`scatter_pairs`] was too small for the pairs).
+    #[inline(always)]
+    pub fn get_mut(&mut self, j: usize) -> &mut T {
+        match j.checked_sub(self.start).and_then(|k| self.data.get_mut(k)) {
+            Some(x) => x,
+            None => panic!("scatter outside the chunk and the next: {j}"),
+        }
+    }
+}
+
+/// A symmetric pass over pairs, each pair once: `f(i, window)` for every index `i` of
+/// `out`, where `f` adds the terms of `i`'s pairs `(i, j)`, `j > i`, to `out[i]` and to
+/// `out[j]` through `window`, which reaches from the start of `i`'s chunk of `chunk`
+/// indices to the end of the next chunk (so every `j` must be below `i + chunk`, rounded
+/// to the chunks: [`crate::grid::NeighbourLists::scatter_chunk`] gives a size that holds
+/// for the fluid's lists). In two colours: the even chunks run in parallel (each writes
+/// only into itself and the next), then the odd ones; within a chunk the indices run in
+/// order. So every element receives its terms in an order fixed by the data and `chunk`
+/// alone, and the result is bit for bit the same on any number of threads.
+pub fn scatter_pairs<T: Send>(
+    out: &mut [T],
+    chunk: usize,
+    f: impl Fn(usize, &mut Window<T>) + Sync + Send,
+) {
+    assert!(chunk > 0);
+    let n = out.len();
+    let run = |base: usize, data: &mut [T]| {
+        let mut w = Window { start: base, data };
+        for i in base..(base + chunk).min(n) {
+            f(i, &mut w);
+        }
+    };
+    for colour in 0..2 {
+        let skip = (colour * chunk).min(n);
+        let rest = &mut out[skip..];
+        #[cfg(feature = "parallel")]
+        {
+            use rayon::prelude::*;
+            rest.par_chunks_mut(2 * chunk)
+                .enumerate()
+                .for_each(|(e, data)| run(skip + e * 2 * chunk, data));
+        }
+        #[cfg(not(feature = "parallel"))]
+        rest.chunks_mut(2 * chunk)
+            .enumerate()
+            .for_each(|(e, data)| run(skip + e * 2 * chunk, data));
+    }
+}
+
 /// `v.resize(n, fill)`, growing the capacity to `n` plus 1/8 instead of doubling it: for
 /// per-pair arrays whose length drifts a little from step to step, this bounds the slack
 /// at 12.5 % while still reallocating only rarely.
@@ -385,6 +446,87 @@ mod tests {
                 compare(threads, n, true);
             }
         }
+    }
+
+    /// `f` on `threads` threads of their own.
+    fn on_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
+        #[cfg(feature = "parallel")]
+        return rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(f);
+        #[cfg(not(feature = "parallel"))]
+        {
+            let _ = threads;
+            f()
+        }
+    }
+
+    #[test]
+    fn pair_scatter_matches_the_full_lists_and_not_the_thread_count() {
+        // A pair term that is the same at both ends (the product of a symmetric and an
+        // antisymmetric part, as XSPH's), in f64 against the full lists' sum per particle.
+        for (n, ordered) in [(3000, true), (20000, true), (3000, false)] {
+            let (points, lists) = cloud(n, 0.08, ordered);
+            let term = |i: usize, j: usize| {
+                let d = points[i] - points[j];
+                (1.0 - d.length() / 0.08) * (points[j].z - points[i].z)
+            };
+            let want: Vec<f64> = (0..n)
+                .map(|i| {
+                    lists
+                        .of(i)
+                        .iter()
+                        .map(|&j| term(i, j as usize) as f64)
+                        .sum()
+                })
+                .collect();
+            let chunk = lists.scatter_chunk();
+            assert_eq!(chunk % 512, 0);
+            let run = |threads| {
+                let mut out = vec![0.0f32; n];
+                on_threads(threads, || {
+                    scatter_pairs(&mut out, chunk, |i, w| {
+                        let mut s = 0.0;
+                        for &j in lists.of(i).iter().filter(|&&j| j as usize > i) {
+                            let t = term(i, j as usize);
+                            s += t;
+                            *w.get_mut(j as usize) -= t;
+                        }
+                        *w.get_mut(i) += s;
+                    })
+                });
+                out
+            };
+            let one = run(1);
+            for (i, (a, b)) in one.iter().zip(&want).enumerate() {
+                assert!(
+                    (*a as f64 - b).abs() < 1e-4,
+                    "particle {i}: {a} against {b}"
+                );
+            }
+            for threads in [2, 3, 5] {
+                let other = run(threads);
+                assert!(
+                    one.iter()
+                        .zip(&other)
+                        .all(|(a, b)| a.to_bits() == b.to_bits())
+                );
+            }
+        }
+    }
+
+    #[test]
+    #[should_panic(expected = "scatter outside the chunk and the next")]
+    fn a_scatter_chunk_too_small_for_the_pairs_panics() {
+        let mut out = vec![0.0f32; 5000];
+        // Chunks of 512: index 0 may write up to 1023.
+        scatter_pairs(&mut out, 512, |i, w| {
+            if i == 0 {
+                *w.get_mut(1024) += 1.0;
+            }
+        });
     }
 
     #[test]

@@ -85,6 +85,18 @@ impl NeighbourLists {
         self.reach[c]
     }
 
+    /// A chunk size for [`crate::parallel::scatter_pairs`] over these lists (a set listed
+    /// against itself): a multiple of `CHUNK` at least as long as the span from any
+    /// chunk's first query to the last index its queries' neighbours reach, so the pairs
+    /// of a query never reach past the next scatter chunk. Fixed by the lists alone.
+    pub fn scatter_chunk(&self) -> usize {
+        let span = (0..self.chunk_count())
+            .map(|c| self.reach[c][1] as usize + 1 - self.chunk_range(c).start)
+            .max()
+            .unwrap_or(CHUNK);
+        span.max(CHUNK).next_multiple_of(CHUNK)
+    }
+
     /// Which build the lists are: changes with every [`NeighbourLists::build`] and
     /// [`NeighbourLists::set_empty`], so per-pair data tagged with it is known to be
     /// aligned with these lists.

@@ -67,7 +67,9 @@ pub fn cfl_time_step(
     }
 }
 
-/// XSPH: `a_i += (c / dt) sum_j (m / rho_j) (v_j - v_i) W_ij`.
+/// XSPH: `a_i += (c / dt) sum_j (m / rho_j) (v_j - v_i) W_ij`, each pair once (its kernel
+/// value added to both ends, [`crate::parallel::scatter_pairs`]): the fluid lists are
+/// symmetric (the same distance test both ways).
 pub fn add_xsph<K: SphKernel>(
     ctx: &SphContext<K>,
     velocity: &[Vec3],
@@ -77,12 +79,25 @@ pub fn add_xsph<K: SphKernel>(
     acceleration: &mut [Vec3],
 ) {
     let k = ctx.kernel;
-    let c = strength / dt;
-    crate::parallel::for_each_mut(acceleration, |i, a| {
-        let vi = velocity[i];
+    let c = strength / dt * ctx.mass;
+    let nb = ctx.fluid_nb;
+    // Each pair once (the lists are symmetric): its kernel value serves both ends.
+    crate::parallel::scatter_pairs(acceleration, nb.scatter_chunk(), |i, out| {
+        let (xi, vi) = (ctx.position[i], velocity[i]);
+        // `c / rho_i` once per particle: one division per pair, as with full lists.
+        let ci = c / density[i];
         let mut s = Vec3::ZERO;
-        ctx.for_fluid(i, |j, _, r| s += (velocity[j] - vi) * (k.w(r) / density[j]));
-        *a += (c * ctx.mass) * s;
+        for &j in nb.of(i) {
+            let j = j as usize;
+            if j <= i {
+                continue;
+            }
+            let w = k.w((xi - ctx.position[j]).length());
+            let dv = velocity[j] - vi;
+            s += dv * (w / density[j]);
+            *out.get_mut(j) -= (ci * w) * dv;
+        }
+        *out.get_mut(i) += c * s;
     });
 }
 
@@ -169,6 +184,81 @@ mod tests {
             support: 0.02,
             sound_speed: 0.0,
         }
+    }
+
+    #[test]
+    fn xsph_over_each_pair_once_matches_the_full_sum_and_cancels_in_pairs() {
+        use crate::grid::{NeighbourGrid, NeighbourLists};
+        use crate::kernel::{CubicSpline, SphKernel};
+        // A jittered lattice in cell order, with a shear flow and uneven densities.
+        let d = 0.01;
+        let h = 2.0 * d;
+        let k = CubicSpline::new(h);
+        let mut pos = Vec::new();
+        for z in 0..24 {
+            for y in 0..24 {
+                for x in 0..24 {
+                    let j = ((x * 7 + y * 13 + z * 29) % 11) as f32 / 11.0 - 0.5;
+                    pos.push(Vec3::new(x as f32, y as f32, z as f32) * d + 0.3 * d * j);
+                }
+            }
+        }
+        let mut grid = NeighbourGrid::new(Vec3::splat(-0.01), Vec3::splat(0.25), h);
+        grid.build(&pos);
+        let pos: Vec<Vec3> = grid
+            .sorted_indices()
+            .iter()
+            .map(|&i| pos[i as usize])
+            .collect();
+        grid.build(&pos);
+        let mut nb = NeighbourLists::default();
+        nb.build(&grid, &pos, h, true);
+        let mut bnb = NeighbourLists::default();
+        bnb.set_empty(pos.len());
+        let vel: Vec<Vec3> = pos
+            .iter()
+            .map(|p| Vec3::new(p.y * 10.0, -p.z, p.x * p.x))
+            .collect();
+        let rho: Vec<f32> = pos.iter().map(|p| 950.0 + 100.0 * p.x / 0.25).collect();
+        let ctx = SphContext {
+            kernel: k,
+            position: &pos,
+            fluid_nb: &nb,
+            boundary_nb: &bnb,
+            boundary_position: &[],
+            boundary_volume: &[],
+            mass: 1000.0 * d * d * d,
+            rest_density: 1000.0,
+        };
+        let (strength, dt) = (0.05, 1e-3);
+        let mut acc = vec![Vec3::ZERO; pos.len()];
+        add_xsph(&ctx, &vel, &rho, strength, dt, &mut acc);
+        let c = (strength / dt * ctx.mass) as f64;
+        for i in 0..pos.len() {
+            // Against the full lists' sum, to f32 rounding of the terms' sizes.
+            let (mut want, mut size) = (glam::DVec3::ZERO, 0.0);
+            for &j in nb.of(i) {
+                let j = j as usize;
+                let w = k.w((pos[i] - pos[j]).length()) as f64;
+                let t = (vel[j] - vel[i]).as_dvec3() * (w / rho[j] as f64);
+                want += t;
+                size += t.length();
+            }
+            let err = (acc[i].as_dvec3() - c * want).length();
+            assert!(
+                err <= 1e-5 * c * size,
+                "particle {i}: {} against {}",
+                acc[i],
+                c * want
+            );
+        }
+        // Equal densities: the two ends of a pair get opposite terms, the total is zero.
+        let even = vec![1000.0f32; pos.len()];
+        let mut acc = vec![Vec3::ZERO; pos.len()];
+        add_xsph(&ctx, &vel, &even, strength, dt, &mut acc);
+        let total: glam::DVec3 = acc.iter().map(|a| a.as_dvec3()).sum();
+        let scale: f64 = acc.iter().map(|a| a.as_dvec3().length()).sum();
+        assert!(total.length() <= 1e-5 * scale, "{total} against {scale}");
     }
 
     #[test]
