@@ -20,7 +20,11 @@ pub const LANES: usize = 8;
 /// same IEEE operations in the same order, so they give the same bits.
 ///
 /// Type parameters go in `<..>` as usual; const parameters follow in brackets:
-/// `fn f<K: SphKernel> [const C: bool] (k: &K) -> f32 { .. }`.
+/// `fn f<K: SphKernel> [const C: bool] (k: &K) -> f32 { .. }`. A last bracket entry after
+/// a `;`, `[const C: bool; const WIDE: bool]` (or `[; const WIDE: bool]` alone), is not a
+/// parameter of the function but of its body: `true` in the AVX2 + FMA copy, `false` in
+/// the baseline, for bodies that call `std::arch` intrinsics (in `unsafe` blocks whose
+/// safety is that `WIDE` holds only in the copy that runs after [`wide_available`]).
 ///
 /// ```
 /// bevy_fluid_morph::wide_fn! {
@@ -54,6 +58,57 @@ macro_rules! wide_fn {
                 return unsafe { wide($($arg),*) };
             }
             body($($arg),*)
+        }
+    };
+    (
+        $(#[$meta:meta])*
+        $vis:vis fn $name:ident [; const $w:ident : bool]
+        ($($arg:ident : $ty:ty),* $(,)?) -> $ret:ty
+        $body:block
+    ) => {
+        $(#[$meta])*
+        $vis fn $name($($arg: $ty),*) -> $ret {
+            #[inline(always)]
+            fn body<const $w: bool>($($arg: $ty),*) -> $ret $body
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+            fn wide($($arg: $ty),*) -> $ret {
+                body::<true>($($arg),*)
+            }
+            #[cfg(target_arch = "x86_64")]
+            if $crate::simd::wide_available() {
+                // SAFETY: `wide` only enables target features (AVX2, FMA, BMI1/2,
+                // LZCNT, POPCNT) that `wide_available` has checked this CPU supports.
+                return unsafe { wide($($arg),*) };
+            }
+            body::<false>($($arg),*)
+        }
+    };
+    (
+        $(#[$meta:meta])*
+        $vis:vis fn $name:ident <$($g:ident : $bound:path),+>
+        [$(const $c:ident : $ct:ty),* ; const $w:ident : bool]
+        ($($arg:ident : $ty:ty),* $(,)?) -> $ret:ty
+        $body:block
+    ) => {
+        $(#[$meta])*
+        $vis fn $name<$($g: $bound),+ $(, const $c: $ct)*>($($arg: $ty),*) -> $ret {
+            #[inline(always)]
+            fn body<$($g: $bound),+ $(, const $c: $ct)*, const $w: bool>(
+                $($arg: $ty),*
+            ) -> $ret $body
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+            fn wide<$($g: $bound),+ $(, const $c: $ct)*>($($arg: $ty),*) -> $ret {
+                body::<$($g),+ $(, $c)*, true>($($arg),*)
+            }
+            #[cfg(target_arch = "x86_64")]
+            if $crate::simd::wide_available() {
+                // SAFETY: `wide` only enables target features (AVX2, FMA, BMI1/2,
+                // LZCNT, POPCNT) that `wide_available` has checked this CPU supports.
+                return unsafe { wide::<$($g),+ $(, $c)*>($($arg),*) };
+            }
+            body::<$($g),+ $(, $c)*, false>($($arg),*)
         }
     };
     (

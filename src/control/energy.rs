@@ -325,151 +325,120 @@ struct Tile<'a> {
     velocity: &'a [Vec3],
 }
 
-/// The enabled terms (see [`add_control`]) at the fluid particles of `tile`, one per lane
-/// (lanes past the tile's end repeat its last particle; their results are dropped). The
-/// candidates are the control particles of the slot ranges `rows` (the rows of the set's
-/// cells within `H` of the tile's bounding box) within `H` of the tile's bounding box,
-/// copied into `cluster` in slot order (in pieces if they do not fit); each is tested
-/// against all lanes at once and adds its terms where it lies within `H` (a weight of 0
-/// elsewhere), so no lane branches and each lane sums its control particles in slot order,
-/// whatever tile it is in. Compiled twice, as a `wide_fn!`, but by hand: the wide copy also
-/// packs the candidates with AVX2 permutes (same bits).
-fn tile_at<K: SphKernel, const C: bool, const S: bool, const V: bool>(
-    kernel: &K,
-    set: &ControlSet,
-    rows: &[std::ops::Range<usize>],
-    cluster: &mut Cluster,
-    tile: &Tile,
-    t: &Terms,
-) -> [Vec3; LANES] {
-    #[cfg(target_arch = "x86_64")]
-    if crate::simd::wide_available() {
-        // SAFETY: `tile_at_wide` only enables target features (AVX2, FMA, BMI1/2, LZCNT,
-        // POPCNT) that `wide_available` has checked this CPU supports.
-        return unsafe { tile_at_wide::<K, C, S, V>(kernel, set, rows, cluster, tile, t) };
-    }
-    tile_body::<K, C, S, V, false>(kernel, set, rows, cluster, tile, t)
-}
-
-/// [`tile_at`] compiled with AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
-fn tile_at_wide<K: SphKernel, const C: bool, const S: bool, const V: bool>(
-    kernel: &K,
-    set: &ControlSet,
-    rows: &[std::ops::Range<usize>],
-    cluster: &mut Cluster,
-    tile: &Tile,
-    t: &Terms,
-) -> [Vec3; LANES] {
-    tile_body::<K, C, S, V, true>(kernel, set, rows, cluster, tile, t)
-}
-
-/// [`tile_at`]'s body; `WIDE` only from [`tile_at_wide`].
-#[inline(always)]
-fn tile_body<K: SphKernel, const C: bool, const S: bool, const V: bool, const WIDE: bool>(
-    kernel: &K,
-    set: &ControlSet,
-    rows: &[std::ops::Range<usize>],
-    cluster: &mut Cluster,
-    tile: &Tile,
-    t: &Terms,
-) -> [Vec3; LANES] {
-    let h = kernel.support();
-    let h2 = h * h;
-    let inv_w0 = 1.0 / kernel.w(0.0);
-    let (vel, scale) = (&set.velocity[..], &set.scale[..]);
-    let p: [Vec3; LANES] =
-        std::array::from_fn(|l| tile.position[tile.lanes[l.min(tile.lanes.len() - 1)]]);
-    let (lo, hi) = p
-        .iter()
-        .fold((p[0], p[0]), |(a, b), q| (a.min(*q), b.max(*q)));
-    let px: [f32; LANES] = std::array::from_fn(|l| p[l].x);
-    let py: [f32; LANES] = std::array::from_fn(|l| p[l].y);
-    let pz: [f32; LANES] = std::array::from_fn(|l| p[l].z);
-    // Per lane: the attraction sum, `sum W~ v_i`, `sum W~`, and the nearest candidate
-    // (distance squared, slot).
-    let mut fa = [[0.0f32; LANES]; 3];
-    let mut wv = [[0.0f32; LANES]; 3];
-    let mut sw = [0.0f32; LANES];
-    let mut best = [f32::INFINITY; LANES];
-    let mut best_slot = [u32::MAX; LANES];
-    let mut cursor = (0, 0);
-    loop {
-        let done = cluster.fill_from::<WIDE>(set.grid.points(), rows, &mut cursor, lo, hi, h2);
-        for c in 0..cluster.len() {
-            let (q, i) = cluster.candidate(c);
-            let dx: [f32; LANES] = std::array::from_fn(|l| px[l] - q.x);
-            let dy: [f32; LANES] = std::array::from_fn(|l| py[l] - q.y);
-            let dz: [f32; LANES] = std::array::from_fn(|l| pz[l] - q.z);
-            let d2: [f32; LANES] =
-                std::array::from_fn(|l| dx[l] * dx[l] + dy[l] * dy[l] + dz[l] * dz[l]);
-            if S {
-                for l in 0..LANES {
-                    // All ones where lower: a select on bits, which vectorises.
-                    let lower = ((d2[l] < best[l]) as u32).wrapping_neg();
-                    best[l] = if d2[l] < best[l] { d2[l] } else { best[l] };
-                    best_slot[l] = (i & lower) | (best_slot[l] & !lower);
-                }
-            }
-            if C || V {
-                let r: [f32; LANES] = std::array::from_fn(|l| d2[l].sqrt());
-                let w = kernel.w_lanes(&r);
-                let v = vel[i as usize];
-                let s = scale[i as usize];
-                for l in 0..LANES {
-                    let wn = if d2[l] < h2 { w[l] * inv_w0 } else { 0.0 };
-                    if C {
-                        // x = p_j - p_i; the attraction points from p_j to p_i.
-                        let a = if r[l] > 0.0 { s * wn / r[l] } else { 0.0 };
-                        fa[0][l] -= a * dx[l];
-                        fa[1][l] -= a * dy[l];
-                        fa[2][l] -= a * dz[l];
+crate::wide_fn! {
+    /// The enabled terms (see [`add_control`]) at the fluid particles of `tile`, one per
+    /// lane (lanes past the tile's end repeat its last particle; their results are
+    /// dropped). The candidates are the control particles of the slot ranges `rows` (the
+    /// rows of the set's cells within `H` of the tile's bounding box) within `H` of the
+    /// tile's bounding box, copied into `cluster` in slot order (in pieces if they do not
+    /// fit); each is tested against all lanes at once and adds its terms where it lies
+    /// within `H` (a weight of 0 elsewhere), so no lane branches and each lane sums its
+    /// control particles in slot order, whatever tile it is in. The wide copy (`WIDE`)
+    /// also packs the candidates with AVX2 permutes (same bits).
+    fn tile_at<K: SphKernel> [const C: bool, const S: bool, const V: bool; const WIDE: bool] (
+        kernel: &K,
+        set: &ControlSet,
+        rows: &[std::ops::Range<usize>],
+        cluster: &mut Cluster,
+        tile: &Tile,
+        t: &Terms,
+    ) -> [Vec3; LANES] {
+        let h = kernel.support();
+        let h2 = h * h;
+        let inv_w0 = 1.0 / kernel.w(0.0);
+        let (vel, scale) = (&set.velocity[..], &set.scale[..]);
+        let p: [Vec3; LANES] =
+            std::array::from_fn(|l| tile.position[tile.lanes[l.min(tile.lanes.len() - 1)]]);
+        let (lo, hi) = p
+            .iter()
+            .fold((p[0], p[0]), |(a, b), q| (a.min(*q), b.max(*q)));
+        let px: [f32; LANES] = std::array::from_fn(|l| p[l].x);
+        let py: [f32; LANES] = std::array::from_fn(|l| p[l].y);
+        let pz: [f32; LANES] = std::array::from_fn(|l| p[l].z);
+        // Per lane: the attraction sum, `sum W~ v_i`, `sum W~`, and the nearest candidate
+        // (distance squared, slot).
+        let mut fa = [[0.0f32; LANES]; 3];
+        let mut wv = [[0.0f32; LANES]; 3];
+        let mut sw = [0.0f32; LANES];
+        let mut best = [f32::INFINITY; LANES];
+        let mut best_slot = [u32::MAX; LANES];
+        let mut cursor = (0, 0);
+        loop {
+            let done = cluster.fill_from::<WIDE>(set.grid.points(), rows, &mut cursor, lo, hi, h2);
+            for c in 0..cluster.len() {
+                let (q, i) = cluster.candidate(c);
+                let dx: [f32; LANES] = std::array::from_fn(|l| px[l] - q.x);
+                let dy: [f32; LANES] = std::array::from_fn(|l| py[l] - q.y);
+                let dz: [f32; LANES] = std::array::from_fn(|l| pz[l] - q.z);
+                let d2: [f32; LANES] =
+                    std::array::from_fn(|l| dx[l] * dx[l] + dy[l] * dy[l] + dz[l] * dz[l]);
+                if S {
+                    for l in 0..LANES {
+                        // All ones where lower: a select on bits, which vectorises.
+                        let lower = ((d2[l] < best[l]) as u32).wrapping_neg();
+                        best[l] = if d2[l] < best[l] { d2[l] } else { best[l] };
+                        best_slot[l] = (i & lower) | (best_slot[l] & !lower);
                     }
-                    wv[0][l] += wn * v.x;
-                    wv[1][l] += wn * v.y;
-                    wv[2][l] += wn * v.z;
-                    sw[l] += wn;
+                }
+                if C || V {
+                    let r: [f32; LANES] = std::array::from_fn(|l| d2[l].sqrt());
+                    let w = kernel.w_lanes(&r);
+                    let v = vel[i as usize];
+                    let s = scale[i as usize];
+                    for l in 0..LANES {
+                        let wn = if d2[l] < h2 { w[l] * inv_w0 } else { 0.0 };
+                        if C {
+                            // x = p_j - p_i; the attraction points from p_j to p_i.
+                            let a = if r[l] > 0.0 { s * wn / r[l] } else { 0.0 };
+                            fa[0][l] -= a * dx[l];
+                            fa[1][l] -= a * dy[l];
+                            fa[2][l] -= a * dz[l];
+                        }
+                        wv[0][l] += wn * v.x;
+                        wv[1][l] += wn * v.y;
+                        wv[2][l] += wn * v.z;
+                        sw[l] += wn;
+                    }
                 }
             }
-        }
-        if done {
-            break;
-        }
-    }
-    let pos = &set.position[..];
-    let (psi, gamma, delta) = t.spring.unwrap_or((0.0, 0.0, 1.0));
-    let eta = t.eta.unwrap_or(0.0);
-    let mut out = [Vec3::ZERO; LANES];
-    for (l, &j) in tile.lanes.iter().enumerate() {
-        let (pj, vj) = (p[l], tile.velocity[j]);
-        let mut acc = Vec3::ZERO;
-        let wv = Vec3::new(wv[0][l], wv[1][l], wv[2][l]);
-        if C {
-            let fa = Vec3::new(fa[0][l], fa[1][l], fa[2][l]);
-            acc += t.zeta * (t.w_a * fa + t.w_v * (wv - sw[l] * vj));
-        }
-        if S {
-            let mut near = (best[l], best_slot[l]);
-            if near.0 >= h2 {
-                // Every control particle within H was a candidate: the nearest is
-                // farther. Search the ball up to the nearest candidate (padded
-                // against rounding), at most 2 H.
-                let r = near.0.min(4.0 * h2).sqrt() * (1.0 + 1e-5);
-                near = nearest_in_ball(set, pj, r);
-            }
-            if near.0 < 4.0 * h2 && near.0 > 0.0 {
-                let d = near.0.sqrt();
-                let f = 1.0 / (1.0 + (gamma - delta * d).exp());
-                acc += (psi * (2.0 * f - 1.0) / d) * (pos[near.1 as usize] - pj);
+            if done {
+                break;
             }
         }
-        if V && sw[l] > 0.0 {
-            acc += eta * (wv / sw[l] - vj);
+        let pos = &set.position[..];
+        let (psi, gamma, delta) = t.spring.unwrap_or((0.0, 0.0, 1.0));
+        let eta = t.eta.unwrap_or(0.0);
+        let mut out = [Vec3::ZERO; LANES];
+        for (l, &j) in tile.lanes.iter().enumerate() {
+            let (pj, vj) = (p[l], tile.velocity[j]);
+            let mut acc = Vec3::ZERO;
+            let wv = Vec3::new(wv[0][l], wv[1][l], wv[2][l]);
+            if C {
+                let fa = Vec3::new(fa[0][l], fa[1][l], fa[2][l]);
+                acc += t.zeta * (t.w_a * fa + t.w_v * (wv - sw[l] * vj));
+            }
+            if S {
+                let mut near = (best[l], best_slot[l]);
+                if near.0 >= h2 {
+                    // Every control particle within H was a candidate: the nearest is
+                    // farther. Search the ball up to the nearest candidate (padded
+                    // against rounding), at most 2 H.
+                    let r = near.0.min(4.0 * h2).sqrt() * (1.0 + 1e-5);
+                    near = nearest_in_ball(set, pj, r);
+                }
+                if near.0 < 4.0 * h2 && near.0 > 0.0 {
+                    let d = near.0.sqrt();
+                    let f = 1.0 / (1.0 + (gamma - delta * d).exp());
+                    acc += (psi * (2.0 * f - 1.0) / d) * (pos[near.1 as usize] - pj);
+                }
+            }
+            if V && sw[l] > 0.0 {
+                acc += eta * (wv / sw[l] - vj);
+            }
+            out[l] = acc;
         }
-        out[l] = acc;
+        out
     }
-    out
 }
 
 #[cfg(test)]

@@ -216,49 +216,31 @@ fn block_out(buf: &mut Vec<u32>, len: usize) -> &mut [u32; LANES] {
     (&mut buf[len..len + LANES]).try_into().unwrap()
 }
 
-/// Lists the neighbours of the queries of chunk `c` into `buf` and their counts into
-/// `counts`; returns the smallest squared distance listed.
-///
-/// Branch-free per block of `LANES` candidates ([`crate::simd::pack_block`]): the kept
-/// slots are packed to the front and all `LANES` written, the list advancing by the
-/// number kept (the rest is overwritten by the next block). With a disordered fluid the
-/// branches of a loop over the kept lanes were mispredicted about once a block, which made
-/// the build 2.4 times slower than on a lattice. `buf` only grows; the chunk's pairs are
-/// its first `sum(counts)` entries.
-fn search_chunk(
-    grid: &NeighbourGrid,
-    queries: &[Vec3],
-    radius: f32,
-    exclude_self: bool,
-    c: usize,
-    buf: &mut Vec<u32>,
-    counts: &mut [u32],
-) -> f32 {
-    #[cfg(target_arch = "x86_64")]
-    if crate::simd::wide_available() {
-        // SAFETY: `search_chunk_avx2` only enables AVX2, BMI1 and POPCNT, which
-        // `wide_available` has checked this CPU supports.
-        return unsafe { search_chunk_avx2(grid, queries, radius, exclude_self, c, buf, counts) };
+crate::wide_fn! {
+    /// Lists the neighbours of the queries of chunk `c` into `buf` and their counts into
+    /// `counts`; returns the smallest squared distance listed.
+    ///
+    /// Branch-free per block of `LANES` candidates ([`crate::simd::pack_block`]): the kept
+    /// slots are packed to the front and all `LANES` written, the list advancing by the
+    /// number kept (the rest is overwritten by the next block). With a disordered fluid the
+    /// branches of a loop over the kept lanes were mispredicted about once a block, which
+    /// made the build 2.4 times slower than on a lattice. `buf` only grows; the chunk's
+    /// pairs are its first `sum(counts)` entries. The wide copy (`WIDE`) packs with AVX2.
+    fn search_chunk [; const WIDE: bool] (
+        grid: &NeighbourGrid,
+        queries: &[Vec3],
+        radius: f32,
+        exclude_self: bool,
+        c: usize,
+        buf: &mut Vec<u32>,
+        counts: &mut [u32],
+    ) -> f32 {
+        search_body::<WIDE>(grid, queries, radius, exclude_self, c, buf, counts)
     }
-    search_body::<false>(grid, queries, radius, exclude_self, c, buf, counts)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,bmi1,popcnt")]
-fn search_chunk_avx2(
-    grid: &NeighbourGrid,
-    queries: &[Vec3],
-    radius: f32,
-    exclude_self: bool,
-    c: usize,
-    buf: &mut Vec<u32>,
-    counts: &mut [u32],
-) -> f32 {
-    search_body::<true>(grid, queries, radius, exclude_self, c, buf, counts)
 }
 
 /// [`search_chunk`]'s loop; `WIDE` picks [`crate::simd::pack_block_avx2`] (only from
-/// [`search_chunk_avx2`]).
+/// the wide copy of [`search_chunk`]).
 #[inline(always)]
 fn search_body<const WIDE: bool>(
     grid: &NeighbourGrid,
@@ -311,7 +293,7 @@ fn search_body<const WIDE: bool>(
                     let out = block_out(buf, len);
                     let kept = if WIDE {
                         #[cfg(target_arch = "x86_64")]
-                        // SAFETY: `WIDE` is true only in `search_chunk_avx2`, called after
+                        // SAFETY: `WIDE` is true only in the wide copy of `search_chunk`, called after
                         // `wide_available` found AVX2.
                         unsafe {
                             cluster.query_block_avx2(b, q, r2, own_slot, out, &mut closest)
@@ -347,7 +329,7 @@ fn search_body<const WIDE: bool>(
                     let out = block_out(buf, len);
                     let kept = if WIDE {
                         #[cfg(target_arch = "x86_64")]
-                        // SAFETY: `WIDE` is true only in `search_chunk_avx2`, called after
+                        // SAFETY: `WIDE` is true only in the wide copy of `search_chunk`, called after
                         // `wide_available` found AVX2.
                         unsafe {
                             crate::simd::pack_block_avx2(
