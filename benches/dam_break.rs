@@ -153,6 +153,21 @@ fn median_ms(reps: usize, mut f: impl FnMut()) -> f64 {
     t[reps / 2]
 }
 
+/// The default DFSPH dam break of about `particles` fluid particles after 0.05 s of
+/// collapse (the state the `lists` and `half` modes time their passes on).
+fn collapsed(particles: usize) -> App {
+    let s = scene(particles, "Dfsph()", "Vector");
+    let mut app = App::new();
+    app.add_plugins(FluidMorphPlugin::new());
+    let sim = SimulationResources::from_scene(&s, &SimulationLimits::default()).unwrap();
+    sim.insert_into(app.world_mut());
+    let w = app.world_mut();
+    while w.resource::<SimulationClock>().time < 0.05 {
+        step::step(w);
+    }
+    app
+}
+
 /// `lists` mode: neighbour lists against iterating the grid's cells in every pass, on the
 /// dam break's state after 0.05 s (cell-ordered). Times building the lists, and one pass
 /// each way of the two kinds the solvers run: a kernel sum (density) and a gradient sum
@@ -173,16 +188,8 @@ fn lists_against_cells(sizes: &[usize]) {
                 .build()
                 .unwrap();
             pool.install(|| {
-                let s = scene(particles, "Dfsph()", "Vector");
-                let mut app = App::new();
-                app.add_plugins(FluidMorphPlugin::new());
-                let sim =
-                    SimulationResources::from_scene(&s, &SimulationLimits::default()).unwrap();
-                sim.insert_into(app.world_mut());
+                let mut app = collapsed(particles);
                 let w = app.world_mut();
-                while w.resource::<SimulationClock>().time < 0.05 {
-                    step::step(w);
-                }
                 let f = w.resource::<FluidParticles>();
                 let x = f.position.clone();
                 let v = f.velocity.clone();
@@ -287,15 +294,8 @@ fn half_pairs(sizes: &[usize]) {
             .build()
             .unwrap();
         pool.install(|| {
-            let s = scene(particles, "Dfsph()", "Vector");
-            let mut app = App::new();
-            app.add_plugins(FluidMorphPlugin::new());
-            let sim = SimulationResources::from_scene(&s, &SimulationLimits::default()).unwrap();
-            sim.insert_into(app.world_mut());
+            let mut app = collapsed(particles);
             let w = app.world_mut();
-            while w.resource::<SimulationClock>().time < 0.05 {
-                step::step(w);
-            }
             let f = w.resource::<FluidParticles>();
             let h = w.resource::<FluidParams>().support_radius;
             let mut grid = w
