@@ -285,9 +285,9 @@ fn half_pairs(sizes: &[usize]) {
     use bevy_fluid_morph::grid::NeighbourLists;
     use bevy_fluid_morph::kernel::{CubicSpline, SphKernel};
     println!(
-        "| fluid particles | pairs/particle (full) | density: full / half lists (ms) | cached-gradient pass: full / half (ms) | gradients + indices bytes/particle: full / half |"
+        "| fluid particles | pairs/particle (full) | density: full / half lists (ms) | cached-gradient pass: full / half (ms) | gradients + indices bytes/particle: full / half | compute_density, 1 thread: own lists / each pair once (ms) | the same, 2 threads |"
     );
-    println!("|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|");
     for &particles in sizes {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(1)
@@ -387,11 +387,46 @@ fn half_pairs(sizes: &[usize]) {
                 (gfull_sum - ghalf_sum).abs() <= 1e-3 * gfull_sum.max(1e-9),
                 "{gfull_sum} {ghalf_sum}"
             );
+            // The library's density pass (each pair once) against the sum over each
+            // particle's own list (`density_of`, the pass it replaced), on 1 and 2
+            // threads, without boundary.
+            let mut none = NeighbourLists::default();
+            none.set_empty(n);
+            let ctx = bevy_fluid_morph::sph::SphContext {
+                kernel: k,
+                position: &x,
+                fluid_nb: &lists,
+                boundary_nb: &none,
+                boundary_position: &[],
+                boundary_volume: &[],
+                mass: 1.0,
+                rest_density: 1000.0,
+            };
+            let mut library = Vec::new();
+            for threads in [1, 2] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                pool.install(|| {
+                    let own = median_ms(11, || {
+                        bevy_fluid_morph::parallel::for_each_mut(&mut out, |i, o| {
+                            *o = bevy_fluid_morph::density::density_of(&ctx, i, |_, _, _| {})
+                        })
+                    });
+                    let pairs = median_ms(11, || {
+                        bevy_fluid_morph::density::compute_density(&ctx, &mut out)
+                    });
+                    library.push(format!("{own:.2} / {pairs:.2}"));
+                });
+            }
             println!(
-                "| {n} | {:.1} | {dens_full:.2} / {dens_half:.2} | {grad_full:.2} / {grad_half:.2} | {:.0} / {:.0} |",
+                "| {n} | {:.1} | {dens_full:.2} / {dens_half:.2} | {grad_full:.2} / {grad_half:.2} | {:.0} / {:.0} | {} | {} |",
                 lists.pairs() as f64 / n as f64,
                 (g_full.len() * 16) as f64 / n as f64,
                 (g_half.len() * 16) as f64 / n as f64,
+                library[0],
+                library[1],
             );
         });
     }

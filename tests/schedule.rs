@@ -226,8 +226,9 @@ fn pair_gradient_cache_does_not_change_the_physics() {
 }
 
 /// The density system of a DFSPH scene with the vector cache fills the pair gradients in
-/// the same sweep: the densities, gradients and factors are bit for bit those of the
-/// separate passes (the factor finds the gradients filled and skips its own fill).
+/// the same sweep: the gradients and factors are bit for bit those of the separate passes
+/// (the factor finds the gradients filled and skips its own fill), the densities equal to
+/// rounding (the separate pass adds each pair once).
 #[test]
 fn fused_density_and_pair_gradients_match_the_separate_passes() {
     use bevy_fluid_morph::density::compute_density;
@@ -270,7 +271,10 @@ fn fused_density_and_pair_gradients_match_the_separate_passes() {
     assert_eq!(fused.pair_gradient_of, Some(nb.fluid.generation()));
     compute_factor(&ctx, &mut fused, PairCache::Vector);
     let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-    assert_eq!(bits(&rho_fused), bits(&rho_separate));
+    // The separate density pass adds each pair once (another order): equal to rounding.
+    for (f, s) in rho_fused.iter().zip(&rho_separate) {
+        assert!((f - s).abs() <= 1e-6 * s, "{f} against {s}");
+    }
     assert_eq!(fused.pair_gradient, separate.pair_gradient);
     assert_eq!(bits(&fused.factor), bits(&separate.factor));
     assert!(rho_fused.iter().all(|r| *r > 0.5 * params.rest_density));

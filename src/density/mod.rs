@@ -4,10 +4,32 @@
 use crate::kernel::SphKernel;
 use crate::sph::SphContext;
 
-/// Density of every fluid particle (kg/m^3) into `out`.
+/// Density of every fluid particle (kg/m^3) into `out`. Each fluid pair once (the lists
+/// are symmetric): its kernel value is added to both ends
+/// ([`crate::parallel::scatter_pairs`]), then the boundary terms per particle. The same
+/// sums as [`density_of`] in another order (equal to rounding).
 pub fn compute_density<K: SphKernel>(ctx: &SphContext<K>, out: &mut [f32]) {
+    let k = ctx.kernel;
+    let nb = ctx.fluid_nb;
+    crate::parallel::for_each_mut(out, |_, s| *s = k.w_zero());
+    crate::parallel::scatter_pairs(out, nb.scatter_chunk(), |i, sums| {
+        let xi = ctx.position[i];
+        let mut s = 0.0;
+        for &j in nb.of(i) {
+            let j = j as usize;
+            if j <= i {
+                continue;
+            }
+            let w = k.w((xi - ctx.position[j]).length());
+            s += w;
+            *sums.get_mut(j) += w;
+        }
+        *sums.get_mut(i) += s;
+    });
     crate::parallel::for_each_mut(out, |i, rho| {
-        *rho = density_of(ctx, i, |_, _, _| {});
+        let mut b = 0.0;
+        ctx.for_boundary(i, |_, _, r, v| b += v * k.w(r));
+        *rho = ctx.mass * *rho + ctx.rest_density * b;
     });
 }
 
@@ -106,6 +128,14 @@ mod tests {
         };
         let mut rho = vec![0.0; pos.len()];
         compute_density(&ctx, &mut rho);
+        // Each pair once, against the sum over each particle's own list.
+        for (i, r) in rho.iter().enumerate() {
+            let own = density_of(&ctx, i, |_, _, _| {});
+            assert!(
+                (r - own).abs() <= 1e-6 * own,
+                "particle {i}: {r} against {own}"
+            );
+        }
         let centre = 4 * 81 + 4 * 9 + 4;
         assert!((rho[centre] - 1000.0).abs() < 1e-2, "rho = {}", rho[centre]);
         // A corner particle sees an eighth of the lattice: clearly under-dense.
