@@ -102,7 +102,8 @@ pub fn add_xsph<K: SphKernel>(
 }
 
 /// Laminar viscosity (Morris et al. 1997):
-/// `a_i += 10 nu sum_j (m / rho_j) (v_ij . x_ij) / (|x_ij|^2 + 0.01 h^2) grad W_ij`.
+/// `a_i += 10 nu sum_j (m / rho_j) (v_ij . x_ij) / (|x_ij|^2 + 0.01 h^2) grad W_ij`, each
+/// pair once (see [`add_xsph`]).
 pub fn add_laminar<K: SphKernel>(
     ctx: &SphContext<K>,
     velocity: &[Vec3],
@@ -112,14 +113,27 @@ pub fn add_laminar<K: SphKernel>(
 ) {
     let k = ctx.kernel;
     let h2 = 0.01 * k.support() * k.support();
-    crate::parallel::for_each_mut(acceleration, |i, a| {
-        let vi = velocity[i];
+    let c = 10.0 * nu * ctx.mass;
+    let nb = ctx.fluid_nb;
+    // Each pair once, as XSPH: `v_ij . x_ij` is the same from both ends and the kernel
+    // gradient changes sign.
+    crate::parallel::scatter_pairs(acceleration, nb.scatter_chunk(), |i, out| {
+        let (xi, vi) = (ctx.position[i], velocity[i]);
+        let ci = c / density[i];
         let mut s = Vec3::ZERO;
-        ctx.for_fluid(i, |j, x, r| {
-            let vij = vi - velocity[j];
-            s += (vij.dot(x) / ((r * r + h2) * density[j])) * k.grad_w(x, r);
-        });
-        *a += (10.0 * nu * ctx.mass) * s;
+        for &j in nb.of(i) {
+            let j = j as usize;
+            if j <= i {
+                continue;
+            }
+            let x = xi - ctx.position[j];
+            let r = x.length();
+            let g = k.grad_w(x, r);
+            let q = (vi - velocity[j]).dot(x) / (r * r + h2);
+            s += (q / density[j]) * g;
+            *out.get_mut(j) -= (ci * q) * g;
+        }
+        *out.get_mut(i) += c * s;
     });
 }
 
@@ -186,11 +200,11 @@ mod tests {
         }
     }
 
-    #[test]
-    fn xsph_over_each_pair_once_matches_the_full_sum_and_cancels_in_pairs() {
+    /// A jittered lattice in cell order, with a shear flow and uneven densities: `f(ctx,
+    /// velocity, density)`.
+    fn shear_flow(f: impl FnOnce(&SphContext<crate::kernel::CubicSpline>, &[Vec3], &[f32])) {
         use crate::grid::{NeighbourGrid, NeighbourLists};
         use crate::kernel::{CubicSpline, SphKernel};
-        // A jittered lattice in cell order, with a shear flow and uneven densities.
         let d = 0.01;
         let h = 2.0 * d;
         let k = CubicSpline::new(h);
@@ -230,35 +244,76 @@ mod tests {
             mass: 1000.0 * d * d * d,
             rest_density: 1000.0,
         };
-        let (strength, dt) = (0.05, 1e-3);
-        let mut acc = vec![Vec3::ZERO; pos.len()];
-        add_xsph(&ctx, &vel, &rho, strength, dt, &mut acc);
-        let c = (strength / dt * ctx.mass) as f64;
-        for i in 0..pos.len() {
-            // Against the full lists' sum, to f32 rounding of the terms' sizes.
-            let (mut want, mut size) = (glam::DVec3::ZERO, 0.0);
-            for &j in nb.of(i) {
-                let j = j as usize;
-                let w = k.w((pos[i] - pos[j]).length()) as f64;
-                let t = (vel[j] - vel[i]).as_dvec3() * (w / rho[j] as f64);
-                want += t;
-                size += t.length();
-            }
-            let err = (acc[i].as_dvec3() - c * want).length();
+        f(&ctx, &vel, &rho);
+    }
+
+    /// Per particle, `|a_i - c sum_j t_ij|` within f32 rounding of the terms' sizes.
+    fn matches_the_full_sum(acc: &[Vec3], c: f64, terms: impl Fn(usize) -> Vec<glam::DVec3>) {
+        for (i, a) in acc.iter().enumerate() {
+            let t = terms(i);
+            let want: glam::DVec3 = t.iter().sum();
+            let size: f64 = t.iter().map(|t| t.length()).sum();
+            let err = (a.as_dvec3() - c * want).length();
             assert!(
                 err <= 1e-5 * c * size,
-                "particle {i}: {} against {}",
-                acc[i],
+                "particle {i}: {a} against {}",
                 c * want
             );
         }
-        // Equal densities: the two ends of a pair get opposite terms, the total is zero.
-        let even = vec![1000.0f32; pos.len()];
-        let mut acc = vec![Vec3::ZERO; pos.len()];
-        add_xsph(&ctx, &vel, &even, strength, dt, &mut acc);
-        let total: glam::DVec3 = acc.iter().map(|a| a.as_dvec3()).sum();
-        let scale: f64 = acc.iter().map(|a| a.as_dvec3().length()).sum();
-        assert!(total.length() <= 1e-5 * scale, "{total} against {scale}");
+    }
+
+    #[test]
+    fn xsph_over_each_pair_once_matches_the_full_sum_and_cancels_in_pairs() {
+        use crate::kernel::SphKernel;
+        shear_flow(|ctx, vel, rho| {
+            let (k, nb, pos) = (ctx.kernel, ctx.fluid_nb, ctx.position);
+            let (strength, dt) = (0.05, 1e-3);
+            let mut acc = vec![Vec3::ZERO; pos.len()];
+            add_xsph(ctx, vel, rho, strength, dt, &mut acc);
+            let c = (strength / dt * ctx.mass) as f64;
+            matches_the_full_sum(&acc, c, |i| {
+                nb.of(i)
+                    .iter()
+                    .map(|&j| {
+                        let j = j as usize;
+                        let w = k.w((pos[i] - pos[j]).length()) as f64;
+                        (vel[j] - vel[i]).as_dvec3() * (w / rho[j] as f64)
+                    })
+                    .collect()
+            });
+            // Equal densities: the two ends of a pair get opposite terms, the total is zero.
+            let even = vec![1000.0f32; pos.len()];
+            let mut acc = vec![Vec3::ZERO; pos.len()];
+            add_xsph(ctx, vel, &even, strength, dt, &mut acc);
+            let total: glam::DVec3 = acc.iter().map(|a| a.as_dvec3()).sum();
+            let scale: f64 = acc.iter().map(|a| a.as_dvec3().length()).sum();
+            assert!(total.length() <= 1e-5 * scale, "{total} against {scale}");
+        });
+    }
+
+    #[test]
+    fn laminar_viscosity_over_each_pair_once_matches_the_full_sum() {
+        use crate::kernel::SphKernel;
+        shear_flow(|ctx, vel, rho| {
+            let (k, nb, pos) = (ctx.kernel, ctx.fluid_nb, ctx.position);
+            let nu = 1e-3;
+            let mut acc = vec![Vec3::ZERO; pos.len()];
+            add_laminar(ctx, vel, rho, nu, &mut acc);
+            let h2 = 0.01 * (k.support() * k.support()) as f64;
+            matches_the_full_sum(&acc, (10.0 * nu * ctx.mass) as f64, |i| {
+                nb.of(i)
+                    .iter()
+                    .map(|&j| {
+                        let j = j as usize;
+                        let x = pos[i] - pos[j];
+                        let g = k.grad_w(x, x.length()).as_dvec3();
+                        let xd = x.as_dvec3();
+                        let q = (vel[i] - vel[j]).as_dvec3().dot(xd) / (xd.length_squared() + h2);
+                        g * (q / rho[j] as f64)
+                    })
+                    .collect()
+            });
+        });
     }
 
     #[test]
