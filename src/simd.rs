@@ -452,31 +452,18 @@ impl Cluster {
 
     /// Fills the cluster with the points of `pts` in the slot ranges `rows` within
     /// `sqrt(r2)` of the box `[lo, hi]`, as `ids[slot]` or slots ([`Cluster::push_block`],
-    /// padding sealed);
-    /// false, and the cluster unusable, if they do not fit.
+    /// padding sealed); false, and the cluster unusable, if they do not fit.
     #[inline(always)]
     pub fn fill<const WIDE: bool>(
         &mut self,
         pts: &SoaPoints,
         ids: Option<&[u32]>,
-        rows: impl IntoIterator<Item = std::ops::Range<usize>>,
+        rows: &[std::ops::Range<usize>],
         lo: glam::Vec3,
         hi: glam::Vec3,
         r2: f32,
     ) -> bool {
-        self.clear();
-        for row in rows {
-            let mut k = row.start;
-            while k < row.end {
-                if !self.has_room() {
-                    return false;
-                }
-                self.push_block::<WIDE>(pts, ids, k, lo, hi, r2, row.end - k);
-                k += LANES;
-            }
-        }
-        self.seal();
-        true
+        self.fill_from::<WIDE>(pts, ids, rows, &mut (0, 0), lo, hi, r2)
     }
 
     /// [`Cluster::fill`] in pieces, for candidate sets that may not fit: empties the
@@ -484,11 +471,13 @@ impl Cluster {
     /// slot; `(0, 0)` to begin), until it is full or the rows are done, then seals it and
     /// moves `cursor` to where the next piece starts. Returns whether the rows are done.
     /// The pieces, in turn, hold the candidates one unbounded fill would, in the same
-    /// order (the slots `ids` would give are the slots themselves).
+    /// order.
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     pub fn fill_from<const WIDE: bool>(
         &mut self,
         pts: &SoaPoints,
+        ids: Option<&[u32]>,
         rows: &[std::ops::Range<usize>],
         cursor: &mut (usize, usize),
         lo: glam::Vec3,
@@ -504,7 +493,7 @@ impl Cluster {
                     self.seal();
                     return false;
                 }
-                self.push_block::<WIDE>(pts, None, k, lo, hi, r2, row.end - k);
+                self.push_block::<WIDE>(pts, ids, k, lo, hi, r2, row.end - k);
                 k += LANES;
             }
             *cursor = (cursor.0 + 1, 0);
@@ -894,7 +883,7 @@ mod tests {
         for ids in [None, Some(&ids[..])] {
             let r2 = 0.09;
             let mut plain = Cluster::default();
-            assert!(plain.fill::<false>(&s, ids, rows.iter().cloned(), lo, hi, r2));
+            assert!(plain.fill::<false>(&s, ids, &rows, lo, hi, r2));
             let want = want(r2, ids);
             assert!(want.len() > 50, "{} candidates", want.len());
             assert_eq!(read(&plain).iter().map(|c| c.0).collect::<Vec<_>>(), want);
@@ -908,7 +897,7 @@ mod tests {
                     rows: &[std::ops::Range<usize>],
                     (lo, hi, r2): (Vec3, Vec3, f32),
                 ) -> bool {
-                    c.fill::<true>(s, ids, rows.iter().cloned(), lo, hi, r2)
+                    c.fill::<true>(s, ids, rows, lo, hi, r2)
                 }
                 let mut wide = Cluster::default();
                 // SAFETY: `wide_available` found AVX2 on this CPU.
@@ -925,7 +914,7 @@ mod tests {
         let (mut cursor, mut pieces) = ((0, 0), 0);
         let mut c = Cluster::default();
         loop {
-            let done = c.fill_from::<false>(&s, &rows, &mut cursor, lo, hi, r2);
+            let done = c.fill_from::<false>(&s, None, &rows, &mut cursor, lo, hi, r2);
             slots.extend(read(&c).iter().map(|c| c.0));
             pieces += 1;
             if done {

@@ -256,25 +256,15 @@ fn fused<K: SphKernel, const C: bool, const S: bool, const V: bool>(args: Args<K
             // The rows of the set's cells within H of the box (it spans at most H, so with
             // H on either side at most `3 SET_REACH + 1` cells an axis, one more with
             // rounding).
-            let block = set.grid.box_block(lo - Vec3::splat(h), hi + Vec3::splat(h));
             const ROWS: usize = (3 * SET_REACH as usize + 2) * (3 * SET_REACH as usize + 2);
-            let mut rows: [std::ops::Range<usize>; ROWS] = Default::default();
-            let mut n_rows = 0;
-            for z in block.z0..=block.z1 {
-                for y in block.y0..=block.y1 {
-                    let r = set.grid.row(&block, y, z);
-                    if !r.is_empty() {
-                        rows[n_rows] = r;
-                        n_rows += 1;
-                    }
-                }
-            }
+            let block = set.grid.box_block(lo - Vec3::splat(h), hi + Vec3::splat(h));
+            let rows = set.grid.block_rows::<ROWS>(&block);
             let tile = Tile {
                 lanes: &lanes[..n],
                 position: fluid_position,
                 velocity: fluid_velocity,
             };
-            let acc = tile_at::<K, C, S, V>(kernel, set, &rows[..n_rows], &mut cluster, &tile, t);
+            let acc = tile_at::<K, C, S, V>(kernel, set, rows.as_slice(), &mut cluster, &tile, t);
             for (&j, a) in tile.lanes.iter().zip(acc) {
                 part[j - start] += a;
             }
@@ -364,7 +354,8 @@ crate::wide_fn! {
         let mut best_slot = [u32::MAX; LANES];
         let mut cursor = (0, 0);
         loop {
-            let done = cluster.fill_from::<WIDE>(set.grid.points(), rows, &mut cursor, lo, hi, h2);
+            let done =
+                cluster.fill_from::<WIDE>(set.grid.points(), None, rows, &mut cursor, lo, hi, h2);
             for c in 0..cluster.len() {
                 let (q, i) = cluster.candidate(c);
                 let dx: [f32; LANES] = std::array::from_fn(|l| px[l] - q.x);

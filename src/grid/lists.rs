@@ -280,7 +280,7 @@ fn search_body<const WIDE: bool>(
         // The cluster holds point indices (slot = index in cell order).
         let ids = (!identity).then_some(entries);
         let clustered =
-            end - run >= MIN_RUN && cluster.fill::<WIDE>(points, ids, rows.iter(), lo, hi, r2);
+            end - run >= MIN_RUN && cluster.fill::<WIDE>(points, ids, rows.as_slice(), lo, hi, r2);
         for (kq, count) in counts[run..end].iter_mut().enumerate() {
             let i = start + run + kq;
             let before = len;
@@ -293,8 +293,8 @@ fn search_body<const WIDE: bool>(
                     let out = block_out(buf, len);
                     let kept = if WIDE {
                         #[cfg(target_arch = "x86_64")]
-                        // SAFETY: `WIDE` is true only in the wide copy of `search_chunk`, called after
-                        // `wide_available` found AVX2.
+                        // SAFETY: `WIDE` is true only in the wide copy of
+                        // `search_chunk`, called after `wide_available` found AVX2.
                         unsafe {
                             cluster.query_block_avx2(b, q, r2, own_slot, out, &mut closest)
                         }
@@ -309,7 +309,7 @@ fn search_body<const WIDE: bool>(
                 *count = (len - before) as u32;
                 continue;
             }
-            for row in rows.iter() {
+            for row in rows.as_slice() {
                 let mut k = row.start;
                 while k < row.end {
                     let live = row.end - k;
@@ -329,8 +329,8 @@ fn search_body<const WIDE: bool>(
                     let out = block_out(buf, len);
                     let kept = if WIDE {
                         #[cfg(target_arch = "x86_64")]
-                        // SAFETY: `WIDE` is true only in the wide copy of `search_chunk`, called after
-                        // `wide_available` found AVX2.
+                        // SAFETY: `WIDE` is true only in the wide copy of
+                        // `search_chunk`, called after `wide_available` found AVX2.
                         unsafe {
                             crate::simd::pack_block_avx2(
                                 points,

@@ -389,19 +389,25 @@ impl NeighbourGrid {
     /// of every point in cell `c` within one cell size. Points in the same cell share them,
     /// so a search over cell-ordered queries computes them once per cell.
     #[inline(always)]
-    pub fn rows_around(&self, c: [u32; 3]) -> CellRows {
-        let block = self.block_of_cell(c, 1);
+    pub fn rows_around(&self, c: [u32; 3]) -> CellRows<9> {
+        self.block_rows(&self.block_of_cell(c, 1))
+    }
+
+    /// The non-empty rows of `block`, as slot ranges in z then y order.
+    ///
+    /// # Panics
+    /// If more than `N` rows are not empty.
+    #[inline(always)]
+    pub fn block_rows<const N: usize>(&self, block: &CellBlock) -> CellRows<N> {
         let mut rows = CellRows {
-            start: [0; 9],
-            end: [0; 9],
+            rows: std::array::from_fn(|_| 0..0),
             len: 0,
         };
         for z in block.z0..=block.z1 {
             for y in block.y0..=block.y1 {
-                let r = self.row(&block, y, z);
+                let r = self.row(block, y, z);
                 if !r.is_empty() {
-                    rows.start[rows.len] = r.start as u32;
-                    rows.end[rows.len] = r.end as u32;
+                    rows.rows[rows.len] = r;
                     rows.len += 1;
                 }
             }
@@ -410,19 +416,19 @@ impl NeighbourGrid {
     }
 }
 
-/// Slot ranges of the non-empty rows around a cell: see [`NeighbourGrid::rows_around`].
-#[derive(Debug, Clone, Copy)]
-pub struct CellRows {
-    start: [u32; 9],
-    end: [u32; 9],
+/// Slot ranges of the non-empty rows of a block of cells (at most `N`): see
+/// [`NeighbourGrid::block_rows`].
+#[derive(Debug, Clone)]
+pub struct CellRows<const N: usize> {
+    rows: [std::ops::Range<usize>; N],
     len: usize,
 }
 
-impl CellRows {
+impl<const N: usize> CellRows<N> {
     /// The rows, in z then y order.
     #[inline(always)]
-    pub fn iter(&self) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
-        (0..self.len).map(|r| self.start[r] as usize..self.end[r] as usize)
+    pub fn as_slice(&self) -> &[std::ops::Range<usize>] {
+        &self.rows[..self.len]
     }
 }
 

@@ -174,8 +174,9 @@ pub fn compute_factor<K: SphKernel>(ctx: &SphContext<K>, state: &mut DfsphState,
 
 /// The density ([`crate::density::density_of`], each particle over its own list: the
 /// separate pass's sums in another order) and the [`PairCache::Vector`] pair gradients
-/// `V grad W_ij` in one sweep over the lists: both read the same neighbours and distances. [`compute_factor`] then finds the gradients
-/// filled for the current lists and skips its own fill (the same values as that fill).
+/// `V grad W_ij` in one sweep over the lists: both read the same neighbours and
+/// distances. [`compute_factor`] then finds the gradients filled for the current lists
+/// and skips its own fill (the same values as that fill).
 pub fn density_and_pair_gradients<K: SphKernel>(
     ctx: &SphContext<K>,
     state: &mut DfsphState,
