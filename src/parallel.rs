@@ -348,6 +348,35 @@ pub fn scatter_pairs<T: Send>(
     }
 }
 
+/// [`scatter_pairs`] over the pairs of `lists` (a set listed against itself) taken once,
+/// with a per-pair array beside it: `f(i, window, &mut pairs[lists.later_range(i)])`, where
+/// `pairs` holds one element per pair taken once ([`crate::grid::NeighbourLists::later`]),
+/// and the chunk size is the lists' own ([`crate::grid::NeighbourLists::scatter_chunk`]).
+pub fn scatter_later_pairs<T: Send, U: Send>(
+    out: &mut [T],
+    pairs: &mut [U],
+    lists: &crate::grid::NeighbourLists,
+    f: impl Fn(usize, &mut Window<T>, &mut [U]) + Sync + Send,
+) {
+    assert_eq!(out.len(), lists.len(), "per-particle array does not match");
+    assert_eq!(
+        pairs.len(),
+        lists.later_pairs(),
+        "per-pair array does not match the lists"
+    );
+    let base = SharedMut(pairs.as_mut_ptr());
+    let base = &base;
+    scatter_pairs(out, lists.scatter_chunk(), |i, w| {
+        let r = lists.later_range(i);
+        // SAFETY: the ranges `later_range(i)` of different `i` are disjoint and lie inside
+        // `pairs` (its length is `later_pairs()`, checked above, the end of the last
+        // range), and `scatter_pairs` calls this once per `i`, so each segment is
+        // borrowed once.
+        let seg = unsafe { std::slice::from_raw_parts_mut(base.0.add(r.start), r.len()) };
+        f(i, w, seg);
+    });
+}
+
 /// `v.resize(n, fill)`, growing the capacity to `n` plus 1/8 instead of doubling it: for
 /// per-pair arrays whose length drifts a little from step to step, this bounds the slack
 /// at 12.5 % while still reallocating only rarely.

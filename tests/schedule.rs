@@ -204,7 +204,8 @@ fn pair_gradient_cache_does_not_change_the_physics() {
     };
     let (a, ia, pa) = run("Vector");
     assert!(pa.0 > 0 && pa.1 == 0, "vector cache sizes {pa:?}");
-    for (cache, sizes) in [("Radial", (0, pa.0)), ("Off", (0, 0))] {
+    // The vector cache holds each pair once, the radial one every listed pair.
+    for (cache, sizes) in [("Radial", (0, 2 * pa.0)), ("Off", (0, 0))] {
         let (b, ib, pb) = run(cache);
         assert_eq!(pb, sizes, "{cache}: cache sizes");
         assert_eq!(ia.len(), ib.len(), "{cache}: different step counts");
@@ -226,9 +227,11 @@ fn pair_gradient_cache_does_not_change_the_physics() {
 }
 
 /// The density system of a DFSPH scene with the vector cache fills the pair gradients in
-/// the same sweep: the gradients and factors are bit for bit those of the separate passes
-/// (the factor finds the gradients filled and skips its own fill), the densities equal to
-/// rounding (the separate pass adds each pair once).
+/// the same sweep: the densities are bit for bit those of the density pass, and the pair
+/// gradients, boundary gradients and factors those of the factor pass alone; the factor
+/// pass then finds them filled and leaves them. The factors of the half cache (each pair
+/// once) equal, to rounding, those of the radial cache (every particle over its whole
+/// list).
 #[test]
 fn fused_density_and_pair_gradients_match_the_separate_passes() {
     use bevy_fluid_morph::density::compute_density;
@@ -269,22 +272,29 @@ fn fused_density_and_pair_gradients_match_the_separate_passes() {
     let mut rho_fused = vec![0.0f32; n];
     density_and_pair_gradients(&ctx, &mut fused, &mut rho_fused);
     assert_eq!(fused.pair_gradient_of, Some(nb.fluid.generation()));
-    compute_factor(&ctx, &mut fused, PairCache::Vector);
     let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-    // The separate density pass adds each pair once (another order): equal to rounding.
-    for (f, s) in rho_fused.iter().zip(&rho_separate) {
-        assert!((f - s).abs() <= 1e-6 * s, "{f} against {s}");
-    }
+    assert_eq!(bits(&rho_fused), bits(&rho_separate));
+    assert_eq!(fused.pair_gradient.len(), nb.fluid.later_pairs());
+    assert_eq!(2 * fused.pair_gradient.len(), nb.fluid.pairs());
     assert_eq!(fused.pair_gradient, separate.pair_gradient);
+    assert_eq!(fused.boundary_gradient, separate.boundary_gradient);
     assert_eq!(bits(&fused.factor), bits(&separate.factor));
     assert!(rho_fused.iter().all(|r| *r > 0.5 * params.rest_density));
-    // The factor reads the filled gradients (it does not refill them): a changed
-    // gradient changes its particle's factor.
-    let mut marked = DfsphState::default();
-    marked.resize(n);
-    density_and_pair_gradients(&ctx, &mut marked, &mut rho_fused);
+    // Filled for these lists: the factor pass does not recompute (a marked factor stays).
+    let mut marked = fused.clone();
     let i = (0..n).find(|&i| nb.fluid.count(i) > 0).unwrap();
-    marked.pair_gradient[nb.fluid.range(i).start] *= 2.0;
+    marked.factor[i] = -1.0;
     compute_factor(&ctx, &mut marked, PairCache::Vector);
-    assert_ne!(marked.factor[i].to_bits(), separate.factor[i].to_bits());
+    assert_eq!(marked.factor[i], -1.0);
+    // Each pair once against every particle over its own list.
+    let mut radial = DfsphState::default();
+    radial.resize(n);
+    compute_factor(&ctx, &mut radial, PairCache::Radial);
+    assert_eq!(radial.boundary_gradient, separate.boundary_gradient);
+    let mut worst = 0.0f32;
+    for (h, r) in fused.factor.iter().zip(&radial.factor) {
+        assert!(*r > 0.0, "a particle of the block without factor");
+        worst = worst.max((h - r).abs() / r);
+    }
+    assert!(worst < 1e-4, "factors differ by {worst} (relative)");
 }

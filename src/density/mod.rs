@@ -15,11 +15,8 @@ pub fn compute_density<K: SphKernel>(ctx: &SphContext<K>, out: &mut [f32]) {
     crate::parallel::scatter_pairs(out, nb.scatter_chunk(), |i, sums| {
         let xi = ctx.position[i];
         let mut s = 0.0;
-        for &j in nb.of(i) {
+        for &j in nb.later(i) {
             let j = j as usize;
-            if j <= i {
-                continue;
-            }
             let w = k.w((xi - ctx.position[j]).length());
             s += w;
             *sums.get_mut(j) += w;

@@ -8,9 +8,16 @@ use glam::Vec3;
 /// 1]` is particle `i`'s range in the flat pair order (per-pair arrays use it), and the
 /// indices are stored per chunk of `CHUNK` (512) query points, in the buffer that chunk's
 /// search filled (no second copy). Buffers are reused between steps.
+///
+/// Lists of a set against itself (`exclude_self`) are in ascending index order, so the
+/// neighbours `j > i` of `i` are the end of its list ([`NeighbourLists::later`]): each pair
+/// once, for the symmetric passes.
 #[derive(Debug, Clone, Default)]
 pub struct NeighbourLists {
     offsets: Vec<u32>,
+    /// `later_offsets[i]..later_offsets[i + 1]`: particle `i`'s pairs `j > i` in the flat
+    /// order of the pairs taken once (lists against the set itself; all 0 otherwise).
+    later_offsets: Vec<u32>,
     /// Counts the builds (and [`NeighbourLists::set_empty`] calls): data kept per pair can
     /// tell whether it belongs to the current lists.
     generation: u64,
@@ -52,11 +59,36 @@ impl NeighbourLists {
         (self.offsets[i + 1] - self.offsets[i]) as usize
     }
 
+    /// The neighbours `j > i` of particle `i` (the end of its ascending list), for lists of
+    /// a set against itself: every pair once, from its lower end. Empty for lists against
+    /// another set.
+    #[inline]
+    pub fn later(&self, i: usize) -> &[u32] {
+        let all = self.of(i);
+        let n = (self.later_offsets[i + 1] - self.later_offsets[i]) as usize;
+        &all[all.len() - n..]
+    }
+
+    /// Positions of [`NeighbourLists::later`]`(i)` in the flat order of the pairs taken once
+    /// (for arrays kept per pair, one entry a pair).
+    #[inline]
+    pub fn later_range(&self, i: usize) -> std::ops::Range<usize> {
+        self.later_offsets[i] as usize..self.later_offsets[i + 1] as usize
+    }
+
+    /// Number of pairs taken once (half of [`NeighbourLists::pairs`] for lists of a set
+    /// against itself, 0 otherwise).
+    pub fn later_pairs(&self) -> usize {
+        self.later_offsets.last().map_or(0, |&t| t as usize)
+    }
+
     /// Lists for `n` query points with no neighbours at all (e.g. no boundary).
     pub fn set_empty(&mut self, n: usize) {
         self.generation += 1;
         self.offsets.clear();
         self.offsets.resize(n + 1, 0);
+        self.later_offsets.clear();
+        self.later_offsets.resize(n + 1, 0);
         let nchunks = n.div_ceil(CHUNK);
         if self.chunks.len() < nchunks {
             self.chunks.resize_with(nchunks, Vec::new);
@@ -121,7 +153,9 @@ impl NeighbourLists {
 
     /// Bytes held by the buffers (capacity).
     pub fn heap_bytes(&self) -> usize {
-        self.offsets.capacity() * 4 + self.reach.capacity() * 8 + self.scratch_bytes()
+        (self.offsets.capacity() + self.later_offsets.capacity()) * 4
+            + self.reach.capacity() * 8
+            + self.scratch_bytes()
     }
 
     /// For each query point `queries[i]`, lists the points `grid` was last built over
@@ -131,7 +165,9 @@ impl NeighbourLists {
     ///
     /// One search pass: chunks of queries fill their own lists in parallel (and their
     /// counts), then a prefix sum gives the flat offsets. The chunk buffers are kept, so a
-    /// step allocates nothing once warm.
+    /// step allocates nothing once warm. With `exclude_self` every list is in ascending
+    /// order: it comes out so when the points are in cell order (the grid's slots are the
+    /// indices, the rows and their slots ascend), and is sorted otherwise.
     ///
     /// Returns the smallest squared distance of a listed pair (`f32::INFINITY` when there is
     /// none), which is how the step notices coincident particles at no extra pass; it does
@@ -152,17 +188,42 @@ impl NeighbourLists {
             self.chunks.resize_with(nchunks, Vec::new);
         }
         self.reach.resize(nchunks, [0, 0]);
-        let search = |c: usize, buf: &mut Vec<u32>, counts: &mut [u32], reach: &mut [u32; 2]| {
+        // The later counts per query (then their prefix sums); 0 for lists against
+        // another set.
+        self.later_offsets.resize(n + 1, 0);
+        self.later_offsets[0] = 0;
+        let sorted = grid.is_identity();
+        let search = |c: usize,
+                      buf: &mut Vec<u32>,
+                      counts: &mut [u32],
+                      later: &mut [u32],
+                      reach: &mut [u32; 2]| {
             let closest = search_chunk(grid, queries, radius, exclude_self, c, buf, counts);
             let total: u32 = counts.iter().sum();
             *reach = buf[..total as usize]
                 .iter()
                 .fold(own_reach(c, n), |[lo, hi], &j| [lo.min(j), hi.max(j)]);
+            if !exclude_self {
+                later.fill(0);
+            } else {
+                let mut at = 0usize;
+                for (k, (&count, l)) in counts.iter().zip(later).enumerate() {
+                    let list = &mut buf[at..at + count as usize];
+                    if !sorted {
+                        list.sort_unstable();
+                    }
+                    debug_assert!(list.is_sorted());
+                    let i = (c * CHUNK + k) as u32;
+                    *l = (list.len() - list.partition_point(|&j| j < i)) as u32;
+                    at += count as usize;
+                }
+            }
             closest
         };
         let closest = {
             let chunks = &mut self.chunks[..nchunks];
             let counts = &mut self.offsets[1..];
+            let later = &mut self.later_offsets[1..];
             let reach = &mut self.reach[..];
             #[cfg(feature = "parallel")]
             {
@@ -170,22 +231,27 @@ impl NeighbourLists {
                 chunks
                     .par_iter_mut()
                     .zip(counts.par_chunks_mut(CHUNK))
+                    .zip(later.par_chunks_mut(CHUNK))
                     .zip(reach.par_iter_mut())
                     .enumerate()
-                    .map(|(c, ((buf, cnt), r))| search(c, buf, cnt, r))
+                    .map(|(c, (((buf, cnt), l), r))| search(c, buf, cnt, l, r))
                     .reduce(|| f32::INFINITY, f32::min)
             }
             #[cfg(not(feature = "parallel"))]
             chunks
                 .iter_mut()
                 .zip(counts.chunks_mut(CHUNK))
+                .zip(later.chunks_mut(CHUNK))
                 .zip(reach.iter_mut())
                 .enumerate()
-                .map(|(c, ((buf, cnt), r))| search(c, buf, cnt, r))
+                .map(|(c, (((buf, cnt), l), r))| search(c, buf, cnt, l, r))
                 .fold(f32::INFINITY, f32::min)
         };
         for i in 1..=n {
             self.offsets[i] += self.offsets[i - 1];
+        }
+        for i in 1..=n {
+            self.later_offsets[i] += self.later_offsets[i - 1];
         }
         closest
     }
@@ -373,6 +439,51 @@ fn search_body<const WIDE: bool>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Self-lists ascend whether or not the points are in cell order, `later(i)` is exactly
+    /// the neighbours above `i`, and the pairs taken once are half of all pairs (the lists
+    /// are symmetric), aligned with `later_range`.
+    #[test]
+    fn self_lists_ascend_and_later_is_the_upper_half() {
+        let mut s = 11u32;
+        let mut rnd = move || {
+            s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (s >> 8) as f32 / (1u32 << 24) as f32
+        };
+        let pts: Vec<Vec3> = (0..4000)
+            .map(|_| Vec3::new(rnd(), rnd(), rnd()) * 0.5)
+            .collect();
+        let r = 0.05;
+        let mut grid = NeighbourGrid::new(Vec3::ZERO, Vec3::splat(0.5), r);
+        grid.build(&pts);
+        let ordered: Vec<Vec3> = grid
+            .sorted_indices()
+            .iter()
+            .map(|&i| pts[i as usize])
+            .collect();
+        for points in [&pts, &ordered] {
+            grid.build(points);
+            let mut lists = NeighbourLists::default();
+            lists.build(&grid, points, r, true);
+            let mut at = 0;
+            for i in 0..points.len() {
+                let all = lists.of(i);
+                assert!(
+                    all.windows(2).all(|w| w[0] < w[1]),
+                    "list {i} not ascending"
+                );
+                let above: Vec<u32> = all.iter().copied().filter(|&j| j as usize > i).collect();
+                assert_eq!(lists.later(i), &above[..]);
+                assert_eq!(lists.later_range(i), at..at + above.len());
+                at += above.len();
+            }
+            assert!(lists.pairs() > 10 * points.len());
+            assert_eq!(2 * lists.later_pairs(), lists.pairs());
+            let mut against = NeighbourLists::default();
+            against.build(&grid, points, r, false);
+            assert_eq!(against.later_pairs(), 0);
+        }
+    }
 
     #[test]
     fn wide_and_plain_searches_give_the_same_lists() {

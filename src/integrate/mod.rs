@@ -87,11 +87,8 @@ pub fn add_xsph<K: SphKernel>(
         // `c / rho_i` once per particle: one division per pair, as with full lists.
         let ci = c / density[i];
         let mut s = Vec3::ZERO;
-        for &j in nb.of(i) {
+        for &j in nb.later(i) {
             let j = j as usize;
-            if j <= i {
-                continue;
-            }
             let w = k.w((xi - ctx.position[j]).length());
             let dv = velocity[j] - vi;
             s += dv * (w / density[j]);
@@ -121,11 +118,8 @@ pub fn add_laminar<K: SphKernel>(
         let (xi, vi) = (ctx.position[i], velocity[i]);
         let ci = c / density[i];
         let mut s = Vec3::ZERO;
-        for &j in nb.of(i) {
+        for &j in nb.later(i) {
             let j = j as usize;
-            if j <= i {
-                continue;
-            }
             let x = xi - ctx.position[j];
             let r = x.length();
             let g = k.grad_w(x, r);

@@ -31,12 +31,16 @@ pub struct DfsphState {
     /// `sum_b V_b grad W_ib` per particle for the step (the boundary is static, so its
     /// whole contribution to a solve is this one vector).
     pub boundary_gradient: Vec<Vec3>,
-    /// `V grad W_ij` per fluid pair, aligned with the fluid neighbour lists
-    /// ([`PairCache::Vector`]; empty otherwise).
+    /// `V grad W_ij` per fluid pair taken once (`j > i`; `grad W_ji = -grad W_ij`),
+    /// aligned with [`crate::grid::NeighbourLists::later_range`] ([`PairCache::Vector`];
+    /// empty otherwise).
     pub pair_gradient: Vec<Vec3>,
-    /// The [`crate::grid::NeighbourLists::generation`] `pair_gradient` was filled for by
-    /// [`density_and_pair_gradients`] (`None`: not filled by it).
+    /// The [`crate::grid::NeighbourLists::generation`] `pair_gradient` (and with it
+    /// `factor` and `boundary_gradient`) was filled for (`None`: not filled).
     pub pair_gradient_of: Option<u64>,
+    /// Per-particle sums of the pass that fills `pair_gradient` ([`PairCache::Vector`];
+    /// empty otherwise).
+    pub factor_sums: Vec<FactorSums>,
     /// `s_ij` per fluid pair with `V grad W_ij = s_ij (x_i - x_j)` (the gradient of a
     /// radial kernel is its offset scaled), aligned with the fluid neighbour lists
     /// ([`PairCache::Radial`]; empty otherwise).
@@ -64,7 +68,21 @@ impl DfsphState {
             + self.pair_radial.capacity())
             * 4
             + (self.boundary_gradient.capacity() + self.pair_gradient.capacity()) * 12
+            + self.factor_sums.capacity() * std::mem::size_of::<FactorSums>()
     }
+}
+
+/// Per-particle sums over the fluid pairs of the pass that fills the pair gradients (each
+/// pair once, added to both ends).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct FactorSums {
+    /// `sum_j W_ij` (including `W(0)`), the fluid part of the density over the mass; after
+    /// the pass the density itself (boundary included).
+    pub kernel: f32,
+    /// `sum_j V grad W_ij`.
+    pub gradient: Vec3,
+    /// `sum_j |V grad W_ij|^2`.
+    pub gradient_sq: f32,
 }
 
 /// Jacobi relaxation of the stiffness increments.
@@ -81,18 +99,32 @@ pub struct SolveReport {
 
 /// The DFSPH factor `alpha_i = 1 / (|sum_j V grad W_ij + sum_b V_b grad W_ib|^2 + sum_j |V grad W_ij|^2)`,
 /// and the step's gradient data: `sum_b V_b grad W_ib` per particle always, `V grad W_ij`
-/// or its radial factor per pair as `cache` says (positions do not move during the solves).
+/// per pair taken once or its radial factor per pair as `cache` says (positions do not
+/// move during the solves). With [`PairCache::Vector`] and the gradients already filled
+/// for the current lists ([`density_and_pair_gradients`]), the factors were computed with
+/// them and nothing is done.
 pub fn compute_factor<K: SphKernel>(ctx: &SphContext<K>, state: &mut DfsphState, cache: PairCache) {
+    if cache != PairCache::Vector {
+        state.pair_gradient.clear();
+        state.factor_sums.clear();
+        state.pair_gradient_of = None;
+    }
+    if cache != PairCache::Radial {
+        state.pair_radial.clear();
+    }
+    if cache == PairCache::Vector {
+        let filled = state.pair_gradient_of == Some(ctx.fluid_nb.generation())
+            && state.pair_gradient.len() == ctx.fluid_nb.later_pairs();
+        if !filled {
+            half_gradients(ctx, state, None);
+        }
+        return;
+    }
     let k = ctx.kernel;
     let v = ctx.rest_volume();
-    let tiny = 1e-6 / (k.support() * k.support());
-    // Lone particles have no neighbours to push against.
-    let factor_of = |sum_sq: f32| if sum_sq > tiny { 1.0 / sum_sq } else { 0.0 };
     let DfsphState {
         factor,
         boundary_gradient,
-        pair_gradient,
-        pair_gradient_of,
         pair_radial,
         ..
     } = state;
@@ -109,101 +141,145 @@ pub fn compute_factor<K: SphKernel>(ctx: &SphContext<K>, state: &mut DfsphState,
                 sum_sq += g.length_squared();
                 grad_f += g;
             });
-            *a = factor_of(sum_sq + grad_f.length_squared());
+            *a = factor_of(ctx, sum_sq + grad_f.length_squared());
         }
     });
-    if cache != PairCache::Vector {
-        pair_gradient.clear();
-        *pair_gradient_of = None;
-    }
-    if cache != PairCache::Radial {
-        pair_radial.clear();
-    }
-    let pairs = ctx.fluid_nb.pairs();
-    let gbs: &[Vec3] = boundary_gradient;
-    match cache {
-        PairCache::Off => {}
-        PairCache::Vector => {
-            let filled = *pair_gradient_of == Some(ctx.fluid_nb.generation())
-                && pair_gradient.len() == pairs;
-            if !filled {
-                crate::parallel::resize_with_headroom(pair_gradient, pairs, Vec3::ZERO);
-                crate::parallel::for_each_segment(pair_gradient, ctx.fluid_nb, |i, out| {
-                    let xi = ctx.position[i];
-                    for (o, &j) in out.iter_mut().zip(ctx.fluid_nb.of(i)) {
-                        let x = xi - ctx.position[j as usize];
-                        *o = v * k.grad_w(x, x.length());
-                    }
-                });
+    if cache == PairCache::Radial {
+        let gbs: &[Vec3] = boundary_gradient;
+        crate::parallel::resize_with_headroom(pair_radial, ctx.fluid_nb.pairs(), 0.0);
+        crate::parallel::for_each_segment(pair_radial, ctx.fluid_nb, |i, out| {
+            let xi = ctx.position[i];
+            for (o, &j) in out.iter_mut().zip(ctx.fluid_nb.of(i)) {
+                let r = (xi - ctx.position[j as usize]).length();
+                *o = v * k.grad_w(Vec3::X, r).x;
             }
-            let pg: &[Vec3] = pair_gradient;
-            crate::parallel::for_each_mut(factor, |i, a| {
-                let mut sum_sq = 0.0f32;
-                let mut grad_f = gbs[i];
-                for g in &pg[ctx.fluid_nb.range(i)] {
-                    sum_sq += g.length_squared();
-                    grad_f += *g;
-                }
-                *a = factor_of(sum_sq + grad_f.length_squared());
-            });
-        }
-        PairCache::Radial => {
-            crate::parallel::resize_with_headroom(pair_radial, pairs, 0.0);
-            crate::parallel::for_each_segment(pair_radial, ctx.fluid_nb, |i, out| {
-                let xi = ctx.position[i];
-                for (o, &j) in out.iter_mut().zip(ctx.fluid_nb.of(i)) {
-                    let r = (xi - ctx.position[j as usize]).length();
-                    *o = v * k.grad_w(Vec3::X, r).x;
-                }
-            });
-            let pr: &[f32] = pair_radial;
-            crate::parallel::for_each_mut(factor, |i, a| {
-                let mut sum_sq = 0.0f32;
-                let mut grad_f = gbs[i];
-                let xi = ctx.position[i];
-                for (s, &j) in pr[ctx.fluid_nb.range(i)].iter().zip(ctx.fluid_nb.of(i)) {
-                    let g = *s * (xi - ctx.position[j as usize]);
-                    sum_sq += g.length_squared();
-                    grad_f += g;
-                }
-                *a = factor_of(sum_sq + grad_f.length_squared());
-            });
-        }
+        });
+        let pr: &[f32] = pair_radial;
+        crate::parallel::for_each_mut(factor, |i, a| {
+            let mut sum_sq = 0.0f32;
+            let mut grad_f = gbs[i];
+            let xi = ctx.position[i];
+            for (s, &j) in pr[ctx.fluid_nb.range(i)].iter().zip(ctx.fluid_nb.of(i)) {
+                let g = *s * (xi - ctx.position[j as usize]);
+                sum_sq += g.length_squared();
+                grad_f += g;
+            }
+            *a = factor_of(ctx, sum_sq + grad_f.length_squared());
+        });
     }
 }
 
-/// The density ([`crate::density::density_of`], each particle over its own list: the
-/// separate pass's sums in another order) and the [`PairCache::Vector`] pair gradients
-/// `V grad W_ij` in one sweep over the lists: both read the same neighbours and
-/// distances. [`compute_factor`] then finds the gradients filled for the current lists
-/// and skips its own fill (the same values as that fill).
+/// `1 / sum_sq`, or 0 for a lone particle (no neighbours to push against).
+#[inline]
+fn factor_of<K: SphKernel>(ctx: &SphContext<K>, sum_sq: f32) -> f32 {
+    let h = ctx.kernel.support();
+    if sum_sq > 1e-6 / (h * h) {
+        1.0 / sum_sq
+    } else {
+        0.0
+    }
+}
+
+/// The density (the same sums in the same order as [`crate::density::compute_density`],
+/// so the same bits) and the [`PairCache::Vector`] data of [`compute_factor`] (pair
+/// gradients, boundary gradients, factors) in one sweep over the pairs, each pair once:
+/// both read the same neighbours and distances. [`compute_factor`] then finds the
+/// gradients filled for the current lists and does nothing.
 pub fn density_and_pair_gradients<K: SphKernel>(
     ctx: &SphContext<K>,
     state: &mut DfsphState,
     density: &mut [f32],
 ) {
+    half_gradients(ctx, state, Some(density));
+}
+
+/// [`density_and_pair_gradients`], the density only where asked for.
+fn half_gradients<K: SphKernel>(
+    ctx: &SphContext<K>,
+    state: &mut DfsphState,
+    density: Option<&mut [f32]>,
+) {
     let k = ctx.kernel;
     let v = ctx.rest_volume();
-    let g = &mut state.pair_gradient;
-    crate::parallel::resize_with_headroom(g, ctx.fluid_nb.pairs(), Vec3::ZERO);
-    crate::parallel::for_each_segment_with(g, ctx.fluid_nb, density, |i, out, rho| {
-        *rho = crate::density::density_of(ctx, i, |l, x, r| out[l] = v * k.grad_w(x, r));
+    let nb = ctx.fluid_nb;
+    state.resize(nb.len());
+    let DfsphState {
+        factor,
+        boundary_gradient,
+        pair_gradient,
+        pair_gradient_of,
+        factor_sums,
+        ..
+    } = state;
+    crate::parallel::resize_with_headroom(pair_gradient, nb.later_pairs(), Vec3::ZERO);
+    factor_sums.resize(nb.len(), FactorSums::default());
+    let start = FactorSums {
+        kernel: k.w_zero(),
+        ..FactorSums::default()
+    };
+    crate::parallel::for_each_mut(factor_sums, |_, s| *s = start);
+    crate::parallel::scatter_later_pairs(factor_sums, pair_gradient, nb, |i, sums, out| {
+        let xi = ctx.position[i];
+        let mut own = FactorSums::default();
+        for (o, &j) in out.iter_mut().zip(nb.later(i)) {
+            let j = j as usize;
+            let x = xi - ctx.position[j];
+            let r = x.length();
+            let w = k.w(r);
+            let g = v * k.grad_w(x, r);
+            *o = g;
+            let sq = g.length_squared();
+            own.kernel += w;
+            own.gradient += g;
+            own.gradient_sq += sq;
+            let other = sums.get_mut(j);
+            other.kernel += w;
+            other.gradient -= g;
+            other.gradient_sq += sq;
+        }
+        let mine = sums.get_mut(i);
+        mine.kernel += own.kernel;
+        mine.gradient += own.gradient;
+        mine.gradient_sq += own.gradient_sq;
     });
-    state.pair_gradient_of = Some(ctx.fluid_nb.generation());
+    // The boundary's kernel values and gradients in one loop; `kernel` becomes the density.
+    crate::parallel::for_each_mut2(boundary_gradient, factor_sums, |i, gb, s| {
+        let (mut g, mut b) = (Vec3::ZERO, 0.0);
+        ctx.for_boundary(i, |_, x, r, vb| {
+            b += vb * k.w(r);
+            g += vb * k.grad_w(x, r);
+        });
+        *gb = g;
+        s.kernel = ctx.mass * s.kernel + ctx.rest_density * b;
+    });
+    let (sums, gbs): (&[FactorSums], &[Vec3]) = (factor_sums, boundary_gradient);
+    let factor_at = |i: usize| {
+        let s = sums[i];
+        factor_of(ctx, s.gradient_sq + (s.gradient + gbs[i]).length_squared())
+    };
+    match density {
+        Some(density) => crate::parallel::for_each_mut2(density, factor, |i, rho, a| {
+            *rho = sums[i].kernel;
+            *a = factor_at(i);
+        }),
+        None => crate::parallel::for_each_mut(factor, |i, a| *a = factor_at(i)),
+    }
+    *pair_gradient_of = Some(nb.generation());
 }
 
 /// The step's gradient data (see [`compute_factor`]).
 #[derive(Clone, Copy)]
 struct Gradients<'a> {
     boundary: &'a [Vec3],
-    /// `V grad W_ij` per pair (empty unless cached as vectors).
+    /// `V grad W_ij` per pair taken once (empty unless cached as vectors).
     pairs: &'a [Vec3],
     /// `s_ij` per pair (empty unless cached as radial factors).
     radial: &'a [f32],
 }
 
 /// `sum_j V (v_i - v_j) . grad W_ij + sum_b V_b v_i . grad W_ib` (1/s): the rate of
-/// density change over rest density, with the velocities read through `velocity(j)`.
+/// density change over rest density, with the velocities read through `velocity(j)`
+/// (per particle, over its whole list: the radial cache and none).
 #[inline(always)]
 fn density_rate<K: SphKernel>(
     ctx: &SphContext<K>,
@@ -214,11 +290,7 @@ fn density_rate<K: SphKernel>(
     let vi = velocity(i);
     let mut s = vi.dot(grads.boundary[i]);
     let nb = ctx.fluid_nb.of(i);
-    if !grads.pairs.is_empty() {
-        for (g, &j) in grads.pairs[ctx.fluid_nb.range(i)].iter().zip(nb) {
-            s += (vi - velocity(j as usize)).dot(*g);
-        }
-    } else if !grads.radial.is_empty() {
+    if !grads.radial.is_empty() {
         let xi = ctx.position[i];
         for (g, &j) in grads.radial[ctx.fluid_nb.range(i)].iter().zip(nb) {
             let j = j as usize;
@@ -233,7 +305,7 @@ fn density_rate<K: SphKernel>(
 }
 
 /// `-sum_j V (kappa_i + kappa_j) grad W_ij - kappa_i sum_b V_b grad W_ib`: the velocity
-/// change per unit time of a stiffness step.
+/// change per unit time of a stiffness step (per particle: the radial cache and none).
 #[inline(always)]
 fn kappa_rate<K: SphKernel>(
     ctx: &SphContext<K>,
@@ -244,11 +316,7 @@ fn kappa_rate<K: SphKernel>(
     let ki = kappa[i];
     let mut dv = -ki * grads.boundary[i];
     let nb = ctx.fluid_nb.of(i);
-    if !grads.pairs.is_empty() {
-        for (g, &j) in grads.pairs[ctx.fluid_nb.range(i)].iter().zip(nb) {
-            dv -= (ki + kappa[j as usize]) * *g;
-        }
-    } else if !grads.radial.is_empty() {
+    if !grads.radial.is_empty() {
         let xi = ctx.position[i];
         for (g, &j) in grads.radial[ctx.fluid_nb.range(i)].iter().zip(nb) {
             let j = j as usize;
@@ -267,11 +335,72 @@ fn kappa_rate<K: SphKernel>(
     dv
 }
 
+/// [`kappa_rate`] over the cached pair gradients, each pair once: `velocity_i +=
+/// dt kappa_rate_i`, the pair's term added to both ends (`grad W_ji = -grad W_ij`).
+fn apply_kappa_pairs<K: SphKernel>(
+    ctx: &SphContext<K>,
+    grads: Gradients,
+    kappa: &[f32],
+    dt: f32,
+    velocity: &mut [Vec3],
+) {
+    let nb = ctx.fluid_nb;
+    crate::parallel::scatter_pairs(velocity, nb.scatter_chunk(), |i, vel| {
+        let ki = kappa[i];
+        let mut dv = -ki * grads.boundary[i];
+        for (g, &j) in grads.pairs[nb.later_range(i)].iter().zip(nb.later(i)) {
+            let j = j as usize;
+            let t = (ki + kappa[j]) * *g;
+            dv -= t;
+            *vel.get_mut(j) += dt * t;
+        }
+        *vel.get_mut(i) += dt * dv;
+    });
+}
+
+/// `out[i] = then(i, rate_i)` with the density rate [`density_rate`] of `velocity`
+/// (`out[i] = 0` where `keep(i)` is false); over the cached pair gradients each pair once.
+fn rates<K: SphKernel>(
+    ctx: &SphContext<K>,
+    grads: Gradients,
+    velocity: &[Vec3],
+    out: &mut [f32],
+    keep: impl Fn(usize) -> bool + Sync + Send,
+    then: impl Fn(usize, f32) -> f32 + Sync + Send,
+) {
+    if grads.pairs.is_empty() {
+        crate::parallel::for_each_mut(out, |i, o| {
+            *o = if keep(i) {
+                then(i, density_rate(ctx, grads, |j| velocity[j], i))
+            } else {
+                0.0
+            };
+        });
+        return;
+    }
+    let nb = ctx.fluid_nb;
+    crate::parallel::for_each_mut(out, |i, o| *o = velocity[i].dot(grads.boundary[i]));
+    // `(v_i - v_j) . grad W_ij` is the same from both ends.
+    crate::parallel::scatter_pairs(out, nb.scatter_chunk(), |i, rate| {
+        let vi = velocity[i];
+        let mut s = 0.0;
+        for (g, &j) in grads.pairs[nb.later_range(i)].iter().zip(nb.later(i)) {
+            let j = j as usize;
+            let d = (vi - velocity[j]).dot(*g);
+            s += d;
+            *rate.get_mut(j) += d;
+        }
+        *rate.get_mut(i) += s;
+    });
+    crate::parallel::for_each_mut(out, |i, o| *o = if keep(i) { then(i, *o) } else { 0.0 });
+}
+
 /// Applies `dv_i = -dt sum_j V (kappa_i + kappa_j) grad W_ij - dt kappa_i sum_b V_b grad W_ib`
 /// to `velocity`, then sets `out[i] = then(i, rate_i)` from the density rate
-/// ([`density_rate`]) of the new velocities (`out[i] = 0` where `keep(i)` is false): the two
-/// passes as one sweep ([`crate::parallel::pipelined`]: the same values as running them
-/// one after the other).
+/// ([`density_rate`]) of the new velocities (`out[i] = 0` where `keep(i)` is false). With
+/// the pair gradients cached, two passes over the pairs taken once; otherwise the two
+/// per-particle passes as one sweep ([`crate::parallel::pipelined`]: the same values as
+/// running them one after the other).
 #[allow(clippy::too_many_arguments)]
 fn apply_kappa_then_rate<K: SphKernel>(
     ctx: &SphContext<K>,
@@ -283,6 +412,11 @@ fn apply_kappa_then_rate<K: SphKernel>(
     keep: impl Fn(usize) -> bool + Sync + Send,
     then: impl Fn(usize, f32) -> f32 + Sync + Send,
 ) {
+    if !grads.pairs.is_empty() {
+        apply_kappa_pairs(ctx, grads, kappa, dt, velocity);
+        rates(ctx, grads, velocity, out, keep, then);
+        return;
+    }
     crate::parallel::pipelined(
         ctx.fluid_nb,
         velocity,
@@ -315,14 +449,7 @@ fn warm_start_then_rate<K: SphKernel>(
     if kappa_sum.iter().any(|&k| k != 0.0) {
         apply_kappa_then_rate(ctx, grads, kappa_sum, dt, velocity, out, keep, then);
     } else {
-        let velocity: &[Vec3] = velocity;
-        crate::parallel::for_each_mut(out, |i, o| {
-            *o = if keep(i) {
-                then(i, density_rate(ctx, grads, |j| velocity[j], i))
-            } else {
-                0.0
-            };
-        });
+        rates(ctx, grads, velocity, out, keep, then);
     }
 }
 
