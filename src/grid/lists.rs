@@ -39,7 +39,7 @@ const MIN_RUN: usize = 2;
 
 impl NeighbourLists {
     /// Neighbours of particle `i`.
-    #[inline]
+    #[inline(always)]
     pub fn of(&self, i: usize) -> &[u32] {
         let c = i / CHUNK;
         let base = self.offsets[c * CHUNK];
@@ -48,13 +48,13 @@ impl NeighbourLists {
 
     /// Positions of particle `i`'s neighbours in the flat pair order (for arrays kept per
     /// pair, aligned with these lists).
-    #[inline]
+    #[inline(always)]
     pub fn range(&self, i: usize) -> std::ops::Range<usize> {
         self.offsets[i] as usize..self.offsets[i + 1] as usize
     }
 
     /// Number of neighbours of particle `i`.
-    #[inline]
+    #[inline(always)]
     pub fn count(&self, i: usize) -> usize {
         (self.offsets[i + 1] - self.offsets[i]) as usize
     }
@@ -62,7 +62,7 @@ impl NeighbourLists {
     /// The neighbours `j > i` of particle `i` (the end of its ascending list), for lists of
     /// a set against itself: every pair once, from its lower end. Empty for lists against
     /// another set.
-    #[inline]
+    #[inline(always)]
     pub fn later(&self, i: usize) -> &[u32] {
         let all = self.of(i);
         let n = (self.later_offsets[i + 1] - self.later_offsets[i]) as usize;
@@ -71,7 +71,7 @@ impl NeighbourLists {
 
     /// Positions of [`NeighbourLists::later`]`(i)` in the flat order of the pairs taken once
     /// (for arrays kept per pair, one entry a pair).
-    #[inline]
+    #[inline(always)]
     pub fn later_range(&self, i: usize) -> std::ops::Range<usize> {
         self.later_offsets[i] as usize..self.later_offsets[i + 1] as usize
     }
