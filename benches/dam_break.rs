@@ -6,7 +6,8 @@
 //! runs the sizes given; `-- scaling` runs the default DFSPH from 10k to 400k particles on
 //! 1 and 2 threads and prints the log-log slope and the parallel efficiency; `-- memory`
 //! runs about 150k particles on 2 threads (the memory target); `-- lists` times neighbour
-//! lists against iterating the grid's cells in every pass (50k and 150k particles); `-- half`
+//! lists against iterating the grid's cells in every pass (50k and 150k particles); `-- skin`
+//! measures a Verlet skin (pairs, builds saved, extra pass cost; 100k); `-- half`
 //! times symmetric (half) pair loops against the full lists on one thread. Each case: 5 warm-up steps after 0.05 s of collapse, then 10
 //! timed steps. DFSPH runs with each `performance.pair_cache` (`Vector`, the default;
 //! `Radial`; `Off`): the memory/speed trade of the solver.
@@ -275,6 +276,114 @@ fn lists_against_cells(sizes: &[usize]) {
     }
 }
 
+/// `skin` mode: a Verlet skin (issue 14), measured before building one. Lists built with
+/// radius `h (1 + s)` stay valid until some particle has moved `s h / 2` since the build, so
+/// a step could skip the search (and the reordering) until then, but every pass over the
+/// lists then tests the extra pairs. On the dam break from 0.05 s on, 2 threads, for each
+/// skin `s`: the pairs listed, the build at that radius (a grid of cells that wide), the
+/// steps until the fastest particle has moved `s h / 2` (counted over 40 steps of the run
+/// itself), and a density pass over those lists (kernel 0 beyond `h`) against the exact
+/// lists. The skin pays where `build_exact - build_skin / steps` exceeds the passes a
+/// step makes over the lists times the extra cost of a pass. (The time step is CFL-limited,
+/// `0.4 d / v_max`, so the fastest particle moves `0.2 h` a step at `h = 2 d`.)
+fn skin(sizes: &[usize]) {
+    use bevy_fluid_morph::grid::{NeighbourGrid, NeighbourLists};
+    use bevy_fluid_morph::kernel::{CubicSpline, SphKernel};
+    use bevy_fluid_morph::parallel::for_each_mut;
+    println!(
+        "| fluid particles | skin s / h | pairs/particle | build lists (ms) | steps per build | density pass (ms) | saved per step by the build, less one pass's extra cost (ms) | break-even passes per step |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    let skins = [0.0f32, 0.1, 0.2, 0.4, 0.8];
+    for &particles in sizes {
+        let mut app = collapsed(particles);
+        let w = app.world_mut();
+        let h = w.resource::<FluidParams>().support_radius;
+        let (lo, hi) = w.resource::<FluidParams>().container;
+        let by_id = |w: &World| {
+            let f = w.resource::<FluidParticles>();
+            let mut x = vec![Vec3::ZERO; f.len()];
+            for (k, &id) in f.id.iter().enumerate() {
+                x[id as usize] = f.position[k];
+            }
+            x
+        };
+        // The run itself: positions by id over 40 steps.
+        let mut track = vec![by_id(w)];
+        for _ in 0..40 {
+            step::step(w);
+            track.push(by_id(w));
+        }
+        let f = w.resource::<FluidParticles>();
+        let mut grid = NeighbourGrid::new(lo, hi, h);
+        grid.build(&f.position);
+        let order = grid.sorted_indices().to_vec();
+        let x: Vec<Vec3> = order.iter().map(|&i| f.position[i as usize]).collect();
+        let n = x.len();
+        let k = CubicSpline::new(h);
+        let mut exact = (0.0, 0.0);
+        for &s in &skins {
+            let r = h * (1.0 + s);
+            let mut g = NeighbourGrid::new(lo, hi, r);
+            g.build(&x);
+            // In the order of this grid's cells, as a step would keep them.
+            let x: Vec<Vec3> = g.sorted_indices().iter().map(|&i| x[i as usize]).collect();
+            g.build(&x);
+            let mut lists = NeighbourLists::default();
+            lists.build(&g, &x, r, true);
+            let build = median_ms(11, || {
+                lists.build(&g, &x, r, true);
+            });
+            let mut out = vec![0.0f32; n];
+            let pass = median_ms(11, || {
+                for_each_mut(&mut out, |i, o| {
+                    let xi = x[i];
+                    let mut sum = k.w_zero();
+                    for &j in lists.of(i) {
+                        sum += k.w(xi.distance(x[j as usize]));
+                    }
+                    *o = sum;
+                })
+            });
+            // Rebuilds over the tracked run: a build lasts while every particle stays
+            // within `s h / 2` of where it was at the build.
+            let mut builds = 0;
+            let mut at = 0;
+            for t in 1..track.len() {
+                let moved = track[t]
+                    .iter()
+                    .zip(&track[at])
+                    .map(|(a, b)| a.distance(*b))
+                    .fold(0.0f32, f32::max);
+                if moved > 0.5 * s * h {
+                    builds += 1;
+                    at = t;
+                }
+            }
+            let steps = (track.len() - 1) as f64 / builds.max(1) as f64;
+            if s == 0.0 {
+                exact = (build, pass);
+            }
+            let saved = exact.0 - build / steps;
+            let extra = pass - exact.1;
+            let even = if s == 0.0 {
+                "-".to_string()
+            } else if saved <= 0.0 {
+                "never (the builds cost more)".to_string()
+            } else if extra > 0.0 {
+                format!("{:.1}", saved / extra)
+            } else {
+                "always".to_string()
+            };
+            println!(
+                "| {n} | {s} | {:.1} | {build:.2} | {steps:.1} | {pass:.2} | {:.2} | {even} |",
+                lists.pairs() as f64 / n as f64,
+                saved - extra,
+            );
+        }
+    }
+}
+
 /// `half` mode: how much a symmetric (half) pair loop would save, on one thread (where a
 /// scatter needs no colouring), before building one into the solver (issue 14). On the
 /// dam break's state after 0.05 s, cell-ordered: the density sum over the full lists
@@ -532,6 +641,13 @@ fn main() {
             sizes = vec![50_000, 150_000];
         }
         half_pairs(&sizes);
+        return;
+    }
+    if args.iter().any(|a| a == "skin") {
+        if sizes.is_empty() {
+            sizes = vec![100_000];
+        }
+        skin(&sizes);
         return;
     }
     if args.iter().any(|a| a == "lists") {
