@@ -151,142 +151,6 @@ pub fn for_each_segment_with<T: Send, P: Send>(
     });
 }
 
-/// Read access to the elements of a [`pipelined`] pass's `data` that `first` has written
-/// and no thread writes any more: the neighbours of the chunk `second` is running on.
-pub struct Written<'a, T> {
-    base: *const T,
-    lo: usize,
-    hi: usize,
-    _data: std::marker::PhantomData<&'a [T]>,
-}
-
-impl<T: Copy> Written<'_, T> {
-    /// Element `j`, which must be one of the chunk's queries or their neighbours.
-    ///
-    /// # Panics
-    /// If `j` is outside the chunk's reach ([`crate::grid::NeighbourLists::reach`]).
-    #[inline(always)]
-    pub fn get(&self, j: usize) -> T {
-        assert!(
-            (self.lo..=self.hi).contains(&j),
-            "read outside the chunk's reach"
-        );
-        // SAFETY: `pipelined` builds a `Written` for a chunk only once `first` has run on
-        // every index of `lo..=hi` (inside `data`), and `first` runs once per index, so
-        // no thread writes these elements while the view lives.
-        unsafe { *self.base.add(j) }
-    }
-}
-
-/// Two passes over the fluid's lists as one sweep: `first(i, &mut data[i])` for every
-/// particle, and `second(i, &written, &mut out[i])`, which may read `data` (after `first`)
-/// at `i` and at `i`'s neighbours (`written.get(j)`). Equivalent to running `first` on
-/// every particle and then `second` on every particle, bit for bit (each call sees the
-/// same inputs), but `second` runs on a chunk as soon as `first` has covered its reach
-/// ([`crate::grid::NeighbourLists::reach`]), while the chunk's pairs are still in cache:
-/// each thread sweeps a part of the chunks, running `second` a few chunks behind
-/// `first`; the chunks whose reach crosses a part's end run after all parts.
-///
-/// `lists` must list a set against itself (the fluid's own lists), so that the reach of
-/// its chunks are indices of `data`.
-pub fn pipelined<T: Copy + Send + Sync, U: Send>(
-    lists: &crate::grid::NeighbourLists,
-    data: &mut [T],
-    out: &mut [U],
-    first: impl Fn(usize, &mut T) + Sync + Send,
-    second: impl Fn(usize, &Written<T>, &mut U) + Sync + Send,
-) {
-    let n = lists.len();
-    assert_eq!(data.len(), n, "per-particle array does not match the lists");
-    assert_eq!(out.len(), n, "per-particle array does not match the lists");
-    let chunks = lists.chunk_count();
-    for c in 0..chunks {
-        assert!(
-            lists.reach(c)[1] < n as u32,
-            "lists do not list a set against itself"
-        );
-    }
-    let data_ptr = SharedMut(data.as_mut_ptr());
-    let out_ptr = SharedMut(out.as_mut_ptr());
-    let (data_ptr, out_ptr) = (&data_ptr, &out_ptr);
-    let run_first = |c: usize| {
-        for i in lists.chunk_range(c) {
-            // SAFETY: `i < n`; each chunk's `first` runs once (its part owns it), so the
-            // element is borrowed once, and no `Written` covers it until the chunk is done.
-            first(i, unsafe { &mut *data_ptr.0.add(i) });
-        }
-    };
-    let run_second = |c: usize| {
-        let [lo, hi] = lists.reach(c);
-        let written = Written {
-            base: data_ptr.0 as *const T,
-            lo: lo as usize,
-            hi: hi as usize,
-            _data: std::marker::PhantomData,
-        };
-        for i in lists.chunk_range(c) {
-            // SAFETY: `i < n`, and each chunk's `second` runs once (in phase 1 or phase 2,
-            // by the same predicate), so `out[i]` is borrowed once.
-            second(i, &written, unsafe { &mut *out_ptr.0.add(i) });
-        }
-    };
-    let parts = {
-        #[cfg(feature = "parallel")]
-        {
-            rayon::current_num_threads().clamp(1, chunks.max(1))
-        }
-        #[cfg(not(feature = "parallel"))]
-        {
-            1
-        }
-    };
-    let part = |p: usize| (p * chunks / parts, (p + 1) * chunks / parts);
-    // Chunk `c` of part `[cs, ce)` runs `second` in phase 1 when its whole reach is
-    // inside the part's particles.
-    let inside = |c: usize, cs: usize, ce: usize| {
-        let [lo, hi] = lists.reach(c);
-        let (s, e) = (lists.chunk_range(cs).start, lists.chunk_range(ce - 1).end);
-        lo as usize >= s && (hi as usize) < e
-    };
-    let sweep = |p: usize| {
-        let (cs, ce) = part(p);
-        let mut next = cs;
-        for c in cs..ce {
-            run_first(c);
-            let done = lists.chunk_range(c).end;
-            while next < ce {
-                if !inside(next, cs, ce) {
-                    next += 1;
-                } else if (lists.reach(next)[1] as usize) < done {
-                    run_second(next);
-                    next += 1;
-                } else {
-                    break;
-                }
-            }
-        }
-    };
-    let rest = |p: usize| {
-        let (cs, ce) = part(p);
-        for c in cs..ce {
-            if !inside(c, cs, ce) {
-                run_second(c);
-            }
-        }
-    };
-    #[cfg(feature = "parallel")]
-    {
-        use rayon::prelude::*;
-        (0..parts).into_par_iter().for_each(sweep);
-        (0..parts).into_par_iter().for_each(rest);
-    }
-    #[cfg(not(feature = "parallel"))]
-    {
-        (0..parts).for_each(sweep);
-        (0..parts).for_each(rest);
-    }
-}
-
 /// The part of a [`scatter_pairs`] pass's `out` that one call may write: its chunk and the
 /// next.
 pub struct Window<'a, T> {
@@ -394,9 +258,8 @@ mod tests {
     use glam::Vec3;
 
     /// Points in a box from a fixed xorshift, and their lists: in random order (the
-    /// neighbours spread over the whole index range, so most chunks wait for all parts)
-    /// or `ordered` by cell as the fluid is (short reaches: most chunks run `second` in
-    /// their own part's sweep).
+    /// neighbours spread over the whole index range) or `ordered` by cell as the fluid is
+    /// (short reaches).
     fn cloud(n: usize, r: f32, ordered: bool) -> (Vec<Vec3>, NeighbourLists) {
         let mut s = 0x9e37_79b9_u32;
         let mut next = || {
@@ -418,63 +281,6 @@ mod tests {
         let mut lists = NeighbourLists::default();
         lists.build(&grid, &points, r, true);
         (points, lists)
-    }
-
-    /// `pipelined` on `parts` threads against the two passes one after the other.
-    fn compare(threads: usize, n: usize, ordered: bool) {
-        let (points, lists) = cloud(n, 0.08, ordered);
-        let first = |i: usize, x: &mut f32| *x = 2.0 * *x + points[i].x;
-        let second = |i: usize, get: &dyn Fn(usize) -> f32| {
-            lists
-                .of(i)
-                .iter()
-                .fold(get(i), |s, &j| s * 0.5 + get(j as usize))
-        };
-        let start: Vec<f32> = points.iter().map(|p| p.y).collect();
-        let mut a = start.clone();
-        let mut out_a = vec![0.0; n];
-        for (i, x) in a.iter_mut().enumerate() {
-            first(i, x);
-        }
-        for (i, o) in out_a.iter_mut().enumerate() {
-            *o = second(i, &|j| a[j]);
-        }
-        let mut b = start;
-        let mut out_b = vec![0.0f32; n];
-        let run = || {
-            pipelined(&lists, &mut b, &mut out_b, first, |i, w, o| {
-                *o = second(i, &|j| w.get(j))
-            })
-        };
-        #[cfg(feature = "parallel")]
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(run);
-        #[cfg(not(feature = "parallel"))]
-        {
-            let _ = threads;
-            run();
-        }
-        assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
-        assert!(
-            out_a
-                .iter()
-                .zip(&out_b)
-                .all(|(x, y)| x.to_bits() == y.to_bits())
-        );
-    }
-
-    #[test]
-    fn pipelined_passes_equal_the_passes_one_after_the_other() {
-        // One chunk, several, and more parts than a cell-ordered fluid's reach allows.
-        for n in [100, 5000, 20000] {
-            for threads in [1, 2, 3, 5] {
-                compare(threads, n, false);
-                compare(threads, n, true);
-            }
-        }
     }
 
     /// `f` on `threads` threads of their own.
@@ -568,22 +374,5 @@ mod tests {
                 assert!(lists.of(i).iter().all(|&j| lo <= j && j <= hi));
             }
         }
-    }
-
-    #[test]
-    #[should_panic(expected = "outside the chunk's reach")]
-    fn reading_beyond_the_reach_panics() {
-        let (points, lists) = cloud(2000, 0.02, true);
-        let mut data = vec![0.0f32; points.len()];
-        let mut out = vec![0.0f32; points.len()];
-        // Chunk 0's reach does not span all points with so small a radius.
-        assert!((lists.reach(0)[1] as usize) < points.len() - 1);
-        pipelined(
-            &lists,
-            &mut data,
-            &mut out,
-            |_, _| {},
-            |_, w, o| *o = w.get(points.len() - 1),
-        );
     }
 }

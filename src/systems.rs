@@ -97,8 +97,8 @@ pub fn update_neighbours(
     }
 }
 
-/// Density: `rho_i`, and the start-of-step acceleration (gravity); in DFSPH scenes with
-/// the vector pair cache also the pair gradients, from the same sweep over the lists.
+/// Density: `rho_i`, and the start-of-step acceleration (gravity); in DFSPH scenes also
+/// the factors and the pair cache, from the same sweep over the pairs.
 pub fn compute_densities(
     params: Res<FluidParams>,
     mut fluid: ResMut<FluidParticles>,
@@ -112,24 +112,22 @@ pub fn compute_densities(
         acceleration,
         ..
     } = &mut *fluid;
-    let fuse = params.scene.performance.pair_cache == crate::scene::PairCache::Vector;
+    let cache = params.scene.performance.pair_cache;
     with_kernel!(params.kernel, params.support_radius, |k| {
         let ctx = ctx!(k, params, position, nb, boundary);
         match dfsph_state {
-            // DFSPH's pair gradients come from the same sweep (see
+            // DFSPH's factors and pair gradients come from the same sweep (see
             // `dfsph::density_and_pair_gradients`).
-            Some(mut st) if fuse => {
-                st.resize(density.len());
-                dfsph::density_and_pair_gradients(&ctx, &mut st, density);
-            }
-            _ => compute_density(&ctx, density),
+            Some(mut st) => dfsph::density_and_pair_gradients(&ctx, &mut st, cache, density),
+            None => compute_density(&ctx, density),
         }
     });
     let g = params.gravity;
     acceleration.iter_mut().for_each(|a| *a = g);
 }
 
-/// Density: the DFSPH factor `alpha_i` (DFSPH scenes only).
+/// Density: the DFSPH factor `alpha_i` (DFSPH scenes only; found already computed with
+/// the densities unless something moved the particles or rebuilt the lists in between).
 pub fn compute_dfsph_factors(
     params: Res<FluidParams>,
     fluid: Res<FluidParticles>,

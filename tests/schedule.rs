@@ -204,8 +204,8 @@ fn pair_gradient_cache_does_not_change_the_physics() {
     };
     let (a, ia, pa) = run("Vector");
     assert!(pa.0 > 0 && pa.1 == 0, "vector cache sizes {pa:?}");
-    // The vector cache holds each pair once, the radial one every listed pair.
-    for (cache, sizes) in [("Radial", (0, 2 * pa.0)), ("Off", (0, 0))] {
+    // Both caches hold each pair once.
+    for (cache, sizes) in [("Radial", (0, pa.0)), ("Off", (0, 0))] {
         let (b, ib, pb) = run(cache);
         assert_eq!(pb, sizes, "{cache}: cache sizes");
         assert_eq!(ia.len(), ib.len(), "{cache}: different step counts");
@@ -229,9 +229,8 @@ fn pair_gradient_cache_does_not_change_the_physics() {
 /// The density system of a DFSPH scene with the vector cache fills the pair gradients in
 /// the same sweep: the densities are bit for bit those of the density pass, and the pair
 /// gradients, boundary gradients and factors those of the factor pass alone; the factor
-/// pass then finds them filled and leaves them. The factors of the half cache (each pair
-/// once) equal, to rounding, those of the radial cache (every particle over its whole
-/// list).
+/// pass then finds them filled and leaves them. With every cache, the factors summed over
+/// each pair once equal, to rounding, a direct f64 sum over every particle's own list.
 #[test]
 fn fused_density_and_pair_gradients_match_the_separate_passes() {
     use bevy_fluid_morph::density::compute_density;
@@ -270,8 +269,11 @@ fn fused_density_and_pair_gradients_match_the_separate_passes() {
     let mut fused = DfsphState::default();
     fused.resize(n);
     let mut rho_fused = vec![0.0f32; n];
-    density_and_pair_gradients(&ctx, &mut fused, &mut rho_fused);
-    assert_eq!(fused.pair_gradient_of, Some(nb.fluid.generation()));
+    density_and_pair_gradients(&ctx, &mut fused, PairCache::Vector, &mut rho_fused);
+    assert_eq!(
+        fused.filled_for,
+        Some((nb.fluid.generation(), PairCache::Vector))
+    );
     let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(&rho_fused), bits(&rho_separate));
     assert_eq!(fused.pair_gradient.len(), nb.fluid.later_pairs());
@@ -286,15 +288,37 @@ fn fused_density_and_pair_gradients_match_the_separate_passes() {
     marked.factor[i] = -1.0;
     compute_factor(&ctx, &mut marked, PairCache::Vector);
     assert_eq!(marked.factor[i], -1.0);
-    // Each pair once against every particle over its own list.
-    let mut radial = DfsphState::default();
-    radial.resize(n);
-    compute_factor(&ctx, &mut radial, PairCache::Radial);
-    assert_eq!(radial.boundary_gradient, separate.boundary_gradient);
-    let mut worst = 0.0f32;
-    for (h, r) in fused.factor.iter().zip(&radial.factor) {
-        assert!(*r > 0.0, "a particle of the block without factor");
-        worst = worst.max((h - r).abs() / r);
+    // Each pair once against a direct sum, every particle over its own list (f64), for
+    // every cache.
+    let k = ctx.kernel;
+    let v = (params.particle_mass / params.rest_density) as f64;
+    let direct: Vec<f64> = (0..n)
+        .map(|i| {
+            let (mut sum, mut sq) = (separate.boundary_gradient[i].as_dvec3(), 0.0f64);
+            for &j in nb.fluid.of(i) {
+                let x = fluid.position[i] - fluid.position[j as usize];
+                let g = k.grad_w(x, x.length()).as_dvec3() * v;
+                sum += g;
+                sq += g.length_squared();
+            }
+            1.0 / (sum.length_squared() + sq)
+        })
+        .collect();
+    for cache in [PairCache::Vector, PairCache::Radial, PairCache::Off] {
+        let mut st = DfsphState::default();
+        compute_factor(&ctx, &mut st, cache);
+        assert_eq!(st.boundary_gradient, separate.boundary_gradient);
+        let mut worst = 0.0f64;
+        for (a, d) in st.factor.iter().zip(&direct) {
+            assert!(
+                *a > 0.0,
+                "{cache:?}: a particle of the block without factor"
+            );
+            worst = worst.max((*a as f64 - d).abs() / d);
+        }
+        assert!(
+            worst < 1e-4,
+            "{cache:?}: factors differ by {worst} (relative)"
+        );
     }
-    assert!(worst < 1e-4, "factors differ by {worst} (relative)");
 }

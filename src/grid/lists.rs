@@ -25,8 +25,8 @@ pub struct NeighbourLists {
     /// `offsets[c * CHUNK]`.
     chunks: Vec<Vec<u32>>,
     /// Per chunk, the smallest and largest index among its queries' neighbours and its own
-    /// queries (`[lo, hi]`, inclusive): which chunks a pass over the chunk's pairs reads
-    /// ([`crate::parallel::pipelined`]).
+    /// queries (`[lo, hi]`, inclusive): how far a pass over the chunk's pairs reaches
+    /// ([`NeighbourLists::scatter_chunk`]).
     reach: Vec<[u32; 2]>,
 }
 

@@ -35,16 +35,15 @@ pub struct DfsphState {
     /// aligned with [`crate::grid::NeighbourLists::later_range`] ([`PairCache::Vector`];
     /// empty otherwise).
     pub pair_gradient: Vec<Vec3>,
-    /// The [`crate::grid::NeighbourLists::generation`] `pair_gradient` (and with it
-    /// `factor` and `boundary_gradient`) was filled for (`None`: not filled).
-    pub pair_gradient_of: Option<u64>,
-    /// Per-particle sums of the pass that fills `pair_gradient` ([`PairCache::Vector`];
-    /// empty otherwise).
-    pub factor_sums: Vec<FactorSums>,
-    /// `s_ij` per fluid pair with `V grad W_ij = s_ij (x_i - x_j)` (the gradient of a
-    /// radial kernel is its offset scaled), aligned with the fluid neighbour lists
+    /// `s_ij` per fluid pair taken once with `V grad W_ij = s_ij (x_i - x_j)` (the
+    /// gradient of a radial kernel is its offset scaled), aligned like `pair_gradient`
     /// ([`PairCache::Radial`]; empty otherwise).
     pub pair_radial: Vec<f32>,
+    /// The [`crate::grid::NeighbourLists::generation`] and the cache that `factor`,
+    /// `boundary_gradient` and the pair cache were filled for (`None`: not filled).
+    pub filled_for: Option<(u64, PairCache)>,
+    /// Per-particle sums of the pass that fills them.
+    pub factor_sums: Vec<FactorSums>,
 }
 
 impl DfsphState {
@@ -98,75 +97,27 @@ pub struct SolveReport {
 }
 
 /// The DFSPH factor `alpha_i = 1 / (|sum_j V grad W_ij + sum_b V_b grad W_ib|^2 + sum_j |V grad W_ij|^2)`,
-/// and the step's gradient data: `sum_b V_b grad W_ib` per particle always, `V grad W_ij`
-/// per pair taken once or its radial factor per pair as `cache` says (positions do not
-/// move during the solves). With [`PairCache::Vector`] and the gradients already filled
-/// for the current lists ([`density_and_pair_gradients`]), the factors were computed with
-/// them and nothing is done.
+/// and the step's gradient data: `sum_b V_b grad W_ib` per particle, and per pair taken
+/// once `V grad W_ij` or its radial factor as `cache` says (positions do not move during
+/// the solves). Where [`density_and_pair_gradients`] already filled them for the current
+/// lists and this cache, nothing is done.
 pub fn compute_factor<K: SphKernel>(ctx: &SphContext<K>, state: &mut DfsphState, cache: PairCache) {
-    if cache != PairCache::Vector {
-        state.pair_gradient.clear();
-        state.factor_sums.clear();
-        state.pair_gradient_of = None;
+    if state.filled_for != Some((ctx.fluid_nb.generation(), cache)) {
+        fill(ctx, state, cache, None);
     }
-    if cache != PairCache::Radial {
-        state.pair_radial.clear();
-    }
-    if cache == PairCache::Vector {
-        let filled = state.pair_gradient_of == Some(ctx.fluid_nb.generation())
-            && state.pair_gradient.len() == ctx.fluid_nb.later_pairs();
-        if !filled {
-            half_gradients(ctx, state, None);
-        }
-        return;
-    }
-    let k = ctx.kernel;
-    let v = ctx.rest_volume();
-    let DfsphState {
-        factor,
-        boundary_gradient,
-        pair_radial,
-        ..
-    } = state;
-    let off = cache == PairCache::Off;
-    crate::parallel::for_each_mut2(boundary_gradient, factor, |i, gb, a| {
-        let mut g = Vec3::ZERO;
-        ctx.for_boundary(i, |_, x, r, vb| g += vb * k.grad_w(x, r));
-        *gb = g;
-        if off {
-            let mut sum_sq = 0.0f32;
-            let mut grad_f = g;
-            ctx.for_fluid(i, |_, x, r| {
-                let g = v * k.grad_w(x, r);
-                sum_sq += g.length_squared();
-                grad_f += g;
-            });
-            *a = factor_of(ctx, sum_sq + grad_f.length_squared());
-        }
-    });
-    if cache == PairCache::Radial {
-        let gbs: &[Vec3] = boundary_gradient;
-        crate::parallel::resize_with_headroom(pair_radial, ctx.fluid_nb.pairs(), 0.0);
-        crate::parallel::for_each_segment(pair_radial, ctx.fluid_nb, |i, out| {
-            let xi = ctx.position[i];
-            for (o, &j) in out.iter_mut().zip(ctx.fluid_nb.of(i)) {
-                let r = (xi - ctx.position[j as usize]).length();
-                *o = v * k.grad_w(Vec3::X, r).x;
-            }
-        });
-        let pr: &[f32] = pair_radial;
-        crate::parallel::for_each_mut(factor, |i, a| {
-            let mut sum_sq = 0.0f32;
-            let mut grad_f = gbs[i];
-            let xi = ctx.position[i];
-            for (s, &j) in pr[ctx.fluid_nb.range(i)].iter().zip(ctx.fluid_nb.of(i)) {
-                let g = *s * (xi - ctx.position[j as usize]);
-                sum_sq += g.length_squared();
-                grad_f += g;
-            }
-            *a = factor_of(ctx, sum_sq + grad_f.length_squared());
-        });
-    }
+}
+
+/// The density (the same sums in the same order as [`crate::density::compute_density`],
+/// so the same bits) and everything [`compute_factor`] computes, in one sweep over the
+/// pairs, each pair once: both read the same neighbours and distances. [`compute_factor`]
+/// then finds them filled for the current lists and does nothing.
+pub fn density_and_pair_gradients<K: SphKernel>(
+    ctx: &SphContext<K>,
+    state: &mut DfsphState,
+    cache: PairCache,
+    density: &mut [f32],
+) {
+    fill(ctx, state, cache, Some(density));
 }
 
 /// `1 / sum_sq`, or 0 for a lone particle (no neighbours to push against).
@@ -180,23 +131,11 @@ fn factor_of<K: SphKernel>(ctx: &SphContext<K>, sum_sq: f32) -> f32 {
     }
 }
 
-/// The density (the same sums in the same order as [`crate::density::compute_density`],
-/// so the same bits) and the [`PairCache::Vector`] data of [`compute_factor`] (pair
-/// gradients, boundary gradients, factors) in one sweep over the pairs, each pair once:
-/// both read the same neighbours and distances. [`compute_factor`] then finds the
-/// gradients filled for the current lists and does nothing.
-pub fn density_and_pair_gradients<K: SphKernel>(
-    ctx: &SphContext<K>,
-    state: &mut DfsphState,
-    density: &mut [f32],
-) {
-    half_gradients(ctx, state, Some(density));
-}
-
 /// [`density_and_pair_gradients`], the density only where asked for.
-fn half_gradients<K: SphKernel>(
+fn fill<K: SphKernel>(
     ctx: &SphContext<K>,
     state: &mut DfsphState,
+    cache: PairCache,
     density: Option<&mut [f32]>,
 ) {
     let k = ctx.kernel;
@@ -207,41 +146,44 @@ fn half_gradients<K: SphKernel>(
         factor,
         boundary_gradient,
         pair_gradient,
-        pair_gradient_of,
+        pair_radial,
+        filled_for,
         factor_sums,
         ..
     } = state;
-    crate::parallel::resize_with_headroom(pair_gradient, nb.later_pairs(), Vec3::ZERO);
+    let pairs = nb.later_pairs();
     factor_sums.resize(nb.len(), FactorSums::default());
     let start = FactorSums {
         kernel: k.w_zero(),
         ..FactorSums::default()
     };
     crate::parallel::for_each_mut(factor_sums, |_, s| *s = start);
-    crate::parallel::scatter_later_pairs(factor_sums, pair_gradient, nb, |i, sums, out| {
-        let xi = ctx.position[i];
-        let mut own = FactorSums::default();
-        for (o, &j) in out.iter_mut().zip(nb.later(i)) {
-            let j = j as usize;
-            let x = xi - ctx.position[j];
-            let r = x.length();
-            let w = k.w(r);
-            let g = v * k.grad_w(x, r);
-            *o = g;
-            let sq = g.length_squared();
-            own.kernel += w;
-            own.gradient += g;
-            own.gradient_sq += sq;
-            let other = sums.get_mut(j);
-            other.kernel += w;
-            other.gradient -= g;
-            other.gradient_sq += sq;
+    // What each cache stores of a pair, and the gradient the solves will rebuild from it.
+    match cache {
+        PairCache::Vector => {
+            pair_radial.clear();
+            crate::parallel::resize_with_headroom(pair_gradient, pairs, Vec3::ZERO);
+            sum_pairs(ctx, factor_sums, pair_gradient, |x, r| {
+                let g = v * k.grad_w(x, r);
+                (g, g)
+            });
         }
-        let mine = sums.get_mut(i);
-        mine.kernel += own.kernel;
-        mine.gradient += own.gradient;
-        mine.gradient_sq += own.gradient_sq;
-    });
+        PairCache::Radial => {
+            pair_gradient.clear();
+            crate::parallel::resize_with_headroom(pair_radial, pairs, 0.0);
+            sum_pairs(ctx, factor_sums, pair_radial, |x, r| {
+                let s = v * k.grad_w(Vec3::X, r).x;
+                (s * x, s)
+            });
+        }
+        PairCache::Off => {
+            pair_gradient.clear();
+            pair_radial.clear();
+            // Nothing kept: a per-pair array of `()` holds no memory.
+            let mut none = vec![(); pairs];
+            sum_pairs(ctx, factor_sums, &mut none, |x, r| (v * k.grad_w(x, r), ()));
+        }
+    }
     // The boundary's kernel values and gradients in one loop; `kernel` becomes the density.
     crate::parallel::for_each_mut2(boundary_gradient, factor_sums, |i, gb, s| {
         let (mut g, mut b) = (Vec3::ZERO, 0.0);
@@ -264,80 +206,96 @@ fn half_gradients<K: SphKernel>(
         }),
         None => crate::parallel::for_each_mut(factor, |i, a| *a = factor_at(i)),
     }
-    *pair_gradient_of = Some(nb.generation());
+    *filled_for = Some((nb.generation(), cache));
 }
 
-/// The step's gradient data (see [`compute_factor`]).
+/// The fluid part of [`fill`]: each pair once, its kernel value and gradient added to the
+/// sums of both ends (`grad W_ji = -grad W_ij`), and `gradient(x_ij, r_ij)`'s stored value
+/// written to the pair's slot.
+fn sum_pairs<K: SphKernel, U: Send>(
+    ctx: &SphContext<K>,
+    sums: &mut [FactorSums],
+    stored: &mut [U],
+    gradient: impl Fn(Vec3, f32) -> (Vec3, U) + Sync + Send,
+) {
+    let k = ctx.kernel;
+    let nb = ctx.fluid_nb;
+    crate::parallel::scatter_later_pairs(sums, stored, nb, |i, sums, out| {
+        let xi = ctx.position[i];
+        let mut own = FactorSums::default();
+        for (o, &j) in out.iter_mut().zip(nb.later(i)) {
+            let j = j as usize;
+            let x = xi - ctx.position[j];
+            let r = x.length();
+            let w = k.w(r);
+            let (g, keep) = gradient(x, r);
+            *o = keep;
+            let sq = g.length_squared();
+            own.kernel += w;
+            own.gradient += g;
+            own.gradient_sq += sq;
+            let other = sums.get_mut(j);
+            other.kernel += w;
+            other.gradient -= g;
+            other.gradient_sq += sq;
+        }
+        let mine = sums.get_mut(i);
+        mine.kernel += own.kernel;
+        mine.gradient += own.gradient;
+        mine.gradient_sq += own.gradient_sq;
+    });
+}
+
+/// The step's gradient data, as [`fill`] left it.
 #[derive(Clone, Copy)]
 struct Gradients<'a> {
     boundary: &'a [Vec3],
-    /// `V grad W_ij` per pair taken once (empty unless cached as vectors).
+    cache: PairCache,
+    /// `V grad W_ij` per pair taken once ([`PairCache::Vector`]).
     pairs: &'a [Vec3],
-    /// `s_ij` per pair (empty unless cached as radial factors).
+    /// `s_ij` per pair taken once ([`PairCache::Radial`]).
     radial: &'a [f32],
 }
 
-/// `sum_j V (v_i - v_j) . grad W_ij + sum_b V_b v_i . grad W_ib` (1/s): the rate of
-/// density change over rest density, with the velocities read through `velocity(j)`
-/// (per particle, over its whole list: the radial cache and none).
-#[inline(always)]
-fn density_rate<K: SphKernel>(
-    ctx: &SphContext<K>,
-    grads: Gradients,
-    velocity: impl Fn(usize) -> Vec3,
-    i: usize,
-) -> f32 {
-    let vi = velocity(i);
-    let mut s = vi.dot(grads.boundary[i]);
-    let nb = ctx.fluid_nb.of(i);
-    if !grads.radial.is_empty() {
-        let xi = ctx.position[i];
-        for (g, &j) in grads.radial[ctx.fluid_nb.range(i)].iter().zip(nb) {
-            let j = j as usize;
-            s += *g * (vi - velocity(j)).dot(xi - ctx.position[j]);
-        }
-    } else {
-        let k = ctx.kernel;
-        let v = ctx.rest_volume();
-        ctx.for_fluid(i, |j, x, r| s += v * (vi - velocity(j)).dot(k.grad_w(x, r)));
-    }
-    s
-}
-
-/// `-sum_j V (kappa_i + kappa_j) grad W_ij - kappa_i sum_b V_b grad W_ib`: the velocity
-/// change per unit time of a stiffness step (per particle: the radial cache and none).
-#[inline(always)]
-fn kappa_rate<K: SphKernel>(
-    ctx: &SphContext<K>,
-    grads: Gradients,
-    kappa: &[f32],
-    i: usize,
-) -> Vec3 {
-    let ki = kappa[i];
-    let mut dv = -ki * grads.boundary[i];
-    let nb = ctx.fluid_nb.of(i);
-    if !grads.radial.is_empty() {
-        let xi = ctx.position[i];
-        for (g, &j) in grads.radial[ctx.fluid_nb.range(i)].iter().zip(nb) {
-            let j = j as usize;
-            dv -= ((ki + kappa[j]) * *g) * (xi - ctx.position[j]);
-        }
-    } else {
-        let k = ctx.kernel;
-        let v = ctx.rest_volume();
-        ctx.for_fluid(i, |j, x, r| {
-            let ks = ki + kappa[j];
-            if ks != 0.0 {
-                dv -= (v * ks) * k.grad_w(x, r);
+/// Runs `$body` with `$g` bound to the pair gradients of the cache in use: `$g(i, x_i)`
+/// iterates over `V grad W_ij` of `i`'s pairs taken once, in the order of
+/// [`crate::grid::NeighbourLists::later`]`(i)`.
+macro_rules! with_pair_gradients {
+    ($ctx:expr, $grads:expr, $g:ident => $body:expr) => {{
+        let (ctx, grads) = ($ctx, $grads);
+        let nb = ctx.fluid_nb;
+        match grads.cache {
+            PairCache::Vector => {
+                let $g = |i: usize, _: Vec3| grads.pairs[nb.later_range(i)].iter().copied();
+                $body
             }
-        });
-    }
-    dv
+            PairCache::Radial => {
+                let $g = |i: usize, xi: Vec3| {
+                    let radial = &grads.radial[nb.later_range(i)];
+                    radial
+                        .iter()
+                        .zip(nb.later(i))
+                        .map(move |(s, &j)| *s * (xi - ctx.position[j as usize]))
+                };
+                $body
+            }
+            PairCache::Off => {
+                let (k, v) = (ctx.kernel, ctx.rest_volume());
+                let $g = |i: usize, xi: Vec3| {
+                    nb.later(i).iter().map(move |&j| {
+                        let x = xi - ctx.position[j as usize];
+                        v * k.grad_w(x, x.length())
+                    })
+                };
+                $body
+            }
+        }
+    }};
 }
 
-/// [`kappa_rate`] over the cached pair gradients, each pair once: `velocity_i +=
-/// dt kappa_rate_i`, the pair's term added to both ends (`grad W_ji = -grad W_ij`).
-fn apply_kappa_pairs<K: SphKernel>(
+/// Applies `dv_i = -dt sum_j V (kappa_i + kappa_j) grad W_ij - dt kappa_i sum_b V_b grad W_ib`
+/// to `velocity`, each pair once (its term added to both ends, `grad W_ji = -grad W_ij`).
+fn apply_kappa<K: SphKernel>(
     ctx: &SphContext<K>,
     grads: Gradients,
     kappa: &[f32],
@@ -345,21 +303,25 @@ fn apply_kappa_pairs<K: SphKernel>(
     velocity: &mut [Vec3],
 ) {
     let nb = ctx.fluid_nb;
-    crate::parallel::scatter_pairs(velocity, nb.scatter_chunk(), |i, vel| {
-        let ki = kappa[i];
-        let mut dv = -ki * grads.boundary[i];
-        for (g, &j) in grads.pairs[nb.later_range(i)].iter().zip(nb.later(i)) {
-            let j = j as usize;
-            let t = (ki + kappa[j]) * *g;
-            dv -= t;
-            *vel.get_mut(j) += dt * t;
-        }
-        *vel.get_mut(i) += dt * dv;
+    with_pair_gradients!(ctx, grads, g => {
+        crate::parallel::scatter_pairs(velocity, nb.scatter_chunk(), |i, vel| {
+            let (ki, xi) = (kappa[i], ctx.position[i]);
+            let mut dv = -ki * grads.boundary[i];
+            for (g, &j) in g(i, xi).zip(nb.later(i)) {
+                let j = j as usize;
+                let t = (ki + kappa[j]) * g;
+                dv -= t;
+                *vel.get_mut(j) += dt * t;
+            }
+            *vel.get_mut(i) += dt * dv;
+        })
     });
 }
 
-/// `out[i] = then(i, rate_i)` with the density rate [`density_rate`] of `velocity`
-/// (`out[i] = 0` where `keep(i)` is false); over the cached pair gradients each pair once.
+/// `out[i] = then(i, rate_i)` with the rate of density change over rest density
+/// `rate_i = sum_j V (v_i - v_j) . grad W_ij + sum_b V_b v_i . grad W_ib` (1/s) of
+/// `velocity` (`out[i] = 0` where `keep(i)` is false), each pair once (its term is the
+/// same from both ends).
 fn rates<K: SphKernel>(
     ctx: &SphContext<K>,
     grads: Gradients,
@@ -368,39 +330,25 @@ fn rates<K: SphKernel>(
     keep: impl Fn(usize) -> bool + Sync + Send,
     then: impl Fn(usize, f32) -> f32 + Sync + Send,
 ) {
-    if grads.pairs.is_empty() {
-        crate::parallel::for_each_mut(out, |i, o| {
-            *o = if keep(i) {
-                then(i, density_rate(ctx, grads, |j| velocity[j], i))
-            } else {
-                0.0
-            };
-        });
-        return;
-    }
     let nb = ctx.fluid_nb;
     crate::parallel::for_each_mut(out, |i, o| *o = velocity[i].dot(grads.boundary[i]));
-    // `(v_i - v_j) . grad W_ij` is the same from both ends.
-    crate::parallel::scatter_pairs(out, nb.scatter_chunk(), |i, rate| {
-        let vi = velocity[i];
-        let mut s = 0.0;
-        for (g, &j) in grads.pairs[nb.later_range(i)].iter().zip(nb.later(i)) {
-            let j = j as usize;
-            let d = (vi - velocity[j]).dot(*g);
-            s += d;
-            *rate.get_mut(j) += d;
-        }
-        *rate.get_mut(i) += s;
+    with_pair_gradients!(ctx, grads, g => {
+        crate::parallel::scatter_pairs(out, nb.scatter_chunk(), |i, rate| {
+            let (vi, xi) = (velocity[i], ctx.position[i]);
+            let mut s = 0.0;
+            for (g, &j) in g(i, xi).zip(nb.later(i)) {
+                let j = j as usize;
+                let d = (vi - velocity[j]).dot(g);
+                s += d;
+                *rate.get_mut(j) += d;
+            }
+            *rate.get_mut(i) += s;
+        })
     });
     crate::parallel::for_each_mut(out, |i, o| *o = if keep(i) { then(i, *o) } else { 0.0 });
 }
 
-/// Applies `dv_i = -dt sum_j V (kappa_i + kappa_j) grad W_ij - dt kappa_i sum_b V_b grad W_ib`
-/// to `velocity`, then sets `out[i] = then(i, rate_i)` from the density rate
-/// ([`density_rate`]) of the new velocities (`out[i] = 0` where `keep(i)` is false). With
-/// the pair gradients cached, two passes over the pairs taken once; otherwise the two
-/// per-particle passes as one sweep ([`crate::parallel::pipelined`]: the same values as
-/// running them one after the other).
+/// [`apply_kappa`], then [`rates`] of the new velocities.
 #[allow(clippy::too_many_arguments)]
 fn apply_kappa_then_rate<K: SphKernel>(
     ctx: &SphContext<K>,
@@ -412,24 +360,8 @@ fn apply_kappa_then_rate<K: SphKernel>(
     keep: impl Fn(usize) -> bool + Sync + Send,
     then: impl Fn(usize, f32) -> f32 + Sync + Send,
 ) {
-    if !grads.pairs.is_empty() {
-        apply_kappa_pairs(ctx, grads, kappa, dt, velocity);
-        rates(ctx, grads, velocity, out, keep, then);
-        return;
-    }
-    crate::parallel::pipelined(
-        ctx.fluid_nb,
-        velocity,
-        out,
-        |i, vel| *vel += dt * kappa_rate(ctx, grads, kappa, i),
-        |i, vel, o| {
-            *o = if keep(i) {
-                then(i, density_rate(ctx, grads, |j| vel.get(j), i))
-            } else {
-                0.0
-            }
-        },
-    );
+    apply_kappa(ctx, grads, kappa, dt, velocity);
+    rates(ctx, grads, velocity, out, keep, then);
 }
 
 /// A solve's warm start: [`apply_kappa_then_rate`] with last step's total stiffness
@@ -482,10 +414,12 @@ pub fn pressure_solve<K: SphKernel>(
         boundary_gradient,
         pair_gradient,
         pair_radial,
+        filled_for,
         ..
     } = state;
     let grads = Gradients {
         boundary: boundary_gradient,
+        cache: filled_for.map_or(PairCache::Off, |(_, c)| c),
         pairs: pair_gradient,
         radial: pair_radial,
     };
@@ -544,10 +478,12 @@ pub fn divergence_solve<K: SphKernel>(
         boundary_gradient,
         pair_gradient,
         pair_radial,
+        filled_for,
         ..
     } = state;
     let grads = Gradients {
         boundary: boundary_gradient,
+        cache: filled_for.map_or(PairCache::Off, |(_, c)| c),
         pairs: pair_gradient,
         radial: pair_radial,
     };

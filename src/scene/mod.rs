@@ -403,14 +403,15 @@ pub struct PerformanceSpec {
 /// particles, 2 threads; README, "Memory").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum PairCache {
-    /// `V grad W_ij` (12 bytes a pair): fastest.
+    /// `V grad W_ij` (12 bytes a pair, each pair once): fastest.
     #[default]
     Vector,
     /// The gradient's radial factor `s_ij`, `V grad W_ij = s_ij (x_i - x_j)` (4 bytes a
-    /// pair): about 250 bytes per particle less than `Vector`, the step 5-15 % slower.
+    /// pair, each pair once): about 125 bytes per particle less than `Vector`, the step
+    /// about 5 % slower (`cargo bench --bench dam_break -- memory`).
     Radial,
-    /// Nothing: the solver re-evaluates every gradient in every iteration, about 2x
-    /// slower than `Vector` for 380 bytes per particle less.
+    /// Nothing: the solver re-evaluates every gradient in every iteration, about 1.9x
+    /// slower than `Vector` for 190 bytes per particle less.
     Off,
 }
 

@@ -47,7 +47,7 @@ pub struct SceneCounts {
     /// Upper bound on the control particles of all control shapes (0 without control).
     pub control: u64,
     /// Heap the simulation will hold, estimated from the counts above (bytes; per particle
-    /// and per expected neighbour pair of each solver and pair cache, 1.17-1.20x of what
+    /// and per expected neighbour pair of each solver and pair cache, 1.15-1.20x of what
     /// the dam break holds, `tests/scenes.rs`).
     pub estimated_bytes: u64,
 }
@@ -56,8 +56,9 @@ pub struct SceneCounts {
 /// particle from its neighbour count in a full support ball (`P = 4/3 pi (h / d)^3`, 33.5
 /// at `h = 2 d`): 48 for the particle arrays, 24 for the grid (its indices and its
 /// cell-ordered x / y / z copy), `5 P + 8` for the fluid lists (with the buffers' growth),
-/// 20 for the boundary lists, and for DFSPH 32 plus the pair cache (`Vector` 6.75 P, each
-/// pair once, and 20 for its per-particle sums; `Radial` 4.5 P); 36 per fluid particle and 76 per control particle for control; 32 per
+/// 20 for the boundary lists, and for DFSPH 52 (with the per-particle sums of the pass
+/// that fills the cache) plus the pair cache, each pair once (`Vector` 6.75 P, `Radial`
+/// 2.25 P); 36 per fluid particle and 76 per control particle for control; 32 per
 /// boundary particle; 8 per grid cell. The memory bench
 /// (`cargo bench --bench dam_break -- memory`) measures the same parts; the test in
 /// `tests/scenes.rs` holds the estimate between 1x and 2.5x of what is held.
@@ -71,10 +72,10 @@ pub fn estimate_bytes(
     let p = 4.0 / 3.0 * std::f64::consts::PI * (scene.fluid.support_factor as f64).powi(3);
     let mut per = 48.0 + 24.0 + 5.0 * p + 8.0 + 20.0;
     if let SolverSpec::Dfsph { .. } = scene.solver {
-        per += 32.0
+        per += 52.0
             + match scene.performance.pair_cache {
-                crate::scene::PairCache::Vector => 6.75 * p + 20.0,
-                crate::scene::PairCache::Radial => 4.5 * p,
+                crate::scene::PairCache::Vector => 6.75 * p,
+                crate::scene::PairCache::Radial => 2.25 * p,
                 crate::scene::PairCache::Off => 0.0,
             };
     }
