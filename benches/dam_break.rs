@@ -520,7 +520,7 @@ fn half_pairs(sizes: &[usize]) {
                 pool.install(|| {
                     let own = median_ms(11, || {
                         bevy_fluid_morph::parallel::for_each_mut(&mut out, |i, o| {
-                            *o = bevy_fluid_morph::density::density_of(&ctx, i, |_, _, _| {})
+                            *o = bevy_fluid_morph::density::density_of(&ctx, i)
                         })
                     });
                     let pairs = median_ms(11, || {

@@ -318,7 +318,14 @@ mod tests {
                 })
                 .collect();
             let chunk = lists.scatter_chunk();
-            assert_eq!(chunk % 512, 0);
+            // Every pair stays within its chunk and the next, and the colours hold whole
+            // multiples of 4 chunks once there are 8 or more.
+            for i in 0..n {
+                let end = (i / chunk + 2) * chunk;
+                assert!(lists.later(i).iter().all(|&j| (j as usize) < end));
+            }
+            let chunks = n.div_ceil(chunk);
+            assert!(chunks < 8 || chunks % 8 == 0, "{chunks} chunks of {chunk}");
             let run = |threads| {
                 let mut out = vec![0.0f32; n];
                 on_threads(threads, || {

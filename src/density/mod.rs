@@ -30,23 +30,13 @@ pub fn compute_density<K: SphKernel>(ctx: &SphContext<K>, out: &mut [f32]) {
     });
 }
 
-/// Density of particle `i`, calling `per_pair(l, x_ij, r_ij)` for its `l`-th fluid
-/// neighbour on the way, for a pass that needs the same offsets and distances (the DFSPH
-/// pair gradients: one sweep over the lists instead of two).
+/// Density of particle `i` over its own list: every pair from this end (the reference
+/// [`compute_density`] is tested against, and the pass it replaced).
 #[inline(always)]
-pub fn density_of<K: SphKernel>(
-    ctx: &SphContext<K>,
-    i: usize,
-    mut per_pair: impl FnMut(usize, glam::Vec3, f32),
-) -> f32 {
+pub fn density_of<K: SphKernel>(ctx: &SphContext<K>, i: usize) -> f32 {
     let k = ctx.kernel;
     let mut s = k.w_zero();
-    let mut l = 0;
-    ctx.for_fluid(i, |_, x, r| {
-        s += k.w(r);
-        per_pair(l, x, r);
-        l += 1;
-    });
+    ctx.for_fluid(i, |_, _, r| s += k.w(r));
     let mut b = 0.0;
     ctx.for_boundary(i, |_, _, r, v| b += v * k.w(r));
     ctx.mass * s + ctx.rest_density * b
@@ -127,7 +117,7 @@ mod tests {
         compute_density(&ctx, &mut rho);
         // Each pair once, against the sum over each particle's own list.
         for (i, r) in rho.iter().enumerate() {
-            let own = density_of(&ctx, i, |_, _, _| {});
+            let own = density_of(&ctx, i);
             assert!(
                 (r - own).abs() <= 1e-6 * own,
                 "particle {i}: {r} against {own}"

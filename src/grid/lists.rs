@@ -118,15 +118,24 @@ impl NeighbourLists {
     }
 
     /// A chunk size for [`crate::parallel::scatter_pairs`] over these lists (a set listed
-    /// against itself): a multiple of `CHUNK` at least as long as the span from any
-    /// chunk's first query to the last index its queries' neighbours reach, so the pairs
-    /// of a query never reach past the next scatter chunk. Fixed by the lists alone.
+    /// against itself): at least the span from any 512-query chunk's first query to the
+    /// last index its queries' neighbours reach, so the pairs of a query never reach past
+    /// the next scatter chunk, and otherwise as small as leaves each colour of the scatter
+    /// a multiple of 4 chunks of equal size (so 2 or 4 threads share a colour evenly; 11
+    /// chunks a colour left one of two threads idle for a twelfth of it). Fixed by the
+    /// lists alone, so the sums do not depend on the thread count.
     pub fn scatter_chunk(&self) -> usize {
         let span = (0..self.chunk_count())
             .map(|c| self.reach[c][1] as usize + 1 - self.chunk_range(c).start)
             .max()
-            .unwrap_or(CHUNK);
-        span.max(CHUNK).next_multiple_of(CHUNK)
+            .unwrap_or(1)
+            .max(1);
+        let n = self.len().max(1);
+        // Pairs of chunks (one chunk of each colour) that fit, rounded down to a multiple
+        // of 4.
+        let fit = n / (2 * span);
+        let pairs = if fit >= 4 { fit - fit % 4 } else { fit.max(1) };
+        n.div_ceil(2 * pairs).max(span)
     }
 
     /// Which build the lists are: changes with every [`NeighbourLists::build`] and
