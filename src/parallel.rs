@@ -57,6 +57,24 @@ pub fn for_each_mut2<A: Send, B: Send>(
         .for_each(|(i, (x, y))| f(i, x, y));
 }
 
+/// `sum_{i < n} f(i)` in f64, in parallel: halves summed apart down to runs of 4096 summed
+/// in order, so the association is a tree fixed by `n` alone and the result the same bits
+/// on any number of threads. Allocates nothing.
+pub fn sum(n: usize, f: impl Fn(usize) -> f64 + Sync + Send) -> f64 {
+    fn part<F: Fn(usize) -> f64 + Sync + Send>(lo: usize, hi: usize, f: &F) -> f64 {
+        if hi - lo <= 4096 {
+            return (lo..hi).map(f).sum();
+        }
+        let mid = lo + (hi - lo) / 2;
+        #[cfg(feature = "parallel")]
+        let (a, b) = rayon::join(|| part(lo, mid, f), || part(mid, hi, f));
+        #[cfg(not(feature = "parallel"))]
+        let (a, b) = (part(lo, mid, f), part(mid, hi, f));
+        a + b
+    }
+    part(0, n, &f)
+}
+
 /// Runs `f(chunk_index, range)` for consecutive index ranges of `chunk` elements covering
 /// `0..n`.
 #[inline]
@@ -369,6 +387,19 @@ mod tests {
                 *w.get_mut(1024) += 1.0;
             }
         });
+    }
+
+    #[test]
+    fn the_parallel_sum_does_not_depend_on_the_thread_count() {
+        let f = |i: usize| ((i as f64) * 0.37).sin() * 1e3 + 1e-7 * i as f64;
+        let n = 100_003;
+        let direct: f64 = (0..n).map(f).sum();
+        let one = on_threads(1, || sum(n, f));
+        for threads in [2, 3, 5] {
+            assert_eq!(on_threads(threads, || sum(n, f)).to_bits(), one.to_bits());
+        }
+        assert!((one - direct).abs() <= 1e-9 * direct.abs().max(1.0));
+        assert_eq!(sum(0, f), 0.0);
     }
 
     #[test]

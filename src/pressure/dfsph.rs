@@ -546,17 +546,13 @@ fn complementarity_residual(values: &[f32], kappa: &[f32], rest: f32) -> f32 {
     if values.is_empty() {
         return 0.0;
     }
-    let sum: f64 = values
-        .iter()
-        .zip(kappa)
-        .map(|(&x, &k)| {
-            let r = x - rest;
-            if r > 0.0 || k > 0.0 {
-                r.abs() as f64
-            } else {
-                0.0
-            }
-        })
-        .sum();
+    let sum = crate::parallel::sum(values.len(), |i| {
+        let r = values[i] - rest;
+        if r > 0.0 || kappa[i] > 0.0 {
+            r.abs() as f64
+        } else {
+            0.0
+        }
+    });
     (sum / values.len() as f64) as f32
 }
