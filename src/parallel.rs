@@ -75,6 +75,35 @@ pub fn sum(n: usize, f: impl Fn(usize) -> f64 + Sync + Send) -> f64 {
     part(0, n, &f)
 }
 
+/// `data[i] += data[i - 1]` for every `i` in turn (an inclusive prefix sum; exact for
+/// the integer counts it serves), in parallel: each part of 64k entries sums its own, then
+/// adds the total of the parts before it.
+pub fn prefix_sum(data: &mut [u32]) {
+    const PART: usize = 1 << 16;
+    const MAX_PARTS: usize = 64;
+    let parts = data.len().div_ceil(PART);
+    if parts <= 1 || parts > MAX_PARTS {
+        // Small, or over 4M entries (no grid here has that many cells): in turn.
+        for i in 1..data.len() {
+            data[i] += data[i - 1];
+        }
+        return;
+    }
+    for_each_part_mut(data, PART, |_, part| {
+        for i in 1..part.len() {
+            part[i] += part[i - 1];
+        }
+    });
+    let mut carries = [0u32; MAX_PARTS];
+    for p in 1..parts {
+        carries[p] = carries[p - 1] + data[p * PART - 1];
+    }
+    for_each_part_mut(data, PART, |start, part| {
+        let c = carries[start / PART];
+        part.iter_mut().for_each(|x| *x += c);
+    });
+}
+
 /// Runs `f(chunk_index, range)` for consecutive index ranges of `chunk` elements covering
 /// `0..n`.
 #[inline]
@@ -400,6 +429,24 @@ mod tests {
         }
         assert!((one - direct).abs() <= 1e-9 * direct.abs().max(1.0));
         assert_eq!(sum(0, f), 0.0);
+    }
+
+    #[test]
+    fn the_parallel_prefix_sum_is_the_running_sum() {
+        for n in [0usize, 1, 5, 65_536, 65_537, 300_001] {
+            let data: Vec<u32> = (0..n)
+                .map(|i| (i as u32).wrapping_mul(2_654_435_761) % 7)
+                .collect();
+            let mut want = data.clone();
+            for i in 1..n {
+                want[i] += want[i - 1];
+            }
+            for threads in [1, 2, 3] {
+                let mut got = data.clone();
+                on_threads(threads, || prefix_sum(&mut got));
+                assert_eq!(got, want, "n = {n}, {threads} threads");
+            }
+        }
     }
 
     #[test]

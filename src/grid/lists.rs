@@ -256,12 +256,8 @@ impl NeighbourLists {
                 .map(|(c, (((buf, cnt), l), r))| search(c, buf, cnt, l, r))
                 .fold(f32::INFINITY, f32::min)
         };
-        for i in 1..=n {
-            self.offsets[i] += self.offsets[i - 1];
-        }
-        for i in 1..=n {
-            self.later_offsets[i] += self.later_offsets[i - 1];
-        }
+        crate::parallel::prefix_sum(&mut self.offsets[..=n]);
+        crate::parallel::prefix_sum(&mut self.later_offsets[..=n]);
         closest
     }
 

@@ -132,13 +132,11 @@ impl NeighbourGrid {
             self.cell_of = cell_of;
         }
         let cs = &mut self.cell_start;
-        cs.iter_mut().for_each(|c| *c = 0);
+        cs.fill(0);
         for &c in &self.cell_of {
             cs[c as usize + 1] += 1;
         }
-        for c in 1..cs.len() {
-            cs[c] += cs[c - 1];
-        }
+        crate::parallel::prefix_sum(cs);
         self.entries.resize(n, 0);
         // Scatter in index order (stable), using cell_start[c] as the cursor of cell c.
         let mut identity = true;
@@ -151,9 +149,8 @@ impl NeighbourGrid {
         }
         self.identity = identity;
         // Now cs[c] == original cell_start[c + 1]; shift back.
-        for c in (1..cs.len()).rev() {
-            cs[c] = cs[c - 1];
-        }
+        let last = cs.len() - 1;
+        cs.copy_within(..last, 1);
         cs[0] = 0;
         self.sorted.resize(n);
         let SoaPoints { x, y, z } = &mut self.sorted;
@@ -177,9 +174,7 @@ impl NeighbourGrid {
     /// Declares that the particle arrays were permuted into cell order (slot `k` now holds
     /// particle `k`), so entries become the identity without rebuilding.
     pub fn mark_reordered(&mut self) {
-        for (k, e) in self.entries.iter_mut().enumerate() {
-            *e = k as u32;
-        }
+        crate::parallel::for_each_mut(&mut self.entries, |k, e| *e = k as u32);
         self.identity = true;
     }
 

@@ -4,10 +4,16 @@
 pub type Permutation = [u32];
 
 /// Applies `perm` to `data` using `scratch` as the second buffer (swapped in; no
-/// allocation once `scratch` has grown).
+/// allocation once `scratch` has grown), in parallel.
 pub fn permute<T: Copy + Send + Sync>(data: &mut Vec<T>, perm: &Permutation, scratch: &mut Vec<T>) {
     debug_assert_eq!(data.len(), perm.len());
-    scratch.clear();
-    scratch.extend(perm.iter().map(|&i| data[i as usize]));
+    let Some(&first) = data.first() else {
+        scratch.clear();
+        return;
+    };
+    // Every slot is written below; the fill only runs where the buffer grows or shrinks.
+    scratch.resize(perm.len(), first);
+    let from: &[T] = data;
+    crate::parallel::for_each_mut(scratch, |k, v| *v = from[perm[k] as usize]);
     std::mem::swap(data, scratch);
 }
