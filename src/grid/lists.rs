@@ -448,17 +448,17 @@ mod tests {
     /// Self-lists ascend whether or not the points are in cell order, `later(i)` is exactly
     /// the neighbours above `i`, and the pairs taken once are half of all pairs (the lists
     /// are symmetric), aligned with `later_range`.
-    #[test]
-    fn self_lists_ascend_and_later_is_the_upper_half() {
-        let mut s = 11u32;
+    /// `n` points in a box of 0.5 m from a fixed LCG (`seed`), a grid of cells `r` over
+    /// them, and the same points in the grid's cell order.
+    fn cloud(seed: u32, n: usize, r: f32) -> (Vec<Vec3>, Vec<Vec3>, NeighbourGrid) {
+        let mut s = seed;
         let mut rnd = move || {
             s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
             (s >> 8) as f32 / (1u32 << 24) as f32
         };
-        let pts: Vec<Vec3> = (0..4000)
+        let pts: Vec<Vec3> = (0..n)
             .map(|_| Vec3::new(rnd(), rnd(), rnd()) * 0.5)
             .collect();
-        let r = 0.05;
         let mut grid = NeighbourGrid::new(Vec3::ZERO, Vec3::splat(0.5), r);
         grid.build(&pts);
         let ordered: Vec<Vec3> = grid
@@ -466,6 +466,13 @@ mod tests {
             .iter()
             .map(|&i| pts[i as usize])
             .collect();
+        (pts, ordered, grid)
+    }
+
+    #[test]
+    fn self_lists_ascend_and_later_is_the_upper_half() {
+        let r = 0.05;
+        let (pts, ordered, mut grid) = cloud(11, 4000, r);
         for points in [&pts, &ordered] {
             grid.build(points);
             let mut lists = NeighbourLists::default();
@@ -492,22 +499,8 @@ mod tests {
 
     #[test]
     fn wide_and_plain_searches_give_the_same_lists() {
-        let mut s = 7u32;
-        let mut rnd = move || {
-            s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-            (s >> 8) as f32 / (1u32 << 24) as f32
-        };
-        let pts: Vec<Vec3> = (0..3000)
-            .map(|_| Vec3::new(rnd(), rnd(), rnd()) * 0.5)
-            .collect();
         let r = 0.04;
-        let mut grid = NeighbourGrid::new(Vec3::ZERO, Vec3::splat(0.5), r);
-        grid.build(&pts);
-        let ordered: Vec<Vec3> = grid
-            .sorted_indices()
-            .iter()
-            .map(|&i| pts[i as usize])
-            .collect();
+        let (pts, ordered, mut grid) = cloud(7, 3000, r);
         for (points, reorder) in [(&pts, false), (&ordered, true)] {
             if reorder {
                 grid.build(&ordered);
