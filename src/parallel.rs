@@ -61,18 +61,43 @@ pub fn for_each_mut2<A: Send, B: Send>(
 /// in order, so the association is a tree fixed by `n` alone and the result the same bits
 /// on any number of threads. Allocates nothing.
 pub fn sum(n: usize, f: impl Fn(usize) -> f64 + Sync + Send) -> f64 {
-    fn part<F: Fn(usize) -> f64 + Sync + Send>(lo: usize, hi: usize, f: &F) -> f64 {
-        if hi - lo <= 4096 {
-            return (lo..hi).map(f).sum();
-        }
-        let mid = lo + (hi - lo) / 2;
-        #[cfg(feature = "parallel")]
-        let (a, b) = rayon::join(|| part(lo, mid, f), || part(mid, hi, f));
-        #[cfg(not(feature = "parallel"))]
-        let (a, b) = (part(lo, mid, f), part(mid, hi, f));
-        a + b
+    fold_tree(0, n, &f, 0.0, &|a, b| a + b)
+}
+
+/// `max_{i < n} f(i)` (`f32::max`: a NaN term is ignored, as in a sequential fold), 0 for
+/// no terms, in parallel; `max` is exact, so any association gives the same bits.
+pub fn max(n: usize, f: impl Fn(usize) -> f32 + Sync + Send) -> f32 {
+    fold_tree(0, n, &f, 0.0, &f32::max)
+}
+
+/// The reduction of `f(lo..hi)` by `combine` as a tree of halves down to runs of 4096
+/// folded in order (the shape fixed by `lo` and `hi` alone).
+fn fold_tree<
+    T: Copy + Send + Sync,
+    F: Fn(usize) -> T + Sync + Send,
+    C: Fn(T, T) -> T + Sync + Send,
+>(
+    lo: usize,
+    hi: usize,
+    f: &F,
+    zero: T,
+    combine: &C,
+) -> T {
+    if hi - lo <= 4096 {
+        return (lo..hi).fold(zero, |acc, i| combine(acc, f(i)));
     }
-    part(0, n, &f)
+    let mid = lo + (hi - lo) / 2;
+    #[cfg(feature = "parallel")]
+    let (a, b) = rayon::join(
+        || fold_tree(lo, mid, f, zero, combine),
+        || fold_tree(mid, hi, f, zero, combine),
+    );
+    #[cfg(not(feature = "parallel"))]
+    let (a, b) = (
+        fold_tree(lo, mid, f, zero, combine),
+        fold_tree(mid, hi, f, zero, combine),
+    );
+    combine(a, b)
 }
 
 /// `data[i] += data[i - 1]` for every `i` in turn (an inclusive prefix sum; exact for
@@ -419,7 +444,7 @@ mod tests {
     }
 
     #[test]
-    fn the_parallel_sum_does_not_depend_on_the_thread_count() {
+    fn the_parallel_sum_and_max_do_not_depend_on_the_thread_count() {
         let f = |i: usize| ((i as f64) * 0.37).sin() * 1e3 + 1e-7 * i as f64;
         let n = 100_003;
         let direct: f64 = (0..n).map(f).sum();
@@ -429,6 +454,15 @@ mod tests {
         }
         assert!((one - direct).abs() <= 1e-9 * direct.abs().max(1.0));
         assert_eq!(sum(0, f), 0.0);
+        // The maximum is exact: the sequential fold's value (NaN terms ignored as there).
+        let g = |i: usize| {
+            if i % 1000 == 7 { f32::NAN } else { f(i) as f32 }
+        };
+        let want = (0..n).fold(0.0f32, |m, i| m.max(g(i)));
+        for threads in [1, 2, 3] {
+            assert_eq!(on_threads(threads, || max(n, g)).to_bits(), want.to_bits());
+        }
+        assert_eq!(max(0, g), 0.0);
     }
 
     #[test]

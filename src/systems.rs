@@ -385,13 +385,8 @@ pub fn advance_positions(
     let (avg, mx) = density_error_percent(density, params.rest_density);
     stats.density_error_avg = avg;
     stats.density_error_max = mx;
-    let mut e = 0.0f64;
-    let mut vmax = 0.0f32;
-    for v in velocity.iter() {
-        let v2 = v.length_squared();
-        e += v2 as f64;
-        vmax = vmax.max(v2);
-    }
+    let e = crate::parallel::sum(velocity.len(), |i| velocity[i].length_squared() as f64);
+    let vmax = crate::parallel::max(velocity.len(), |i| velocity[i].length_squared());
     stats.kinetic_energy = 0.5 * params.particle_mass as f64 * e;
     stats.max_speed = vmax.sqrt();
     clock.time += clock.dt as f64;

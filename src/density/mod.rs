@@ -49,13 +49,9 @@ pub fn density_error_percent(density: &[f32], rest_density: f32) -> (f32, f32) {
     if density.is_empty() {
         return (0.0, 0.0);
     }
-    let mut sum = 0.0f64;
-    let mut max = 0.0f32;
-    for &rho in density {
-        let e = (rho / rest_density - 1.0).max(0.0);
-        sum += e as f64;
-        max = max.max(e);
-    }
+    let excess = |i: usize| (density[i] / rest_density - 1.0).max(0.0);
+    let sum = crate::parallel::sum(density.len(), |i| excess(i) as f64);
+    let max = crate::parallel::max(density.len(), excess);
     ((sum / density.len() as f64) as f32 * 100.0, max * 100.0)
 }
 

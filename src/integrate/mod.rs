@@ -147,11 +147,11 @@ pub fn advance_position(
     max: Vec3,
     solids: &[Solid],
 ) -> u32 {
+    // Put-backs are counted (an integer sum: the same whatever the order).
+    let corrected = std::sync::atomic::AtomicU32::new(0);
     crate::parallel::for_each_mut2(position, velocity, |_, x, v| {
         *x += dt * *v;
-    });
-    let mut corrected = 0;
-    for (x, v) in position.iter_mut().zip(velocity.iter_mut()) {
+        let mut count = 0;
         let inside = x.cmpge(min).all() && x.cmple(max).all();
         if !inside || !x.is_finite() {
             for a in 0..3 {
@@ -163,7 +163,7 @@ pub fn advance_position(
                     v[a] = v[a].min(0.0);
                 }
             }
-            corrected += 1;
+            count += 1;
         }
         for s in solids {
             if let Some((p, n)) = s.push_out(*x) {
@@ -172,11 +172,14 @@ pub fn advance_position(
                 if vn < 0.0 {
                     *v -= vn * n;
                 }
-                corrected += 1;
+                count += 1;
             }
         }
-    }
-    corrected
+        if count > 0 {
+            corrected.fetch_add(count, std::sync::atomic::Ordering::Relaxed);
+        }
+    });
+    corrected.into_inner()
 }
 
 #[cfg(test)]
