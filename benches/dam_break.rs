@@ -154,6 +154,27 @@ fn median_ms(reps: usize, mut f: impl FnMut()) -> f64 {
     t[reps / 2]
 }
 
+/// The density-kind pass of the `lists` and `skin` modes: a kernel sum over each
+/// particle's whole list (`W = 0` beyond the support), median of 11, ms.
+fn density_pass_ms(
+    k: &bevy_fluid_morph::kernel::CubicSpline,
+    x: &[Vec3],
+    lists: &bevy_fluid_morph::grid::NeighbourLists,
+    out: &mut [f32],
+) -> f64 {
+    use bevy_fluid_morph::kernel::SphKernel;
+    median_ms(11, || {
+        bevy_fluid_morph::parallel::for_each_mut(out, |i, o| {
+            let xi = x[i];
+            let mut s = k.w_zero();
+            for &j in lists.of(i) {
+                s += k.w(xi.distance(x[j as usize]));
+            }
+            *o = s;
+        })
+    })
+}
+
 /// The default DFSPH dam break of about `particles` fluid particles after 0.05 s of
 /// collapse (the state the `lists` and `half` modes time their passes on).
 fn collapsed(particles: usize) -> App {
@@ -214,16 +235,7 @@ fn lists_against_cells(sizes: &[usize]) {
                 for &p in &x {
                     grid.for_each_candidate(p, |_| candidates += 1);
                 }
-                let dens_lists = median_ms(11, || {
-                    for_each_mut(&mut out, |i, o| {
-                        let xi = x[i];
-                        let mut s = k.w_zero();
-                        for &j in lists.of(i) {
-                            s += k.w(xi.distance(x[j as usize]));
-                        }
-                        *o = s;
-                    })
-                });
+                let dens_lists = density_pass_ms(&k, &x, &lists, &mut out);
                 let check: f32 = out.iter().sum();
                 let dens_cells = median_ms(11, || {
                     for_each_mut(&mut out, |i, o| {
@@ -289,7 +301,6 @@ fn lists_against_cells(sizes: &[usize]) {
 fn skin(sizes: &[usize]) {
     use bevy_fluid_morph::grid::{NeighbourGrid, NeighbourLists};
     use bevy_fluid_morph::kernel::{CubicSpline, SphKernel};
-    use bevy_fluid_morph::parallel::for_each_mut;
     println!(
         "| fluid particles | skin s / h | pairs/particle | build lists (ms) | steps per build | density pass (ms) | saved per step by the build, less one pass's extra cost (ms) | break-even passes per step |"
     );
@@ -335,16 +346,7 @@ fn skin(sizes: &[usize]) {
                 lists.build(&g, &x, r, true);
             });
             let mut out = vec![0.0f32; n];
-            let pass = median_ms(11, || {
-                for_each_mut(&mut out, |i, o| {
-                    let xi = x[i];
-                    let mut sum = k.w_zero();
-                    for &j in lists.of(i) {
-                        sum += k.w(xi.distance(x[j as usize]));
-                    }
-                    *o = sum;
-                })
-            });
+            let pass = density_pass_ms(&k, &x, &lists, &mut out);
             // Rebuilds over the tracked run: a build lasts while every particle stays
             // within `s h / 2` of where it was at the build.
             let mut builds = 0;

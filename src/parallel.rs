@@ -172,57 +172,6 @@ struct SharedMut<T>(*mut T);
 unsafe impl<T: Send> Sync for SharedMut<T> {}
 unsafe impl<T: Send> Send for SharedMut<T> {}
 
-/// Runs `f(i, &mut data[lists.range(i)])` for every particle `i` of `lists`: the per-pair
-/// array `data` (one element per stored pair) split by particle.
-pub fn for_each_segment<T: Send>(
-    data: &mut [T],
-    lists: &crate::grid::NeighbourLists,
-    f: impl Fn(usize, &mut [T]) + Sync + Send,
-) {
-    // A `Vec<()>` holds no memory: the per-particle side is empty.
-    let mut none = vec![(); lists.len()];
-    for_each_segment_with(data, lists, &mut none, |i, seg, _| f(i, seg));
-}
-
-/// [`for_each_segment`] with a per-particle array beside the per-pair one:
-/// `f(i, &mut data[lists.range(i)], &mut per_particle[i])`.
-pub fn for_each_segment_with<T: Send, P: Send>(
-    data: &mut [T],
-    lists: &crate::grid::NeighbourLists,
-    per_particle: &mut [P],
-    f: impl Fn(usize, &mut [T], &mut P) + Sync + Send,
-) {
-    assert_eq!(
-        data.len(),
-        lists.pairs(),
-        "per-pair array does not match the lists"
-    );
-    assert_eq!(
-        per_particle.len(),
-        lists.len(),
-        "per-particle array does not match"
-    );
-    let base = SharedMut(data.as_mut_ptr());
-    let base = &base;
-    let each = SharedMut(per_particle.as_mut_ptr());
-    let each = &each;
-    for_each_chunk(lists.len(), 512, |range| {
-        for i in range {
-            let r = lists.range(i);
-            // SAFETY: as in `for_each_segment` for the pair ranges; `i < lists.len()`,
-            // the per-particle array's length (checked above), and each `i` is visited by
-            // exactly one chunk, so the element `i` is borrowed once.
-            let (seg, p) = unsafe {
-                (
-                    std::slice::from_raw_parts_mut(base.0.add(r.start), r.len()),
-                    &mut *each.0.add(i),
-                )
-            };
-            f(i, seg, p);
-        }
-    });
-}
-
 /// The part of a [`scatter_pairs`] pass's `out` that one call may write: its chunk and the
 /// next.
 pub struct Window<'a, T> {
