@@ -208,13 +208,17 @@ impl NeighbourLists {
                       later: &mut [u32],
                       reach: &mut [u32; 2]| {
             let closest = search_chunk(grid, queries, radius, exclude_self, c, buf, counts);
-            let total: u32 = counts.iter().sum();
-            *reach = buf[..total as usize]
-                .iter()
-                .fold(own_reach(c, n), |[lo, hi], &j| [lo.min(j), hi.max(j)]);
             if !exclude_self {
+                let total: u32 = counts.iter().sum();
+                *reach = buf[..total as usize]
+                    .iter()
+                    .fold(own_reach(c, n), |[lo, hi], &j| [lo.min(j), hi.max(j)]);
                 later.fill(0);
             } else {
+                // Each list ascends, so its ends are its smallest and largest index: the
+                // chunk's reach from two entries a query instead of a pass over its pairs
+                // (that pass was 3 % of a Fig. 7 step's samples).
+                let [mut lo, mut hi] = own_reach(c, n);
                 let mut at = 0usize;
                 for (k, (&count, l)) in counts.iter().zip(later).enumerate() {
                     let list = &mut buf[at..at + count as usize];
@@ -222,10 +226,14 @@ impl NeighbourLists {
                         list.sort_unstable();
                     }
                     debug_assert!(list.is_sorted());
+                    if let (Some(&first), Some(&last)) = (list.first(), list.last()) {
+                        (lo, hi) = (lo.min(first), hi.max(last));
+                    }
                     let i = (c * CHUNK + k) as u32;
                     *l = (list.len() - list.partition_point(|&j| j < i)) as u32;
                     at += count as usize;
                 }
+                *reach = [lo, hi];
             }
             closest
         };
