@@ -57,9 +57,10 @@ pub fn for_each_mut2<A: Send, B: Send>(
         .for_each(|(i, (x, y))| f(i, x, y));
 }
 
-/// `sum_{i < n} f(i)` in f64, in parallel: halves summed apart down to runs of 4096 summed
-/// in order, so the association is a tree fixed by `n` alone and the result the same bits
-/// on any number of threads. Allocates nothing.
+/// `sum_{i < n} f(i)` in f64, in parallel: halves summed apart down to runs of 4096, each
+/// summed as four interleaved partial sums (`i mod 4`; one chain of dependent adds a term
+/// was the bound of the solver's residual), so the association is a tree fixed by `n`
+/// alone and the result the same bits on any number of threads. Allocates nothing.
 pub fn sum(n: usize, f: impl Fn(usize) -> f64 + Sync + Send) -> f64 {
     fold_tree(0, n, &f, 0.0, &|a, b| a + b)
 }
@@ -70,8 +71,9 @@ pub fn max(n: usize, f: impl Fn(usize) -> f32 + Sync + Send) -> f32 {
     fold_tree(0, n, &f, 0.0, &f32::max)
 }
 
-/// The reduction of `f(lo..hi)` by `combine` as a tree of halves down to runs of 4096
-/// folded in order (the shape fixed by `lo` and `hi` alone).
+/// The reduction of `f(lo..hi)` by `combine` as a tree of halves down to runs of 4096,
+/// each folded as four partial folds over `i mod 4` in order, then combined (the shape
+/// fixed by `lo` and `hi` alone).
 fn fold_tree<
     T: Copy + Send + Sync,
     F: Fn(usize) -> T + Sync + Send,
@@ -84,7 +86,18 @@ fn fold_tree<
     combine: &C,
 ) -> T {
     if hi - lo <= 4096 {
-        return (lo..hi).fold(zero, |acc, i| combine(acc, f(i)));
+        let mut acc = [zero; 4];
+        let mut i = lo;
+        while i + 4 <= hi {
+            for (k, a) in acc.iter_mut().enumerate() {
+                *a = combine(*a, f(i + k));
+            }
+            i += 4;
+        }
+        for (k, a) in acc.iter_mut().enumerate().take(hi - i) {
+            *a = combine(*a, f(i + k));
+        }
+        return combine(combine(acc[0], acc[1]), combine(acc[2], acc[3]));
     }
     let mid = lo + (hi - lo) / 2;
     #[cfg(feature = "parallel")]
@@ -403,6 +416,11 @@ mod tests {
         }
         assert!((one - direct).abs() <= 1e-9 * direct.abs().max(1.0));
         assert_eq!(sum(0, f), 0.0);
+        // Runs shorter than the four partial sums, and their tails.
+        for m in 1..=9 {
+            let direct: f64 = (0..m).map(f).sum();
+            assert!((sum(m, f) - direct).abs() <= 1e-12 * direct.abs().max(1.0), "{m}");
+        }
         // The maximum is exact: the sequential fold's value (NaN terms ignored as there).
         let g = |i: usize| {
             if i % 1000 == 7 { f32::NAN } else { f(i) as f32 }
