@@ -419,7 +419,10 @@ mod tests {
         // Runs shorter than the four partial sums, and their tails.
         for m in 1..=9 {
             let direct: f64 = (0..m).map(f).sum();
-            assert!((sum(m, f) - direct).abs() <= 1e-12 * direct.abs().max(1.0), "{m}");
+            assert!(
+                (sum(m, f) - direct).abs() <= 1e-12 * direct.abs().max(1.0),
+                "{m}"
+            );
         }
         // The maximum is exact: the sequential fold's value (NaN terms ignored as there).
         let g = |i: usize| {
