@@ -26,7 +26,8 @@ pub struct NeighbourLists {
     chunks: Vec<Vec<u32>>,
     /// Per chunk, the smallest and largest index among its queries' neighbours and its own
     /// queries (`[lo, hi]`, inclusive): how far a pass over the chunk's pairs reaches
-    /// ([`NeighbourLists::scatter_chunk`]).
+    /// ([`NeighbourLists::scatter_chunk`]). Lists against another set (whose neighbours
+    /// index that set) keep the chunk's own queries only.
     reach: Vec<[u32; 2]>,
 }
 
@@ -111,7 +112,8 @@ impl NeighbourLists {
     }
 
     /// The smallest and largest index among chunk `c`'s queries and their neighbours
-    /// (inclusive).
+    /// (inclusive), for lists of a set against itself; for lists against another set, the
+    /// chunk's own queries.
     #[inline]
     pub fn reach(&self, c: usize) -> [u32; 2] {
         self.reach[c]
@@ -209,10 +211,8 @@ impl NeighbourLists {
                       reach: &mut [u32; 2]| {
             let closest = search_chunk(grid, queries, radius, exclude_self, c, buf, counts);
             if !exclude_self {
-                let total: u32 = counts.iter().sum();
-                *reach = buf[..total as usize]
-                    .iter()
-                    .fold(own_reach(c, n), |[lo, hi], &j| [lo.min(j), hi.max(j)]);
+                // The neighbours index another set: no reach over them (as `set_empty`).
+                *reach = own_reach(c, n);
                 later.fill(0);
             } else {
                 // Each list ascends, so its ends are its smallest and largest index: the
