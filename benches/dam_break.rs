@@ -13,6 +13,7 @@
 //! `Radial`; `Off`): the memory/speed trade of the solver.
 
 use bevy::prelude::*;
+use bevy_fluid_morph::grid::ListKind;
 use bevy_fluid_morph::prelude::*;
 use std::sync::atomic::Ordering;
 use std::time::Instant;
@@ -226,9 +227,9 @@ fn lists_against_cells(sizes: &[usize]) {
                 grid.build(&x);
                 let k = CubicSpline::new(h);
                 let mut lists = NeighbourLists::default();
-                lists.build(&grid, &x, h, true);
+                lists.build(&grid, &x, h, ListKind::Full);
                 let build = median_ms(11, || {
-                    lists.build(&grid, &x, h, true);
+                    lists.build(&grid, &x, h, ListKind::Full);
                 });
                 let mut out = vec![0.0f32; n];
                 let mut candidates = 0usize;
@@ -341,9 +342,9 @@ fn skin(sizes: &[usize]) {
             let x: Vec<Vec3> = g.sorted_indices().iter().map(|&i| x[i as usize]).collect();
             g.build(&x);
             let mut lists = NeighbourLists::default();
-            lists.build(&g, &x, r, true);
+            lists.build(&g, &x, r, ListKind::Full);
             let build = median_ms(11, || {
-                lists.build(&g, &x, r, true);
+                lists.build(&g, &x, r, ListKind::Full);
             });
             let mut out = vec![0.0f32; n];
             let pass = density_pass_ms(&k, &x, &lists, &mut out);
@@ -422,7 +423,7 @@ fn half_pairs(sizes: &[usize]) {
             let n = x.len();
             let k = CubicSpline::new(h);
             let mut lists = NeighbourLists::default();
-            lists.build(&grid, &x, h, true);
+            lists.build(&grid, &x, h, ListKind::Full);
             // Half lists (j > i) in CSR form, and both pair caches.
             let mut start = vec![0u32; n + 1];
             let mut half = Vec::new();

@@ -313,7 +313,7 @@ mod tests {
         let mut grid = NeighbourGrid::new(Vec3::ZERO, Vec3::ONE, r);
         grid.build(&points);
         let mut lists = NeighbourLists::default();
-        lists.build(&grid, &points, r, true);
+        lists.build(&grid, &points, r, crate::grid::ListKind::Full);
         (points, lists)
     }
 

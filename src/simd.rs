@@ -445,6 +445,12 @@ impl Cluster {
         self.len == 0
     }
 
+    /// The first candidate whose id is above `id`, for a cluster whose ids ascend (filled
+    /// from points in cell order, `ids` `None`); `len` when there is none.
+    pub fn first_above(&self, id: u32) -> usize {
+        self.slot[..self.len].partition_point(|&s| s <= id)
+    }
+
     /// Whether another block of `LANES` fits.
     fn has_room(&self) -> bool {
         self.len <= CLUSTER_CAP - LANES
@@ -627,22 +633,25 @@ impl Cluster {
         self.slot[b..b + LANES].try_into().unwrap()
     }
 
-    /// Like [`pack_block`] on the cluster's candidates `b..b + LANES`: those other than
-    /// the id `own` with `|q - p|^2 < r2` (the distances computed as there) written to the
-    /// front of `out` as their slots, their number returned, `closest` lowered.
+    /// Like [`pack_block`] on the cluster's candidates `b..b + LANES`: those whose id is
+    /// outside `skip` (`[lo, hi]`, inclusive: `[i, i]` drops the query itself, `[0, i]`
+    /// every id up to it, `[u32::MAX; 2]` none; ids below `2^31`) with `|q - p|^2 < r2`
+    /// (the distances computed as there) written to the front of `out` as their slots,
+    /// their number returned, `closest` lowered.
     #[inline(always)]
     pub fn query_block(
         &self,
         b: usize,
         q: glam::Vec3,
         r2: f32,
-        own: u32,
+        skip: [u32; 2],
         out: &mut [u32; LANES],
         closest: &mut [f32; LANES],
     ) -> u32 {
         let (d2, mut mask) = self.block(b, q, r2);
         for l in 0..LANES {
-            mask &= !(((self.slot[b + l] == own) as u32) << l);
+            let s = self.slot[b + l];
+            mask &= !(((skip[0] <= s && s <= skip[1]) as u32) << l);
         }
         lower_kept(&d2, mask, closest);
         for (o, &l) in out.iter_mut().zip(&PACK[mask as usize]) {
@@ -663,7 +672,7 @@ impl Cluster {
         b: usize,
         q: glam::Vec3,
         r2: f32,
-        own: u32,
+        skip: [u32; 2],
         out: &mut [u32; LANES],
         closest: &mut [f32; LANES],
     ) -> u32 {
@@ -673,8 +682,13 @@ impl Cluster {
         // SAFETY: the load reads exactly one `[u32; 8]` through its own pointer.
         let ids = unsafe { _mm256_loadu_si256(self.slots(b).as_ptr().cast()) };
         let near = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(d2, _mm256_set1_ps(r2)));
-        let mine = _mm256_cmpeq_epi32(ids, _mm256_set1_epi32(own as i32));
-        keep_and_pack_avx2(d2, _mm256_andnot_si256(mine, near), ids, out, closest)
+        // Signed compares: the ids are below 2^31, and `u32::MAX` reads as -1 (below all).
+        let (lo, hi) = (
+            _mm256_set1_epi32(skip[0] as i32),
+            _mm256_set1_epi32(skip[1] as i32),
+        );
+        let outside = _mm256_or_si256(_mm256_cmpgt_epi32(ids, hi), _mm256_cmpgt_epi32(lo, ids));
+        keep_and_pack_avx2(d2, _mm256_and_si256(outside, near), ids, out, closest)
     }
 }
 

@@ -1,7 +1,7 @@
 //! The neighbourhood view every SPH pass reads: positions, neighbour lists and the
 //! boundary particles, with the kernel fixed at compile time.
 
-use crate::grid::NeighbourLists;
+use crate::grid::{ListKind, NeighbourLists};
 use crate::kernel::SphKernel;
 use glam::Vec3;
 
@@ -12,7 +12,7 @@ pub struct SphContext<'a, K: SphKernel> {
     pub kernel: K,
     /// Fluid positions (m).
     pub position: &'a [Vec3],
-    /// Fluid-fluid neighbour lists (self excluded).
+    /// Fluid-fluid neighbour lists (self excluded; [`ListKind::Half`] in a simulation).
     pub fluid_nb: &'a NeighbourLists,
     /// Fluid-boundary neighbour lists.
     pub boundary_nb: &'a NeighbourLists,
@@ -33,9 +33,16 @@ impl<K: SphKernel> SphContext<'_, K> {
         self.mass / self.rest_density
     }
 
-    /// Calls `f(j, x_ij, r_ij)` for each fluid neighbour `j` of `i`.
+    /// Calls `f(j, x_ij, r_ij)` for each fluid neighbour `j` of `i`, over lists that hold
+    /// every neighbour ([`ListKind::Full`]: the references the pair-once passes are tested
+    /// against). Panics on [`ListKind::Half`] lists (the fluid's own), which hold only the
+    /// neighbours `j > i`: the passes over them take each pair once.
     #[inline]
     pub fn for_fluid(&self, i: usize, mut f: impl FnMut(usize, Vec3, f32)) {
+        assert!(
+            self.fluid_nb.kind() != ListKind::Half,
+            "for_fluid needs lists of every neighbour (ListKind::Full)"
+        );
         let xi = self.position[i];
         for &j in self.fluid_nb.of(i) {
             let j = j as usize;

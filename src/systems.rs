@@ -2,7 +2,9 @@
 //! `grid`, `density`, `pressure` and `integrate`.
 
 use crate::density::{compute_density, density_error_percent};
-use crate::grid::{COINCIDENT_FRACTION, SEPARATION_FRACTION, permute, separate_coincident};
+use crate::grid::{
+    COINCIDENT_FRACTION, ListKind, SEPARATION_FRACTION, permute, separate_coincident,
+};
 use crate::integrate::{
     CflSettings, add_laminar, add_xsph, advance_position, advance_velocity, cfl_time_step,
 };
@@ -68,7 +70,7 @@ pub fn update_neighbours(
         }
         nb.grid.mark_reordered();
     }
-    let closest2 = nb.fluid.build(&nb.grid, &fluid.position, h, true);
+    let closest2 = nb.fluid.build(&nb.grid, &fluid.position, h, ListKind::Half);
     let min_distance = COINCIDENT_FRACTION * params.spacing;
     if closest2 < min_distance * min_distance {
         // Rare (API writes; sparse particles a morph pulls together): separate, list again.
@@ -88,12 +90,13 @@ pub fn update_neighbours(
         );
         stats.coincident_separated += moved as u64;
         nb.grid.build(&fluid.position);
-        nb.fluid.build(&nb.grid, &fluid.position, h, true);
+        nb.fluid.build(&nb.grid, &fluid.position, h, ListKind::Half);
     }
     if boundary.position.is_empty() {
         nb.boundary.set_empty(fluid.len());
     } else {
-        nb.boundary.build(&boundary.grid, &fluid.position, h, false);
+        nb.boundary
+            .build(&boundary.grid, &fluid.position, h, ListKind::Against);
     }
 }
 

@@ -3,7 +3,7 @@
 //! random shapes, placements and spacings. Failing inputs are shrunk by proptest and
 //! printed; the seed is fixed so a CI run is repeatable.
 
-use bevy_fluid_morph::grid::{NeighbourGrid, NeighbourLists};
+use bevy_fluid_morph::grid::{ListKind, NeighbourGrid, NeighbourLists};
 use bevy_fluid_morph::morph::correspond::{CorrespondenceSpec, SortOrder, correspond};
 use bevy_fluid_morph::morph::shape::{ShapeKind, ShapeSpec};
 use bevy_fluid_morph::morph::voxelize::{lattice_volume, voxelize};
@@ -42,24 +42,28 @@ fn cloud() -> impl Strategy<Value = Vec<Vec3>> {
 proptest! {
     #![proptest_config(config(256))]
 
-    /// The lists hold exactly the points within the radius (self excluded), whatever the
-    /// points: outside the grid box, coincident, clustered, or none.
+    /// The lists hold exactly the points within the radius (self excluded), ascending,
+    /// whatever the points: outside the grid box, coincident, clustered, or none; half
+    /// lists the ones above each point.
     #[test]
     fn neighbour_lists_equal_brute_force(points in cloud(), r in 0.02f32..0.3) {
         let mut grid = NeighbourGrid::new(Vec3::ZERO, Vec3::ONE, r);
         grid.build(&points);
-        let mut lists = NeighbourLists::default();
-        lists.build(&grid, &points, r, true);
+        let (mut lists, mut half) = (NeighbourLists::default(), NeighbourLists::default());
+        lists.build(&grid, &points, r, ListKind::Full);
+        half.build(&grid, &points, r, ListKind::Half);
         for (i, p) in points.iter().enumerate() {
-            let mut got = lists.of(i).to_vec();
-            got.sort_unstable();
             let want: Vec<u32> = points
                 .iter()
                 .enumerate()
                 .filter(|&(j, q)| j != i && (*p - *q).length_squared() < r * r)
                 .map(|(j, _)| j as u32)
                 .collect();
-            prop_assert_eq!(got, want, "neighbours of {} at {}", i, p);
+            prop_assert_eq!(lists.of(i), &want[..], "neighbours of {} at {}", i, p);
+            // Each pair once: the neighbours above `i`.
+            let above: Vec<u32> = want.iter().copied().filter(|&j| j as usize > i).collect();
+            prop_assert_eq!(half.of(i), &above[..], "half list of {} at {}", i, p);
+            prop_assert_eq!(half.count(i), above.len());
         }
     }
 

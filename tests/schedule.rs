@@ -292,10 +292,20 @@ fn fused_density_and_pair_gradients_match_the_separate_passes() {
     // every cache.
     let k = ctx.kernel;
     let v = (params.particle_mass / params.rest_density) as f64;
+    // Every particle's whole neighbourhood, from the pairs the lists hold once.
+    let mut all: Vec<Vec<u32>> = vec![Vec::new(); n];
+    for i in 0..n {
+        for &j in nb.fluid.later(i) {
+            all[i].push(j);
+            all[j as usize].push(i as u32);
+        }
+    }
+    // The fill counted each particle's neighbours on both sides.
+    assert!((0..n).all(|i| all[i].len() == fused.factor_sums[i].neighbours as usize));
     let direct: Vec<f64> = (0..n)
         .map(|i| {
             let (mut sum, mut sq) = (separate.boundary_gradient[i].as_dvec3(), 0.0f64);
-            for &j in nb.fluid.of(i) {
+            for &j in &all[i] {
                 let x = fluid.position[i] - fluid.position[j as usize];
                 let g = k.grad_w(x, x.length()).as_dvec3() * v;
                 sum += g;

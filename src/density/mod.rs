@@ -76,7 +76,7 @@ pub fn lattice_mass<K: SphKernel>(kernel: &K, spacing: f32, rest_density: f32) -
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grid::{NeighbourGrid, NeighbourLists};
+    use crate::grid::{ListKind, NeighbourGrid, NeighbourLists};
     use crate::kernel::CubicSpline;
     use glam::Vec3;
 
@@ -95,8 +95,11 @@ mod tests {
         }
         let mut grid = NeighbourGrid::new(Vec3::ZERO, Vec3::splat(0.9), 2.0 * d);
         grid.build(&pos);
-        let mut nb = NeighbourLists::default();
-        nb.build(&grid, &pos, 2.0 * d, true);
+        // The simulation's lists (each pair once), and every pair from both ends for the
+        // reference.
+        let (mut nb, mut full) = (NeighbourLists::default(), NeighbourLists::default());
+        nb.build(&grid, &pos, 2.0 * d, ListKind::Half);
+        full.build(&grid, &pos, 2.0 * d, ListKind::Full);
         let mut bnb = NeighbourLists::default();
         bnb.set_empty(pos.len());
         let ctx = SphContext {
@@ -109,11 +112,23 @@ mod tests {
             mass: m,
             rest_density: 1000.0,
         };
+        let full_ctx = SphContext {
+            fluid_nb: &full,
+            ..ctx
+        };
         let mut rho = vec![0.0; pos.len()];
         compute_density(&ctx, &mut rho);
+        // The same pairs in the same order from full lists: the same bits.
+        let mut from_full = vec![0.0; pos.len()];
+        compute_density(&full_ctx, &mut from_full);
+        assert!(
+            rho.iter()
+                .zip(&from_full)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+        );
         // Each pair once, against the sum over each particle's own list.
         for (i, r) in rho.iter().enumerate() {
-            let own = density_of(&ctx, i);
+            let own = density_of(&full_ctx, i);
             assert!(
                 (r - own).abs() <= 1e-6 * own,
                 "particle {i}: {r} against {own}"

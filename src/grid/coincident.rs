@@ -50,9 +50,9 @@ pub fn separate_coincident(
     let min2 = min_distance * min_distance;
     let mut moved = 0;
     for i in 0..position.len() {
-        for &j in lists.of(i) {
+        for &j in lists.later(i) {
             let j = j as usize;
-            if j <= i || position[i].distance_squared(position[j]) >= min2 {
+            if position[i].distance_squared(position[j]) >= min2 {
                 continue;
             }
             let d = push * direction_of(id[j]);

@@ -4,19 +4,42 @@ use super::NeighbourGrid;
 use crate::simd::LANES;
 use glam::Vec3;
 
+/// What a [`NeighbourLists::build`] lists.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum ListKind {
+    /// Query points against another set of points (the fluid against the boundary): every
+    /// neighbour of each query. No pairs taken once ([`NeighbourLists::later`] is empty).
+    #[default]
+    Against,
+    /// A set against itself, every pair from both ends (`i` is not its own neighbour),
+    /// each list ascending: [`NeighbourLists::later`] is the end of the list. For passes
+    /// that read whole neighbourhoods (tests, the benches that measure them).
+    Full,
+    /// A set against itself, each pair once from its lower end: [`NeighbourLists::of`]
+    /// and [`NeighbourLists::later`] are the neighbours `j > i`, ascending (a pass that
+    /// needs a particle's whole neighbourhood, or its size, adds each pair at both ends).
+    /// Half the memory and the writes of [`ListKind::Full`], and over points in cell order
+    /// the search tests only the candidates above each query. The fluid's lists: every
+    /// pass over them runs over each pair once.
+    Half,
+}
+
 /// Neighbour lists in compressed-sparse-row form, in cell order: `offsets[i]..offsets[i +
-/// 1]` is particle `i`'s range in the flat pair order (per-pair arrays use it), and the
-/// indices are stored per chunk of `CHUNK` (512) query points, in the buffer that chunk's
-/// search filled (no second copy). Buffers are reused between steps.
+/// 1]` is particle `i`'s range in the flat order of the stored pairs (per-pair arrays use
+/// it), and the indices are stored per chunk of `CHUNK` (512) query points, in the buffer
+/// that chunk's search filled (no second copy). Buffers are reused between steps.
 ///
-/// Lists of a set against itself (`exclude_self`) are in ascending index order, so the
-/// neighbours `j > i` of `i` are the end of its list ([`NeighbourLists::later`]): each pair
-/// once, for the symmetric passes.
+/// Lists of a set against itself ([`ListKind::Full`], [`ListKind::Half`]) are in
+/// ascending index order, so the neighbours `j > i` of `i` are the end of its list
+/// ([`NeighbourLists::later`]; all of it for [`ListKind::Half`]): each pair once, for the
+/// symmetric passes.
 #[derive(Debug, Clone, Default)]
 pub struct NeighbourLists {
+    /// What the last build listed.
+    kind: ListKind,
     offsets: Vec<u32>,
-    /// `later_offsets[i]..later_offsets[i + 1]`: particle `i`'s pairs `j > i` in the flat
-    /// order of the pairs taken once (lists against the set itself; all 0 otherwise).
+    /// [`ListKind::Full`] only: `later_offsets[i]..later_offsets[i + 1]` is particle `i`'s
+    /// pairs `j > i` in the flat order of the pairs taken once.
     later_offsets: Vec<u32>,
     /// Counts the builds (and [`NeighbourLists::set_empty`] calls): data kept per pair can
     /// tell whether it belongs to the current lists.
@@ -39,7 +62,8 @@ pub const CHUNK: usize = 512;
 const MIN_RUN: usize = 2;
 
 impl NeighbourLists {
-    /// Neighbours of particle `i`.
+    /// The stored neighbours of particle `i`: all of them, or those `j > i` for
+    /// [`ListKind::Half`].
     #[inline(always)]
     pub fn of(&self, i: usize) -> &[u32] {
         let c = i / CHUNK;
@@ -47,17 +71,23 @@ impl NeighbourLists {
         &self.chunks[c][(self.offsets[i] - base) as usize..(self.offsets[i + 1] - base) as usize]
     }
 
-    /// Positions of particle `i`'s neighbours in the flat pair order (for arrays kept per
-    /// pair, aligned with these lists).
+    /// Positions of [`NeighbourLists::of`]`(i)` in the flat order of the stored pairs (for
+    /// arrays kept per pair, aligned with these lists).
     #[inline(always)]
     pub fn range(&self, i: usize) -> std::ops::Range<usize> {
         self.offsets[i] as usize..self.offsets[i + 1] as usize
     }
 
-    /// Number of neighbours of particle `i`.
+    /// Number of stored neighbours of particle `i` (for [`ListKind::Half`], those above
+    /// `i` only).
     #[inline(always)]
     pub fn count(&self, i: usize) -> usize {
         (self.offsets[i + 1] - self.offsets[i]) as usize
+    }
+
+    /// What the lists hold.
+    pub fn kind(&self) -> ListKind {
+        self.kind
     }
 
     /// The neighbours `j > i` of particle `i` (the end of its ascending list), for lists of
@@ -65,31 +95,45 @@ impl NeighbourLists {
     /// another set.
     #[inline(always)]
     pub fn later(&self, i: usize) -> &[u32] {
-        let all = self.of(i);
-        let n = (self.later_offsets[i + 1] - self.later_offsets[i]) as usize;
-        &all[all.len() - n..]
+        match self.kind {
+            ListKind::Half => self.of(i),
+            ListKind::Full => {
+                let all = self.of(i);
+                let n = (self.later_offsets[i + 1] - self.later_offsets[i]) as usize;
+                &all[all.len() - n..]
+            }
+            ListKind::Against => &[],
+        }
     }
 
     /// Positions of [`NeighbourLists::later`]`(i)` in the flat order of the pairs taken once
     /// (for arrays kept per pair, one entry a pair).
     #[inline(always)]
     pub fn later_range(&self, i: usize) -> std::ops::Range<usize> {
-        self.later_offsets[i] as usize..self.later_offsets[i + 1] as usize
+        match self.kind {
+            ListKind::Half => self.range(i),
+            ListKind::Full => self.later_offsets[i] as usize..self.later_offsets[i + 1] as usize,
+            ListKind::Against => 0..0,
+        }
     }
 
     /// Number of pairs taken once (half of [`NeighbourLists::pairs`] for lists of a set
     /// against itself, 0 otherwise).
     pub fn later_pairs(&self) -> usize {
-        self.later_offsets.last().map_or(0, |&t| t as usize)
+        match self.kind {
+            ListKind::Half => self.stored(),
+            ListKind::Full => self.later_offsets.last().map_or(0, |&t| t as usize),
+            ListKind::Against => 0,
+        }
     }
 
     /// Lists for `n` query points with no neighbours at all (e.g. no boundary).
     pub fn set_empty(&mut self, n: usize) {
         self.generation += 1;
+        self.kind = ListKind::Against;
         self.offsets.clear();
         self.offsets.resize(n + 1, 0);
         self.later_offsets.clear();
-        self.later_offsets.resize(n + 1, 0);
         let nchunks = n.div_ceil(CHUNK);
         if self.chunks.len() < nchunks {
             self.chunks.resize_with(nchunks, Vec::new);
@@ -157,8 +201,17 @@ impl NeighbourLists {
         self.len() == 0
     }
 
-    /// Total number of stored pairs.
+    /// Number of neighbour pairs counted from both ends for lists of a set against itself
+    /// (twice the stored pairs of [`ListKind::Half`]), the stored pairs otherwise.
     pub fn pairs(&self) -> usize {
+        match self.kind {
+            ListKind::Half => 2 * self.stored(),
+            _ => self.stored(),
+        }
+    }
+
+    /// Number of stored entries (the length of the flat order of [`NeighbourLists::range`]).
+    pub fn stored(&self) -> usize {
         self.offsets.last().map_or(0, |&t| t as usize)
     }
 
@@ -171,14 +224,15 @@ impl NeighbourLists {
 
     /// For each query point `queries[i]`, lists the points `grid` was last built over
     /// ([`NeighbourGrid::build`]; the search reads the grid's own cell-ordered copy of
-    /// them, so rebuild the grid after moving them) within `radius`. With `exclude_self`,
-    /// queries and points are the same set and `i` is not its own neighbour.
+    /// them, so rebuild the grid after moving them) within `radius`, as `kind` says: for
+    /// [`ListKind::Full`] and [`ListKind::Half`] queries and points are the same set and `i`
+    /// is not its own neighbour.
     ///
     /// One search pass: chunks of queries fill their own lists in parallel (and their
-    /// counts), then a prefix sum gives the flat offsets. The chunk buffers are kept, so a
-    /// step allocates nothing once warm. With `exclude_self` every list is in ascending
-    /// order: it comes out so when the points are in cell order (the grid's slots are the
-    /// indices, the rows and their slots ascend), and is sorted otherwise.
+    /// counts), then a prefix sum gives the flat offsets. The chunk buffers are
+    /// kept, so a step allocates nothing once warm. Lists of a set against itself ascend:
+    /// they come out so when the points are in cell order (the grid's slots are the
+    /// indices, the rows and their slots ascend), and are sorted otherwise.
     ///
     /// Returns the smallest squared distance of a listed pair (`f32::INFINITY` when there is
     /// none), which is how the step notices coincident particles at no extra pass; it does
@@ -188,10 +242,12 @@ impl NeighbourLists {
         grid: &NeighbourGrid,
         queries: &[Vec3],
         radius: f32,
-        exclude_self: bool,
+        kind: ListKind,
     ) -> f32 {
         self.generation += 1;
+        self.kind = kind;
         let n = queries.len();
+        assert!(n < 1 << 31, "neighbour lists index below 2^31");
         let nchunks = n.div_ceil(CHUNK);
         self.offsets.resize(n + 1, 0);
         self.offsets[0] = 0;
@@ -199,28 +255,22 @@ impl NeighbourLists {
             self.chunks.resize_with(nchunks, Vec::new);
         }
         self.reach.resize(nchunks, [0, 0]);
-        // The later counts per query (then their prefix sums); 0 for lists against
-        // another set.
-        self.later_offsets.resize(n + 1, 0);
-        self.later_offsets[0] = 0;
+        if kind != ListKind::Full {
+            self.later_offsets.clear();
+        }
         let sorted = grid.is_identity();
-        let search = |c: usize,
-                      buf: &mut Vec<u32>,
-                      counts: &mut [u32],
-                      later: &mut [u32],
-                      reach: &mut [u32; 2]| {
-            let closest = search_chunk(grid, queries, radius, exclude_self, c, buf, counts);
-            if !exclude_self {
+        let search = |c: usize, buf: &mut Vec<u32>, counts: &mut [u32], reach: &mut [u32; 2]| {
+            let closest = search_chunk(grid, queries, radius, kind, c, buf, counts);
+            if kind == ListKind::Against {
                 // The neighbours index another set: no reach over them (as `set_empty`).
                 *reach = own_reach(c, n);
-                later.fill(0);
             } else {
                 // Each list ascends, so its ends are its smallest and largest index: the
                 // chunk's reach from two entries a query instead of a pass over its pairs
                 // (that pass was 3 % of a Fig. 7 step's samples).
                 let [mut lo, mut hi] = own_reach(c, n);
                 let mut at = 0usize;
-                for (k, (&count, l)) in counts.iter().zip(later).enumerate() {
+                for &count in counts.iter() {
                     let list = &mut buf[at..at + count as usize];
                     if !sorted {
                         list.sort_unstable();
@@ -229,8 +279,6 @@ impl NeighbourLists {
                     if let (Some(&first), Some(&last)) = (list.first(), list.last()) {
                         (lo, hi) = (lo.min(first), hi.max(last));
                     }
-                    let i = (c * CHUNK + k) as u32;
-                    *l = (list.len() - list.partition_point(|&j| j < i)) as u32;
                     at += count as usize;
                 }
                 *reach = [lo, hi];
@@ -240,7 +288,6 @@ impl NeighbourLists {
         let closest = {
             let chunks = &mut self.chunks[..nchunks];
             let counts = &mut self.offsets[1..];
-            let later = &mut self.later_offsets[1..];
             let reach = &mut self.reach[..];
             #[cfg(feature = "parallel")]
             {
@@ -248,24 +295,37 @@ impl NeighbourLists {
                 chunks
                     .par_iter_mut()
                     .zip(counts.par_chunks_mut(CHUNK))
-                    .zip(later.par_chunks_mut(CHUNK))
                     .zip(reach.par_iter_mut())
                     .enumerate()
-                    .map(|(c, (((buf, cnt), l), r))| search(c, buf, cnt, l, r))
+                    .map(|(c, ((buf, cnt), r))| search(c, buf, cnt, r))
                     .reduce(|| f32::INFINITY, f32::min)
             }
             #[cfg(not(feature = "parallel"))]
             chunks
                 .iter_mut()
                 .zip(counts.chunks_mut(CHUNK))
-                .zip(later.chunks_mut(CHUNK))
                 .zip(reach.iter_mut())
                 .enumerate()
-                .map(|(c, (((buf, cnt), l), r))| search(c, buf, cnt, l, r))
+                .map(|(c, ((buf, cnt), r))| search(c, buf, cnt, r))
                 .fold(f32::INFINITY, f32::min)
         };
         crate::parallel::prefix_sum(&mut self.offsets[..=n]);
-        crate::parallel::prefix_sum(&mut self.later_offsets[..=n]);
+        match kind {
+            ListKind::Full => {
+                // The pairs `j > i` of each ascending list: its end.
+                let mut later = std::mem::take(&mut self.later_offsets);
+                later.resize(n + 1, 0);
+                later[0] = 0;
+                let lists = &*self;
+                crate::parallel::for_each_mut(&mut later[1..], |i, l| {
+                    let list = lists.of(i);
+                    *l = (list.len() - list.partition_point(|&j| (j as usize) < i)) as u32;
+                });
+                crate::parallel::prefix_sum(&mut later[..=n]);
+                self.later_offsets = later;
+            }
+            ListKind::Half | ListKind::Against => {}
+        }
         closest
     }
 
@@ -309,12 +369,12 @@ crate::wide_fn! {
         grid: &NeighbourGrid,
         queries: &[Vec3],
         radius: f32,
-        exclude_self: bool,
+        kind: ListKind,
         c: usize,
         buf: &mut Vec<u32>,
         counts: &mut [u32],
     ) -> f32 {
-        search_body::<WIDE>(grid, queries, radius, exclude_self, c, buf, counts)
+        search_body::<WIDE>(grid, queries, radius, kind, c, buf, counts)
     }
 }
 
@@ -325,12 +385,14 @@ fn search_body<const WIDE: bool>(
     grid: &NeighbourGrid,
     queries: &[Vec3],
     radius: f32,
-    exclude_self: bool,
+    kind: ListKind,
     c: usize,
     buf: &mut Vec<u32>,
     counts: &mut [u32],
 ) -> f32 {
     let start = c * CHUNK;
+    let exclude_self = kind != ListKind::Against;
+    let half = kind == ListKind::Half;
     let capacity = buf.capacity();
     let mut closest = [f32::INFINITY; LANES];
     debug_assert!(radius <= grid.cell_size() * 1.0001);
@@ -364,10 +426,20 @@ fn search_body<const WIDE: bool>(
             let i = start + run + kq;
             let before = len;
             let q = queries[i];
-            // The query's own index, if it is one of the points.
-            let own_slot = if exclude_self { i as u32 } else { u32::MAX };
+            // The ids a query does not list: none, itself, or (`Half`) every id up to it.
+            let skip = match kind {
+                ListKind::Against => [u32::MAX; 2],
+                ListKind::Full => [i as u32; 2],
+                ListKind::Half => [0, i as u32],
+            };
             if clustered {
-                let mut b = 0;
+                // `Half` over points in cell order: the cluster's ids ascend, so the
+                // candidates up to the query are passed over without a test.
+                let mut b = if half && identity {
+                    cluster.first_above(i as u32)
+                } else {
+                    0
+                };
                 while b < cluster.len() {
                     let out = block_out(buf, len);
                     let kept = if WIDE {
@@ -375,12 +447,12 @@ fn search_body<const WIDE: bool>(
                         // SAFETY: `WIDE` is true only in the wide copy of
                         // `search_chunk`, called after `wide_available` found AVX2.
                         unsafe {
-                            cluster.query_block_avx2(b, q, r2, own_slot, out, &mut closest)
+                            cluster.query_block_avx2(b, q, r2, skip, out, &mut closest)
                         }
                         #[cfg(not(target_arch = "x86_64"))]
                         unreachable!()
                     } else {
-                        cluster.query_block(b, q, r2, own_slot, out, &mut closest)
+                        cluster.query_block(b, q, r2, skip, out, &mut closest)
                     } as usize;
                     len += kept;
                     b += LANES;
@@ -389,7 +461,13 @@ fn search_body<const WIDE: bool>(
                 continue;
             }
             for row in rows.as_slice() {
-                let mut k = row.start;
+                // `Half` over points in cell order: the slots are the indices, so the row
+                // starts above the query.
+                let mut k = if half && identity {
+                    row.start.max(i + 1)
+                } else {
+                    row.start
+                };
                 while k < row.end {
                     let live = row.end - k;
                     // The query's own lane (LANES or more: none).
@@ -427,10 +505,21 @@ fn search_body<const WIDE: bool>(
                     } else {
                         crate::simd::pack_block(points, k, q, r2, live, own, out, &mut closest)
                     } as usize;
+                    let mut kept = kept;
                     if !identity {
                         // All lanes: the unused ones hold slot `k`, which exists.
                         for o in out.iter_mut() {
                             *o = entries[*o as usize];
+                        }
+                        if half {
+                            // Only the ids above the query, packed to the front.
+                            let mut w = 0;
+                            for l in 0..kept {
+                                let j = out[l];
+                                out[w] = j;
+                                w += (j as usize > i) as usize;
+                            }
+                            kept = w;
                         }
                     }
                     len += kept;
@@ -484,7 +573,9 @@ mod tests {
         for points in [&pts, &ordered] {
             grid.build(points);
             let mut lists = NeighbourLists::default();
-            lists.build(&grid, points, r, true);
+            lists.build(&grid, points, r, ListKind::Full);
+            let mut half = NeighbourLists::default();
+            let closest_half = half.build(&grid, points, r, ListKind::Half);
             let mut at = 0;
             for i in 0..points.len() {
                 let all = lists.of(i);
@@ -495,13 +586,28 @@ mod tests {
                 let above: Vec<u32> = all.iter().copied().filter(|&j| j as usize > i).collect();
                 assert_eq!(lists.later(i), &above[..]);
                 assert_eq!(lists.later_range(i), at..at + above.len());
+                // Half lists: the same pairs taken once, in the same flat order, and the
+                // neighbours counted on both sides.
+                assert_eq!(half.of(i), &above[..], "half list {i}");
+                assert_eq!(half.later(i), &above[..]);
+                assert_eq!(half.later_range(i), at..at + above.len());
+                assert_eq!(half.count(i), above.len(), "count {i}");
+                assert_eq!(lists.count(i), all.len());
                 at += above.len();
             }
             assert!(lists.pairs() > 10 * points.len());
             assert_eq!(2 * lists.later_pairs(), lists.pairs());
+            assert_eq!(half.pairs(), lists.pairs());
+            assert_eq!(half.later_pairs(), lists.later_pairs());
+            assert_eq!(2 * half.stored(), lists.stored());
+            // The same chunks for the scatter passes, and the same closest pair.
+            assert_eq!(half.scatter_chunk(), lists.scatter_chunk());
+            let closest_full = lists.build(&grid, points, r, ListKind::Full);
+            assert_eq!(closest_half.to_bits(), closest_full.to_bits());
             let mut against = NeighbourLists::default();
-            against.build(&grid, points, r, false);
+            against.build(&grid, points, r, ListKind::Against);
             assert_eq!(against.later_pairs(), 0);
+            assert!((0..points.len()).all(|i| against.later(i).is_empty()));
         }
     }
 
@@ -513,19 +619,12 @@ mod tests {
             if reorder {
                 grid.build(&ordered);
             }
-            for exclude_self in [true, false] {
+            for kind in [ListKind::Full, ListKind::Half, ListKind::Against] {
                 let mut plain = (Vec::new(), vec![0u32; CHUNK]);
-                let c0 = search_body::<false>(
-                    &grid,
-                    points,
-                    r,
-                    exclude_self,
-                    1,
-                    &mut plain.0,
-                    &mut plain.1,
-                );
+                let c0 =
+                    search_body::<false>(&grid, points, r, kind, 1, &mut plain.0, &mut plain.1);
                 let mut wide = (Vec::new(), vec![0u32; CHUNK]);
-                let c1 = search_chunk(&grid, points, r, exclude_self, 1, &mut wide.0, &mut wide.1);
+                let c1 = search_chunk(&grid, points, r, kind, 1, &mut wide.0, &mut wide.1);
                 let n: usize = plain.1.iter().map(|&c| c as usize).sum();
                 assert!(n > CHUNK, "too few pairs to compare ({n})");
                 assert_eq!(plain.1, wide.1);

@@ -21,12 +21,20 @@ fn check(points: &[Vec3], min: Vec3, max: Vec3, r: f32) {
     let mut grid = NeighbourGrid::new(min, max, r);
     grid.build(points);
     let mut lists = NeighbourLists::default();
-    lists.build(&grid, points, r, true);
+    lists.build(&grid, points, r, ListKind::Full);
     let expected = brute(points, points, r, true);
     for (i, e) in expected.iter().enumerate() {
         let mut got = lists.of(i).to_vec();
         got.sort();
         assert_eq!(&got, e, "neighbours of {i} at {}", points[i]);
+    }
+    // Half lists (points not in cell order: the ids filtered and sorted): the neighbours
+    // above each query, ascending.
+    lists.build(&grid, points, r, ListKind::Half);
+    for (i, e) in expected.iter().enumerate() {
+        let above: Vec<u32> = e.iter().copied().filter(|&j| j as usize > i).collect();
+        assert_eq!(lists.of(i), &above[..], "half list of {i}");
+        assert_eq!(lists.count(i), above.len(), "count of {i}");
     }
     // A grid of half the cell size searched with reach 2 finds the same neighbours.
     let mut fine = NeighbourGrid::new(min, max, 0.5 * r);
@@ -62,19 +70,31 @@ fn check_cell_ordered(points: &[Vec3], min: Vec3, max: Vec3, r: f32) {
     grid.build(&ordered);
     assert!(grid.is_identity());
     let mut lists = NeighbourLists::default();
-    let closest = lists.build(&grid, &ordered, r, true);
     let expected = brute(&ordered, &ordered, r, true);
-    let mut low = f32::INFINITY;
-    for (i, e) in expected.iter().enumerate() {
-        assert_eq!(lists.of(i), &e[..], "cell-ordered neighbours of {i}");
-        for &j in e {
-            low = low.min((ordered[i] - ordered[j as usize]).length_squared());
+    // Full lists, then half lists (which skip the candidates below each query).
+    for kind in [ListKind::Full, ListKind::Half] {
+        let closest = lists.build(&grid, &ordered, r, kind);
+        let mut low = f32::INFINITY;
+        for (i, e) in expected.iter().enumerate() {
+            let want: Vec<u32> = match kind {
+                ListKind::Half => e.iter().copied().filter(|&j| j as usize > i).collect(),
+                _ => e.clone(),
+            };
+            assert_eq!(
+                lists.of(i),
+                &want[..],
+                "cell-ordered {kind:?} neighbours of {i}"
+            );
+            assert_eq!(lists.count(i), want.len(), "{kind:?} count of {i}");
+            for &j in e {
+                low = low.min((ordered[i] - ordered[j as usize]).length_squared());
+            }
         }
+        assert_eq!(closest.to_bits(), low.to_bits(), "{kind:?}");
     }
-    assert_eq!(closest.to_bits(), low.to_bits());
     // Cross lists: queries shifted off the points, none excluded.
     let queries: Vec<Vec3> = ordered.iter().map(|p| *p + Vec3::splat(0.1 * r)).collect();
-    lists.build(&grid, &queries, r, false);
+    lists.build(&grid, &queries, r, ListKind::Against);
     for (i, e) in brute(&ordered, &queries, r, false).iter().enumerate() {
         assert_eq!(lists.of(i), &e[..], "cross neighbours of {i}");
     }
@@ -161,7 +181,7 @@ fn cross_lists_between_two_sets() {
     let mut grid = NeighbourGrid::new(Vec3::ZERO, Vec3::ONE, 0.1);
     grid.build(&b);
     let mut lists = NeighbourLists::default();
-    lists.build(&grid, &a, 0.1, false);
+    lists.build(&grid, &a, 0.1, ListKind::Against);
     let expected = brute(&b, &a, 0.1, false);
     for (i, e) in expected.iter().enumerate() {
         let mut got = lists.of(i).to_vec();
@@ -186,7 +206,7 @@ fn reordering_keeps_neighbourhoods() {
     permute(&mut ids_p, &perm, &mut scratch_u);
     grid.mark_reordered();
     let mut lists = NeighbourLists::default();
-    lists.build(&grid, &pts, 0.1, true);
+    lists.build(&grid, &pts, 0.1, ListKind::Full);
     // Consecutive slots are in non-decreasing cell order.
     let cells: Vec<[u32; 3]> = pts.iter().map(|p| grid.cell_coords(*p)).collect();
     let lin = |c: [u32; 3]| c[0] + 10 * (c[1] + 10 * c[2]);
@@ -246,7 +266,8 @@ fn build_returns_the_closest_listed_pair() {
     let mut grid = NeighbourGrid::new(Vec3::ZERO, Vec3::ONE, 0.1);
     grid.build(&pts);
     let mut lists = NeighbourLists::default();
-    let closest = lists.build(&grid, &pts, 0.1, true);
+    let closest = lists.build(&grid, &pts, 0.1, ListKind::Half);
+    assert_eq!(closest, lists.build(&grid, &pts, 0.1, ListKind::Full));
     let mut expected = f32::INFINITY;
     for i in 0..pts.len() {
         for j in i + 1..pts.len() {
@@ -260,7 +281,7 @@ fn build_returns_the_closest_listed_pair() {
     // No pair within the radius: infinity.
     let far = [Vec3::ZERO, Vec3::ONE];
     grid.build(&far);
-    assert_eq!(lists.build(&grid, &far, 0.1, true), f32::INFINITY);
+    assert_eq!(lists.build(&grid, &far, 0.1, ListKind::Half), f32::INFINITY);
 }
 
 #[test]
@@ -298,7 +319,7 @@ fn coincident_particles_are_moved_apart_inside_the_box() {
     let mut grid = NeighbourGrid::new(Vec3::ZERO, Vec3::ONE, 0.1);
     grid.build(&pts);
     let mut lists = NeighbourLists::default();
-    let closest = lists.build(&grid, &pts, 0.1, true);
+    let closest = lists.build(&grid, &pts, 0.1, ListKind::Half);
     assert_eq!(closest, 0.0);
     let before = pts.clone();
     let moved = separate_coincident(&mut pts, &ids, &lists, 1e-4, 0.01, (Vec3::ZERO, Vec3::ONE));
@@ -318,7 +339,7 @@ fn coincident_particles_are_moved_apart_inside_the_box() {
     }
     // Nothing closer than the threshold: nothing moves.
     grid.build(&pts);
-    lists.build(&grid, &pts, 0.1, true);
+    lists.build(&grid, &pts, 0.1, ListKind::Half);
     let again = pts.clone();
     assert_eq!(
         separate_coincident(&mut pts, &ids, &lists, 1e-4, 0.01, (Vec3::ZERO, Vec3::ONE)),

@@ -185,6 +185,7 @@ pub fn advance_position(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::grid::NeighbourLists;
 
     fn settings() -> CflSettings {
         CflSettings {
@@ -198,9 +199,12 @@ mod tests {
     }
 
     /// A jittered lattice in cell order, with a shear flow and uneven densities: `f(ctx,
-    /// velocity, density)`.
-    fn shear_flow(f: impl FnOnce(&SphContext<crate::kernel::CubicSpline>, &[Vec3], &[f32])) {
-        use crate::grid::{NeighbourGrid, NeighbourLists};
+    /// velocity, density, full)`, the context over the simulation's lists (each pair once)
+    /// and `full` every pair from both ends (for the references).
+    fn shear_flow(
+        f: impl FnOnce(&SphContext<crate::kernel::CubicSpline>, &[Vec3], &[f32], &NeighbourLists),
+    ) {
+        use crate::grid::{ListKind, NeighbourGrid};
         use crate::kernel::{CubicSpline, SphKernel};
         let d = 0.01;
         let h = 2.0 * d;
@@ -222,8 +226,9 @@ mod tests {
             .map(|&i| pos[i as usize])
             .collect();
         grid.build(&pos);
-        let mut nb = NeighbourLists::default();
-        nb.build(&grid, &pos, h, true);
+        let (mut nb, mut full) = (NeighbourLists::default(), NeighbourLists::default());
+        nb.build(&grid, &pos, h, ListKind::Half);
+        full.build(&grid, &pos, h, ListKind::Full);
         let mut bnb = NeighbourLists::default();
         bnb.set_empty(pos.len());
         let vel: Vec<Vec3> = pos
@@ -241,7 +246,7 @@ mod tests {
             mass: 1000.0 * d * d * d,
             rest_density: 1000.0,
         };
-        f(&ctx, &vel, &rho);
+        f(&ctx, &vel, &rho, &full);
     }
 
     /// Per particle, `|a_i - c sum_j t_ij|` within f32 rounding of the terms' sizes.
@@ -262,8 +267,8 @@ mod tests {
     #[test]
     fn xsph_over_each_pair_once_matches_the_full_sum_and_cancels_in_pairs() {
         use crate::kernel::SphKernel;
-        shear_flow(|ctx, vel, rho| {
-            let (k, nb, pos) = (ctx.kernel, ctx.fluid_nb, ctx.position);
+        shear_flow(|ctx, vel, rho, nb| {
+            let (k, pos) = (ctx.kernel, ctx.position);
             let (strength, dt) = (0.05, 1e-3);
             let mut acc = vec![Vec3::ZERO; pos.len()];
             add_xsph(ctx, vel, rho, strength, dt, &mut acc);
@@ -291,8 +296,8 @@ mod tests {
     #[test]
     fn laminar_viscosity_over_each_pair_once_matches_the_full_sum() {
         use crate::kernel::SphKernel;
-        shear_flow(|ctx, vel, rho| {
-            let (k, nb, pos) = (ctx.kernel, ctx.fluid_nb, ctx.position);
+        shear_flow(|ctx, vel, rho, nb| {
+            let (k, pos) = (ctx.kernel, ctx.position);
             let nu = 1e-3;
             let mut acc = vec![Vec3::ZERO; pos.len()];
             add_laminar(ctx, vel, rho, nu, &mut acc);

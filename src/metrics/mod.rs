@@ -85,6 +85,9 @@ pub fn chamfer(a: &[Vec3], b: &[Vec3], cell: f32) -> f32 {
 
 /// Mean vorticity magnitude (1/s): `|omega_i|` with
 /// `omega_i = sum_j (m / rho_j) (v_j - v_i) x grad W_ij`, averaged over the particles.
+/// Each pair once ([`crate::parallel::scatter_pairs`]; `(v_i - v_j) x grad W_ji` is the
+/// same cross product), into a vector per particle allocated per call (a frame metric,
+/// not a step).
 pub fn mean_vorticity<K: SphKernel>(
     ctx: &SphContext<K>,
     velocity: &[Vec3],
@@ -95,16 +98,22 @@ pub fn mean_vorticity<K: SphKernel>(
         return 0.0;
     }
     let k = ctx.kernel;
-    let sum: f64 = (0..n)
-        .map(|i| {
-            let vi = velocity[i];
-            let mut w = Vec3::ZERO;
-            ctx.for_fluid(i, |j, x, r| {
-                w += (ctx.mass / density[j]) * (velocity[j] - vi).cross(k.grad_w(x, r));
-            });
-            w.length() as f64
-        })
-        .sum();
+    let nb = ctx.fluid_nb;
+    let mut omega = vec![Vec3::ZERO; n];
+    crate::parallel::scatter_pairs(&mut omega, nb.scatter_chunk(), |i, out| {
+        let (xi, vi) = (ctx.position[i], velocity[i]);
+        let vol_i = ctx.mass / density[i];
+        let mut w = Vec3::ZERO;
+        for &j in nb.later(i) {
+            let j = j as usize;
+            let x = xi - ctx.position[j];
+            let c = (velocity[j] - vi).cross(k.grad_w(x, x.length()));
+            w += (ctx.mass / density[j]) * c;
+            *out.get_mut(j) += vol_i * c;
+        }
+        *out.get_mut(i) += w;
+    });
+    let sum = crate::parallel::sum(n, |i| omega[i].length() as f64);
     (sum / n as f64) as f32
 }
 
@@ -145,6 +154,80 @@ mod tests {
         // Within 0.2 of target 0: |p| <= 0.2.
         let want = fluid.iter().filter(|p| p.length() > 0.2).count();
         assert_eq!(leaked(&fluid, &targets, &cg, 0.2), want);
+    }
+
+    /// Over each pair once, the mean vorticity equals (to rounding) the sum over every
+    /// particle's whole neighbourhood; a uniform flow has none, and a rigid rotation at
+    /// `Omega` has about `2 Omega` inside the fluid, less at its surface.
+    #[test]
+    fn mean_vorticity_over_each_pair_once_is_the_full_sum() {
+        use crate::grid::{ListKind, NeighbourLists};
+        let (d, h) = (0.05, 0.1);
+        let k = CubicSpline::new(h);
+        let mut pos = Vec::new();
+        for z in 0..12 {
+            for y in 0..12 {
+                for x in 0..12 {
+                    let j = ((x * 7 + y * 13 + z * 29) % 11) as f32 / 11.0 - 0.5;
+                    pos.push(Vec3::new(x as f32, y as f32, z as f32) * d + 0.2 * d * j);
+                }
+            }
+        }
+        let mut grid = NeighbourGrid::over(&pos, h);
+        let pos: Vec<Vec3> = grid
+            .sorted_indices()
+            .iter()
+            .map(|&i| pos[i as usize])
+            .collect();
+        grid.build(&pos);
+        let (mut half, mut full, mut none) = Default::default();
+        NeighbourLists::build(&mut half, &grid, &pos, h, ListKind::Half);
+        NeighbourLists::build(&mut full, &grid, &pos, h, ListKind::Full);
+        NeighbourLists::set_empty(&mut none, pos.len());
+        let mass = 1000.0 * d * d * d;
+        let ctx = SphContext {
+            kernel: k,
+            position: &pos,
+            fluid_nb: &half,
+            boundary_nb: &none,
+            boundary_position: &[],
+            boundary_volume: &[],
+            mass,
+            rest_density: 1000.0,
+        };
+        let omega = 2.0f32;
+        let centre = Vec3::splat(5.5 * d);
+        let spin: Vec<Vec3> = pos
+            .iter()
+            .map(|p| Vec3::Z.cross(*p - centre) * omega)
+            .collect();
+        let density: Vec<f32> = pos.iter().map(|p| 950.0 + 100.0 * p.x).collect();
+        let got = mean_vorticity(&ctx, &spin, &density);
+        let full_ctx = SphContext {
+            fluid_nb: &full,
+            ..ctx
+        };
+        let want = (0..pos.len())
+            .map(|i| {
+                let mut w = glam::DVec3::ZERO;
+                full_ctx.for_fluid(i, |j, x, r| {
+                    let c = (spin[j] - spin[i]).cross(k.grad_w(x, r));
+                    w += (c * (mass / density[j])).as_dvec3();
+                });
+                w.length()
+            })
+            .sum::<f64>()
+            / pos.len() as f64;
+        assert!(
+            (got as f64 - want).abs() <= 1e-5 * want,
+            "{got} against {want}"
+        );
+        assert!(
+            got > 1.0 * omega && got < 2.2 * omega,
+            "rigid rotation at {omega}: {got}"
+        );
+        let uniform = vec![Vec3::new(0.3, -1.0, 2.0); pos.len()];
+        assert_eq!(mean_vorticity(&ctx, &uniform, &density), 0.0);
     }
 }
 

@@ -82,6 +82,8 @@ pub struct FactorSums {
     pub gradient: Vec3,
     /// `sum_j |V grad W_ij|^2`.
     pub gradient_sq: f32,
+    /// The number of fluid neighbours (on both sides: the lists hold each pair once).
+    pub neighbours: u32,
 }
 
 /// Jacobi relaxation of the stiffness increments.
@@ -238,11 +240,13 @@ fn sum_pairs<K: SphKernel, U: Send>(
             other.kernel += w;
             other.gradient -= g;
             other.gradient_sq += sq;
+            other.neighbours += 1;
         }
         let mine = sums.get_mut(i);
         mine.kernel += own.kernel;
         mine.gradient += own.gradient;
         mine.gradient_sq += own.gradient_sq;
+        mine.neighbours += out.len() as u32;
     });
 }
 
@@ -479,6 +483,7 @@ pub fn divergence_solve<K: SphKernel>(
         pair_gradient,
         pair_radial,
         filled_for,
+        factor_sums,
         ..
     } = state;
     let grads = Gradients {
@@ -487,7 +492,10 @@ pub fn divergence_solve<K: SphKernel>(
         pairs: pair_gradient,
         radial: pair_radial,
     };
-    let constrained = |i: usize| ctx.fluid_nb.count(i) + ctx.boundary_nb.count(i) >= min_neighbours;
+    // The fluid neighbours on both sides, counted by the pass that filled the factors.
+    let sums: &[FactorSums] = factor_sums;
+    let constrained =
+        |i: usize| sums[i].neighbours as usize + ctx.boundary_nb.count(i) >= min_neighbours;
     // A particle the solve leaves alone carries no stiffness (it may have dropped under
     // `min_neighbours` since last step, e.g. bouncing off the floor): its old stiffness
     // would push it and its neighbours with nothing to correct the push.

@@ -27,7 +27,8 @@ pub fn compute_pressure(
 /// Adds the symmetric pressure acceleration
 /// `-sum_j m (p_i / rho_i^2 + p_j / rho_j^2) grad W_ij - sum_b rho_0 V_b 2 (p_i / rho_i^2) grad W_ib`
 /// (Akinci et al. 2012 boundary particles with the pressure mirrored, `p_b = p_i`) to
-/// `acceleration`.
+/// `acceleration`. Each fluid pair once ([`crate::parallel::scatter_pairs`]): its term is
+/// subtracted at `i` and added at `j` (`grad W_ji = -grad W_ij`).
 pub fn add_pressure_acceleration<K: SphKernel>(
     ctx: &SphContext<K>,
     density: &[f32],
@@ -35,16 +36,102 @@ pub fn add_pressure_acceleration<K: SphKernel>(
     acceleration: &mut [Vec3],
 ) {
     let k = ctx.kernel;
+    let nb = ctx.fluid_nb;
+    let over_rho2 = |i: usize| pressure[i] / (density[i] * density[i]);
     crate::parallel::for_each_mut(acceleration, |i, a| {
-        let dpi = pressure[i] / (density[i] * density[i]);
+        let c = 2.0 * ctx.rest_density * over_rho2(i);
         let mut acc = Vec3::ZERO;
-        ctx.for_fluid(i, |j, x, r| {
-            let dpj = pressure[j] / (density[j] * density[j]);
-            acc -= (ctx.mass * (dpi + dpj)) * k.grad_w(x, r);
-        });
-        ctx.for_boundary(i, |_, x, r, v| {
-            acc -= (2.0 * ctx.rest_density * v * dpi) * k.grad_w(x, r);
-        });
+        ctx.for_boundary(i, |_, x, r, v| acc -= (c * v) * k.grad_w(x, r));
         *a += acc;
     });
+    crate::parallel::scatter_pairs(acceleration, nb.scatter_chunk(), |i, out| {
+        let (xi, dpi) = (ctx.position[i], over_rho2(i));
+        let mut acc = Vec3::ZERO;
+        for &j in nb.later(i) {
+            let j = j as usize;
+            let x = xi - ctx.position[j];
+            let t = (ctx.mass * (dpi + over_rho2(j))) * k.grad_w(x, x.length());
+            acc -= t;
+            *out.get_mut(j) += t;
+        }
+        *out.get_mut(i) += acc;
+    });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::{ListKind, NeighbourGrid, NeighbourLists};
+    use crate::kernel::CubicSpline;
+
+    /// Over each pair once, the pressure acceleration equals (to f32 rounding of the
+    /// terms) the sum over every particle's whole neighbourhood, and the fluid's forces
+    /// cancel in pairs (momentum is conserved).
+    #[test]
+    fn pressure_over_each_pair_once_matches_the_full_sum() {
+        let (d, h) = (0.01, 0.02);
+        let k = CubicSpline::new(h);
+        let mut pos = Vec::new();
+        for z in 0..16 {
+            for y in 0..16 {
+                for x in 0..16 {
+                    let j = ((x * 7 + y * 13 + z * 29) % 11) as f32 / 11.0 - 0.5;
+                    pos.push(Vec3::new(x as f32, y as f32, z as f32) * d + 0.3 * d * j);
+                }
+            }
+        }
+        let mut grid = NeighbourGrid::over(&pos, h);
+        let pos: Vec<Vec3> = grid
+            .sorted_indices()
+            .iter()
+            .map(|&i| pos[i as usize])
+            .collect();
+        grid.build(&pos);
+        let (mut half, mut full, mut none) = (
+            NeighbourLists::default(),
+            NeighbourLists::default(),
+            NeighbourLists::default(),
+        );
+        half.build(&grid, &pos, h, ListKind::Half);
+        full.build(&grid, &pos, h, ListKind::Full);
+        none.set_empty(pos.len());
+        let mass = 1000.0 * d * d * d;
+        let ctx = SphContext {
+            kernel: k,
+            position: &pos,
+            fluid_nb: &half,
+            boundary_nb: &none,
+            boundary_position: &[],
+            boundary_volume: &[],
+            mass,
+            rest_density: 1000.0,
+        };
+        let density: Vec<f32> = pos.iter().map(|p| 990.0 + 200.0 * p.y).collect();
+        let mut pressure = vec![0.0; pos.len()];
+        compute_pressure(&density, 1000.0, 5e4, 7.0, &mut pressure);
+        assert!(pressure.iter().filter(|&&p| p > 0.0).count() > pos.len() / 2);
+        let mut acc = vec![Vec3::ZERO; pos.len()];
+        add_pressure_acceleration(&ctx, &density, &pressure, &mut acc);
+        let full_ctx = SphContext {
+            fluid_nb: &full,
+            ..ctx
+        };
+        let dp = |i: usize| (pressure[i] / (density[i] * density[i])) as f64;
+        for (i, a) in acc.iter().enumerate() {
+            let (mut want, mut size) = (glam::DVec3::ZERO, 0.0f64);
+            full_ctx.for_fluid(i, |j, x, r| {
+                let t = k.grad_w(x, r).as_dvec3() * (mass as f64 * (dp(i) + dp(j)));
+                want -= t;
+                size += t.length();
+            });
+            let err = (a.as_dvec3() - want).length();
+            assert!(
+                err <= 1e-5 * size.max(1e-12),
+                "particle {i}: {a} against {want}"
+            );
+        }
+        let total: glam::DVec3 = acc.iter().map(|a| a.as_dvec3()).sum();
+        let scale: f64 = acc.iter().map(|a| a.as_dvec3().length()).sum();
+        assert!(total.length() <= 1e-5 * scale, "{total} against {scale}");
+    }
 }
