@@ -226,6 +226,60 @@ fn pair_gradient_cache_does_not_change_the_physics() {
     }
 }
 
+/// Reordering the particles by cell is a speed dial, not physics: with the particles never
+/// reordered (`reorder_interval: 0`, so the lists of each pair once are searched from
+/// points out of cell order: filtered and sorted) or every 3 steps, a collapsing column
+/// takes the same solver iterations and ends within rounding of the state reordered every
+/// step; out of order, 1 and 2 threads still give the same bits.
+#[test]
+fn reordering_does_not_change_the_physics() {
+    let run = |every: u32| {
+        let s = small(
+            "Dfsph()",
+            &format!("performance: (reorder_interval: {every}),"),
+        );
+        let mut app = app_with(&s);
+        let n = app.world().resource::<FluidParticles>().len();
+        let mut iterations = Vec::new();
+        run_until(&mut app, 0.1, |w| {
+            let st = w.resource::<StepStats>();
+            iterations.push(st.pressure_iterations + st.divergence_iterations);
+        });
+        assert_invariants(app.world(), n);
+        let f = app.world().resource::<FluidParticles>();
+        let mut by_id = f.position.clone();
+        for (k, &id) in f.id.iter().enumerate() {
+            by_id[id as usize] = f.position[k];
+        }
+        (by_id, iterations, state_hash(app.world()))
+    };
+    let (a, ia, _) = run(1);
+    for every in [0, 3] {
+        let (b, ib, _) = run(every);
+        assert_eq!(ia.len(), ib.len(), "every {every}: different step counts");
+        let same_its = ia.iter().zip(&ib).filter(|(x, y)| x == y).count();
+        assert!(
+            same_its * 10 >= ia.len() * 9,
+            "every {every}: iterations differ in more than 10 % of the steps"
+        );
+        let worst = a
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (*x - *y).length())
+            .fold(0.0f32, f32::max);
+        assert!(
+            worst < 1e-3 * 0.02,
+            "every {every}: positions differ by {worst} m"
+        );
+    }
+    #[cfg(feature = "parallel")]
+    {
+        let (_, _, one) = on_threads(1, || run(0));
+        let (_, _, two) = on_threads(2, || run(0));
+        assert_eq!(one, two, "out of cell order, 1 and 2 threads differ");
+    }
+}
+
 /// The density system of a DFSPH scene with the vector cache fills the pair gradients in
 /// the same sweep: the densities are bit for bit those of the density pass, and the pair
 /// gradients, boundary gradients and factors those of the factor pass alone; the factor
