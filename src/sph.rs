@@ -62,3 +62,82 @@ impl<K: SphKernel> SphContext<'_, K> {
         }
     }
 }
+
+/// Fixtures of the pair-once tests.
+#[cfg(test)]
+pub(crate) mod fixtures {
+    use crate::grid::{ListKind, NeighbourGrid, NeighbourLists};
+    use glam::Vec3;
+
+    /// A jittered lattice and its lists: `n^3` points at spacing `d`, each moved by up to
+    /// `jitter d / 2` along the diagonal (a fixed pattern), put in the cell order of a grid
+    /// of cells `h`, with the lists of radius `h` of the simulation (each pair once,
+    /// [`ListKind::Half`]), every pair from both ends ([`ListKind::Full`], for the
+    /// references), and empty boundary lists.
+    pub(crate) struct Lattice {
+        /// The points, in cell order.
+        pub(crate) position: Vec<Vec3>,
+        /// [`ListKind::Half`] lists.
+        pub(crate) half: NeighbourLists,
+        /// [`ListKind::Full`] lists.
+        pub(crate) full: NeighbourLists,
+        /// No boundary neighbours.
+        pub(crate) none: NeighbourLists,
+    }
+
+    impl Lattice {
+        /// The context over the points with the half lists (`full`: the full lists), no
+        /// boundary, particle mass `mass` and rest density 1000.
+        pub(crate) fn context<K: crate::kernel::SphKernel>(
+            &self,
+            kernel: K,
+            mass: f32,
+            full: bool,
+        ) -> super::SphContext<'_, K> {
+            super::SphContext {
+                kernel,
+                position: &self.position,
+                fluid_nb: if full { &self.full } else { &self.half },
+                boundary_nb: &self.none,
+                boundary_position: &[],
+                boundary_volume: &[],
+                mass,
+                rest_density: 1000.0,
+            }
+        }
+    }
+
+    /// See [`Lattice`].
+    pub(crate) fn jittered_lattice(n: usize, d: f32, jitter: f32, h: f32) -> Lattice {
+        let mut pos = Vec::new();
+        for z in 0..n {
+            for y in 0..n {
+                for x in 0..n {
+                    let j = ((x * 7 + y * 13 + z * 29) % 11) as f32 / 11.0 - 0.5;
+                    pos.push(Vec3::new(x as f32, y as f32, z as f32) * d + jitter * d * j);
+                }
+            }
+        }
+        let mut grid = NeighbourGrid::over(&pos, h);
+        let position: Vec<Vec3> = grid
+            .sorted_indices()
+            .iter()
+            .map(|&i| pos[i as usize])
+            .collect();
+        grid.build(&position);
+        let (mut half, mut full, mut none) = (
+            NeighbourLists::default(),
+            NeighbourLists::default(),
+            NeighbourLists::default(),
+        );
+        half.build(&grid, &position, h, ListKind::Half);
+        full.build(&grid, &position, h, ListKind::Full);
+        none.set_empty(position.len());
+        Lattice {
+            position,
+            half,
+            full,
+            none,
+        }
+    }
+}

@@ -180,49 +180,88 @@ fn result_does_not_depend_on_the_thread_count() {
     assert_eq!(a, b);
 }
 
+/// A DFSPH column collapsing for 0.1 s with `performance` settings: the positions by
+/// particle id, the solver iterations of every step, the state hash and the pair caches'
+/// sizes (vector, radial) at the end.
+struct Collapse {
+    by_id: Vec<Vec3>,
+    iterations: Vec<u32>,
+    hash: u64,
+    caches: (usize, usize),
+}
+
+fn collapse(performance: &str) -> Collapse {
+    let s = small("Dfsph()", &format!("performance: ({performance}),"));
+    let mut app = app_with(&s);
+    let n = app.world().resource::<FluidParticles>().len();
+    let mut iterations = Vec::new();
+    run_until(&mut app, 0.1, |w| {
+        let st = w.resource::<StepStats>();
+        iterations.push(st.pressure_iterations + st.divergence_iterations);
+    });
+    let w = app.world();
+    assert_invariants(w, n);
+    let st = w.resource::<DfsphState>();
+    let f = w.resource::<FluidParticles>();
+    let mut by_id = f.position.clone();
+    for (k, &id) in f.id.iter().enumerate() {
+        by_id[id as usize] = f.position[k];
+    }
+    Collapse {
+        by_id,
+        iterations,
+        hash: state_hash(w),
+        caches: (st.pair_gradient.len(), st.pair_radial.len()),
+    }
+}
+
+/// `b` is the physics of `a` with the sums associated differently: the same step count,
+/// the same solver iterations in at least 90 % of the steps, and every particle within
+/// 2e-5 m (a thousandth of the spacing).
+fn assert_same_physics(label: &str, a: &Collapse, b: &Collapse) {
+    assert_eq!(
+        a.iterations.len(),
+        b.iterations.len(),
+        "{label}: different step counts"
+    );
+    let same = a
+        .iterations
+        .iter()
+        .zip(&b.iterations)
+        .filter(|(x, y)| x == y)
+        .count();
+    assert!(
+        same * 10 >= a.iterations.len() * 9,
+        "{label}: iterations differ in more than 10 % of the steps"
+    );
+    let worst = a
+        .by_id
+        .iter()
+        .zip(&b.by_id)
+        .map(|(x, y)| (*x - *y).length())
+        .fold(0.0f32, f32::max);
+    assert!(
+        worst < 1e-3 * 0.02,
+        "{label}: positions differ by {worst} m"
+    );
+}
+
 /// The per-pair gradient cache is a speed/memory knob, not physics: with the vector cache,
 /// the radial-factor cache and none, a collapsing column takes the same solver iterations
 /// and ends within rounding of the same state (the sums are only associated differently).
 #[test]
 fn pair_gradient_cache_does_not_change_the_physics() {
-    let run = |cache: &str| {
-        let s = small("Dfsph()", &format!("performance: (pair_cache: {cache}),"));
-        let mut app = app_with(&s);
-        let mut iterations = Vec::new();
-        run_until(&mut app, 0.1, |w| {
-            let st = w.resource::<StepStats>();
-            iterations.push(st.pressure_iterations + st.divergence_iterations);
-        });
-        let st = app.world().resource::<DfsphState>();
-        let pairs = (st.pair_gradient.len(), st.pair_radial.len());
-        let mut by_id = app.world().resource::<FluidParticles>().position.clone();
-        let ids = app.world().resource::<FluidParticles>().id.clone();
-        for (k, &id) in ids.iter().enumerate() {
-            by_id[id as usize] = app.world().resource::<FluidParticles>().position[k];
-        }
-        (by_id, iterations, pairs)
-    };
-    let (a, ia, pa) = run("Vector");
-    assert!(pa.0 > 0 && pa.1 == 0, "vector cache sizes {pa:?}");
+    let a = collapse("pair_cache: Vector");
+    assert!(
+        a.caches.0 > 0 && a.caches.1 == 0,
+        "vector cache sizes {:?}",
+        a.caches
+    );
     // Both caches hold each pair once.
-    for (cache, sizes) in [("Radial", (0, pa.0)), ("Off", (0, 0))] {
-        let (b, ib, pb) = run(cache);
-        assert_eq!(pb, sizes, "{cache}: cache sizes");
-        assert_eq!(ia.len(), ib.len(), "{cache}: different step counts");
-        let same_its = ia.iter().zip(&ib).filter(|(x, y)| x == y).count();
-        assert!(
-            same_its * 10 >= ia.len() * 9,
-            "{cache}: iterations differ in more than 10 % of the steps"
-        );
-        let worst = a
-            .iter()
-            .zip(&b)
-            .map(|(x, y)| (*x - *y).length())
-            .fold(0.0f32, f32::max);
-        assert!(
-            worst < 1e-3 * 0.02,
-            "{cache}: positions differ by {worst} m"
-        );
+    for (cache, sizes) in [("Radial", (0, a.caches.0)), ("Off", (0, 0))] {
+        let b = collapse(&format!("pair_cache: {cache}"));
+        assert_eq!(b.caches, sizes, "{cache}: cache sizes");
+        assert_same_physics(cache, &a, &b);
     }
 }
 
@@ -233,49 +272,15 @@ fn pair_gradient_cache_does_not_change_the_physics() {
 /// step; out of order, 1 and 2 threads still give the same bits.
 #[test]
 fn reordering_does_not_change_the_physics() {
-    let run = |every: u32| {
-        let s = small(
-            "Dfsph()",
-            &format!("performance: (reorder_interval: {every}),"),
-        );
-        let mut app = app_with(&s);
-        let n = app.world().resource::<FluidParticles>().len();
-        let mut iterations = Vec::new();
-        run_until(&mut app, 0.1, |w| {
-            let st = w.resource::<StepStats>();
-            iterations.push(st.pressure_iterations + st.divergence_iterations);
-        });
-        assert_invariants(app.world(), n);
-        let f = app.world().resource::<FluidParticles>();
-        let mut by_id = f.position.clone();
-        for (k, &id) in f.id.iter().enumerate() {
-            by_id[id as usize] = f.position[k];
-        }
-        (by_id, iterations, state_hash(app.world()))
-    };
-    let (a, ia, _) = run(1);
+    let a = collapse("reorder_interval: 1");
     for every in [0, 3] {
-        let (b, ib, _) = run(every);
-        assert_eq!(ia.len(), ib.len(), "every {every}: different step counts");
-        let same_its = ia.iter().zip(&ib).filter(|(x, y)| x == y).count();
-        assert!(
-            same_its * 10 >= ia.len() * 9,
-            "every {every}: iterations differ in more than 10 % of the steps"
-        );
-        let worst = a
-            .iter()
-            .zip(&b)
-            .map(|(x, y)| (*x - *y).length())
-            .fold(0.0f32, f32::max);
-        assert!(
-            worst < 1e-3 * 0.02,
-            "every {every}: positions differ by {worst} m"
-        );
+        let b = collapse(&format!("reorder_interval: {every}"));
+        assert_same_physics(&format!("reordered every {every}"), &a, &b);
     }
     #[cfg(feature = "parallel")]
     {
-        let (_, _, one) = on_threads(1, || run(0));
-        let (_, _, two) = on_threads(2, || run(0));
+        let one = on_threads(1, || collapse("reorder_interval: 0").hash);
+        let two = on_threads(2, || collapse("reorder_interval: 0").hash);
         assert_eq!(one, two, "out of cell order, 1 and 2 threads differ");
     }
 }

@@ -204,49 +204,19 @@ mod tests {
     fn shear_flow(
         f: impl FnOnce(&SphContext<crate::kernel::CubicSpline>, &[Vec3], &[f32], &NeighbourLists),
     ) {
-        use crate::grid::{ListKind, NeighbourGrid};
         use crate::kernel::{CubicSpline, SphKernel};
         let d = 0.01;
         let h = 2.0 * d;
         let k = CubicSpline::new(h);
-        let mut pos = Vec::new();
-        for z in 0..24 {
-            for y in 0..24 {
-                for x in 0..24 {
-                    let j = ((x * 7 + y * 13 + z * 29) % 11) as f32 / 11.0 - 0.5;
-                    pos.push(Vec3::new(x as f32, y as f32, z as f32) * d + 0.3 * d * j);
-                }
-            }
-        }
-        let mut grid = NeighbourGrid::new(Vec3::splat(-0.01), Vec3::splat(0.25), h);
-        grid.build(&pos);
-        let pos: Vec<Vec3> = grid
-            .sorted_indices()
-            .iter()
-            .map(|&i| pos[i as usize])
-            .collect();
-        grid.build(&pos);
-        let (mut nb, mut full) = (NeighbourLists::default(), NeighbourLists::default());
-        nb.build(&grid, &pos, h, ListKind::Half);
-        full.build(&grid, &pos, h, ListKind::Full);
-        let mut bnb = NeighbourLists::default();
-        bnb.set_empty(pos.len());
+        let lattice = crate::sph::fixtures::jittered_lattice(24, d, 0.3, h);
+        let pos = &lattice.position;
         let vel: Vec<Vec3> = pos
             .iter()
             .map(|p| Vec3::new(p.y * 10.0, -p.z, p.x * p.x))
             .collect();
         let rho: Vec<f32> = pos.iter().map(|p| 950.0 + 100.0 * p.x / 0.25).collect();
-        let ctx = SphContext {
-            kernel: k,
-            position: &pos,
-            fluid_nb: &nb,
-            boundary_nb: &bnb,
-            boundary_position: &[],
-            boundary_volume: &[],
-            mass: 1000.0 * d * d * d,
-            rest_density: 1000.0,
-        };
-        f(&ctx, &vel, &rho, &full);
+        let ctx = lattice.context(k, 1000.0 * d * d * d, false);
+        f(&ctx, &vel, &rho, &lattice.full);
     }
 
     /// Per particle, `|a_i - c sum_j t_ij|` within f32 rounding of the terms' sizes.

@@ -161,40 +161,12 @@ mod tests {
     /// `Omega` has about `2 Omega` inside the fluid, less at its surface.
     #[test]
     fn mean_vorticity_over_each_pair_once_is_the_full_sum() {
-        use crate::grid::{ListKind, NeighbourLists};
         let (d, h) = (0.05, 0.1);
         let k = CubicSpline::new(h);
-        let mut pos = Vec::new();
-        for z in 0..12 {
-            for y in 0..12 {
-                for x in 0..12 {
-                    let j = ((x * 7 + y * 13 + z * 29) % 11) as f32 / 11.0 - 0.5;
-                    pos.push(Vec3::new(x as f32, y as f32, z as f32) * d + 0.2 * d * j);
-                }
-            }
-        }
-        let mut grid = NeighbourGrid::over(&pos, h);
-        let pos: Vec<Vec3> = grid
-            .sorted_indices()
-            .iter()
-            .map(|&i| pos[i as usize])
-            .collect();
-        grid.build(&pos);
-        let (mut half, mut full, mut none) = Default::default();
-        NeighbourLists::build(&mut half, &grid, &pos, h, ListKind::Half);
-        NeighbourLists::build(&mut full, &grid, &pos, h, ListKind::Full);
-        NeighbourLists::set_empty(&mut none, pos.len());
+        let lattice = crate::sph::fixtures::jittered_lattice(12, d, 0.2, h);
+        let pos = &lattice.position;
         let mass = 1000.0 * d * d * d;
-        let ctx = SphContext {
-            kernel: k,
-            position: &pos,
-            fluid_nb: &half,
-            boundary_nb: &none,
-            boundary_position: &[],
-            boundary_volume: &[],
-            mass,
-            rest_density: 1000.0,
-        };
+        let ctx = lattice.context(k, mass, false);
         let omega = 2.0f32;
         let centre = Vec3::splat(5.5 * d);
         let spin: Vec<Vec3> = pos
@@ -203,10 +175,7 @@ mod tests {
             .collect();
         let density: Vec<f32> = pos.iter().map(|p| 950.0 + 100.0 * p.x).collect();
         let got = mean_vorticity(&ctx, &spin, &density);
-        let full_ctx = SphContext {
-            fluid_nb: &full,
-            ..ctx
-        };
+        let full_ctx = lattice.context(k, mass, true);
         let want = (0..pos.len())
             .map(|i| {
                 let mut w = glam::DVec3::ZERO;

@@ -61,7 +61,6 @@ pub fn add_pressure_acceleration<K: SphKernel>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grid::{ListKind, NeighbourGrid, NeighbourLists};
     use crate::kernel::CubicSpline;
 
     /// Over each pair once, the pressure acceleration equals (to f32 rounding of the
@@ -71,51 +70,17 @@ mod tests {
     fn pressure_over_each_pair_once_matches_the_full_sum() {
         let (d, h) = (0.01, 0.02);
         let k = CubicSpline::new(h);
-        let mut pos = Vec::new();
-        for z in 0..16 {
-            for y in 0..16 {
-                for x in 0..16 {
-                    let j = ((x * 7 + y * 13 + z * 29) % 11) as f32 / 11.0 - 0.5;
-                    pos.push(Vec3::new(x as f32, y as f32, z as f32) * d + 0.3 * d * j);
-                }
-            }
-        }
-        let mut grid = NeighbourGrid::over(&pos, h);
-        let pos: Vec<Vec3> = grid
-            .sorted_indices()
-            .iter()
-            .map(|&i| pos[i as usize])
-            .collect();
-        grid.build(&pos);
-        let (mut half, mut full, mut none) = (
-            NeighbourLists::default(),
-            NeighbourLists::default(),
-            NeighbourLists::default(),
-        );
-        half.build(&grid, &pos, h, ListKind::Half);
-        full.build(&grid, &pos, h, ListKind::Full);
-        none.set_empty(pos.len());
+        let lattice = crate::sph::fixtures::jittered_lattice(16, d, 0.3, h);
+        let pos = &lattice.position;
         let mass = 1000.0 * d * d * d;
-        let ctx = SphContext {
-            kernel: k,
-            position: &pos,
-            fluid_nb: &half,
-            boundary_nb: &none,
-            boundary_position: &[],
-            boundary_volume: &[],
-            mass,
-            rest_density: 1000.0,
-        };
+        let ctx = lattice.context(k, mass, false);
         let density: Vec<f32> = pos.iter().map(|p| 990.0 + 200.0 * p.y).collect();
         let mut pressure = vec![0.0; pos.len()];
         compute_pressure(&density, 1000.0, 5e4, 7.0, &mut pressure);
         assert!(pressure.iter().filter(|&&p| p > 0.0).count() > pos.len() / 2);
         let mut acc = vec![Vec3::ZERO; pos.len()];
         add_pressure_acceleration(&ctx, &density, &pressure, &mut acc);
-        let full_ctx = SphContext {
-            fluid_nb: &full,
-            ..ctx
-        };
+        let full_ctx = lattice.context(k, mass, true);
         let dp = |i: usize| (pressure[i] / (density[i] * density[i])) as f64;
         for (i, a) in acc.iter().enumerate() {
             let (mut want, mut size) = (glam::DVec3::ZERO, 0.0f64);
