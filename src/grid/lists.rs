@@ -260,6 +260,18 @@ impl NeighbourLists {
         }
         let sorted = grid.is_identity();
         let search = |c: usize, buf: &mut Vec<u32>, counts: &mut [u32], reach: &mut [u32; 2]| {
+            if kind == ListKind::Against
+                && !grid.any_in_box(
+                    queries_lo(queries, c, n) - Vec3::splat(radius),
+                    queries_hi(queries, c, n) + Vec3::splat(radius),
+                )
+            {
+                // No point near the chunk's queries (the fluid away from every wall): no
+                // search, a scene pays for the boundary only where the fluid is near it.
+                counts.fill(0);
+                *reach = own_reach(c, n);
+                return f32::INFINITY;
+            }
             let closest = search_chunk(grid, queries, radius, kind, c, buf, counts);
             if kind == ListKind::Against {
                 // The neighbours index another set: no reach over them (as `set_empty`).
@@ -338,6 +350,20 @@ impl NeighbourLists {
 /// The query points of chunk `c` of `n`.
 fn chunk_span(c: usize, n: usize) -> std::ops::Range<usize> {
     c * CHUNK..((c + 1) * CHUNK).min(n)
+}
+
+/// The lower corner of the bounding box of chunk `c`'s query points.
+fn queries_lo(queries: &[Vec3], c: usize, n: usize) -> Vec3 {
+    queries[chunk_span(c, n)]
+        .iter()
+        .fold(Vec3::INFINITY, |a, &q| a.min(q))
+}
+
+/// The upper corner of the bounding box of chunk `c`'s query points.
+fn queries_hi(queries: &[Vec3], c: usize, n: usize) -> Vec3 {
+    queries[chunk_span(c, n)]
+        .iter()
+        .fold(Vec3::NEG_INFINITY, |a, &q| a.max(q))
 }
 
 /// Chunk `c`'s own query points of `n` as an inclusive `[lo, hi]`.

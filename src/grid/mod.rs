@@ -349,6 +349,16 @@ impl NeighbourGrid {
         }
     }
 
+    /// Whether any point the grid was built over lies in a cell that overlaps the box
+    /// `[lo, hi]` (clamped into the grid, so the border cells' points outside the domain
+    /// count as in them): one look at each row of the box's cells, stopping at the first
+    /// that holds a point.
+    pub fn any_in_box(&self, lo: Vec3, hi: Vec3) -> bool {
+        let block = self.box_block(lo, hi);
+        (block.z0..=block.z1)
+            .any(|z| (block.y0..=block.y1).any(|y| !self.row(&block, y, z).is_empty()))
+    }
+
     /// [`NeighbourGrid::block`] around the cell with coordinates `c`.
     #[inline(always)]
     fn block_of_cell(&self, c: [u32; 3], reach: u32) -> CellBlock {

@@ -347,3 +347,33 @@ fn coincident_particles_are_moved_apart_inside_the_box() {
     );
     assert_eq!(pts, again);
 }
+
+/// Lists against another set skip whole chunks of queries that have no point near
+/// (`NeighbourGrid::any_in_box`): the lists are still exactly the brute-force ones, for
+/// chunks far from the points, near them, and straddling.
+#[test]
+fn cross_lists_skip_chunks_far_from_every_point() {
+    use lists::CHUNK;
+    let mut r = rand_iter(12);
+    // Points on the wall x = 0 only; queries first near it, then far from it, then both.
+    let wall: Vec<Vec3> = (0..2000).map(|_| Vec3::new(0.0, r(), r())).collect();
+    let mut queries: Vec<Vec3> = (0..CHUNK)
+        .map(|_| Vec3::new(0.05 * r(), r(), r()))
+        .collect();
+    queries.extend((0..CHUNK).map(|_| Vec3::new(0.5 + 0.4 * r(), r(), r())));
+    queries.extend((0..CHUNK).map(|_| Vec3::new(r(), r(), r())));
+    let mut grid = NeighbourGrid::new(Vec3::ZERO, Vec3::ONE, 0.1);
+    grid.build(&wall);
+    assert!(grid.any_in_box(Vec3::splat(-0.1), Vec3::new(0.15, 1.1, 1.1)));
+    assert!(!grid.any_in_box(Vec3::new(0.4, -0.1, -0.1), Vec3::splat(1.0)));
+    let mut lists = NeighbourLists::default();
+    lists.build(&grid, &queries, 0.1, ListKind::Against);
+    let expected = brute(&wall, &queries, 0.1, false);
+    for (i, e) in expected.iter().enumerate() {
+        let mut got = lists.of(i).to_vec();
+        got.sort();
+        assert_eq!(&got, e, "query {i} at {}", queries[i]);
+    }
+    assert!((0..CHUNK).any(|i| lists.count(i) > 0));
+    assert!((CHUNK..2 * CHUNK).all(|i| lists.count(i) == 0));
+}
