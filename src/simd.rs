@@ -457,7 +457,7 @@ impl Cluster {
     }
 
     /// Fills the cluster with the points of `pts` in the slot ranges `rows` within
-    /// `sqrt(r2)` of the box `[lo, hi]`, as `ids[slot]` or slots ([`Cluster::push_block`],
+    /// `sqrt(r2)` of the box `[lo, hi]`, as `ids[slot]` or slots (`Cluster::push_block`,
     /// padding sealed); false, and the cluster unusable, if they do not fit.
     #[inline(always)]
     pub fn fill<const WIDE: bool>(
