@@ -192,7 +192,8 @@ fn collapsed(particles: usize) -> App {
 }
 
 /// `lists` mode: neighbour lists against iterating the grid's cells in every pass, on the
-/// dam break's state after 0.05 s (cell-ordered). Times building the lists, and one pass
+/// dam break's state after 0.05 s (cell-ordered). Times building the lists (full, and the
+/// simulation's lists of each pair once), and one pass
 /// each way of the two kinds the solvers run: a kernel sum (density) and a gradient sum
 /// (the density rate of DFSPH without a pair cache). The lists pay when a step makes more
 /// passes than `build / (cells pass - lists pass)`.
@@ -201,7 +202,7 @@ fn lists_against_cells(sizes: &[usize]) {
     use bevy_fluid_morph::kernel::{CubicSpline, SphKernel};
     use bevy_fluid_morph::parallel::for_each_mut;
     println!(
-        "| fluid particles | threads | pairs/particle | candidates/particle | build lists (ms) | density pass: lists / cells (ms) | gradient pass: lists / cells (ms) | break-even passes (density, gradient) |"
+        "| fluid particles | threads | pairs/particle | candidates/particle | build lists: full / half (ms) | density pass: lists / cells (ms) | gradient pass: lists / cells (ms) | break-even passes (density, gradient) |"
     );
     println!("|---|---|---|---|---|---|---|---|");
     for &particles in sizes {
@@ -230,6 +231,12 @@ fn lists_against_cells(sizes: &[usize]) {
                 lists.build(&grid, &x, h, ListKind::Full);
                 let build = median_ms(11, || {
                     lists.build(&grid, &x, h, ListKind::Full);
+                });
+                // The simulation's lists: each pair once.
+                let mut half = NeighbourLists::default();
+                half.build(&grid, &x, h, ListKind::Half);
+                let build_half = median_ms(11, || {
+                    half.build(&grid, &x, h, ListKind::Half);
                 });
                 let mut out = vec![0.0f32; n];
                 let mut candidates = 0usize;
@@ -278,7 +285,7 @@ fn lists_against_cells(sizes: &[usize]) {
                     }
                 };
                 println!(
-                    "| {n} | {threads} | {:.1} | {:.1} | {build:.2} | {dens_lists:.2} / {dens_cells:.2} | {grad_lists:.2} / {grad_cells:.2} | {}, {} |",
+                    "| {n} | {threads} | {:.1} | {:.1} | {build:.2} / {build_half:.2} | {dens_lists:.2} / {dens_cells:.2} | {grad_lists:.2} / {grad_cells:.2} | {}, {} |",
                     lists.pairs() as f64 / n as f64,
                     candidates as f64 / n as f64,
                     even(dens_lists, dens_cells),
