@@ -19,7 +19,9 @@ use glam::Vec3;
 pub struct DfsphState {
     /// The DFSPH factor `alpha_i = 1 / (|sum V grad W|^2 + sum |V grad W|^2)` (m^2).
     pub factor: Vec<f32>,
-    /// Predicted density ratio (pressure solve) or density rate (divergence solve).
+    /// The density rates of the last sweep over the velocities (1/s, before a solve makes
+    /// its predicted density ratio or its rate of them: [`pressure_solve`],
+    /// [`divergence_solve`]).
     pub density_adv: Vec<f32>,
     /// Stiffness of the current iteration.
     pub kappa: Vec<f32>,
@@ -322,18 +324,11 @@ fn apply_kappa<K: SphKernel>(
     });
 }
 
-/// `out[i] = then(i, rate_i)` with the rate of density change over rest density
+/// `out[i]` = the rate of density change over rest density
 /// `rate_i = sum_j V (v_i - v_j) . grad W_ij + sum_b V_b v_i . grad W_ib` (1/s) of
-/// `velocity` (`out[i] = 0` where `keep(i)` is false), each pair once (its term is the
-/// same from both ends).
-fn rates<K: SphKernel>(
-    ctx: &SphContext<K>,
-    grads: Gradients,
-    velocity: &[Vec3],
-    out: &mut [f32],
-    keep: impl Fn(usize) -> bool + Sync + Send,
-    then: impl Fn(usize, f32) -> f32 + Sync + Send,
-) {
+/// `velocity`, each pair once (its term is the same from both ends). The solves read what
+/// they need of it where they use it (no pass of its own).
+fn rates<K: SphKernel>(ctx: &SphContext<K>, grads: Gradients, velocity: &[Vec3], out: &mut [f32]) {
     let nb = ctx.fluid_nb;
     crate::parallel::for_each_mut(out, |i, o| *o = velocity[i].dot(grads.boundary[i]));
     with_pair_gradients!(ctx, grads, g => {
@@ -349,11 +344,9 @@ fn rates<K: SphKernel>(
             *rate.get_mut(i) += s;
         })
     });
-    crate::parallel::for_each_mut(out, |i, o| *o = if keep(i) { then(i, *o) } else { 0.0 });
 }
 
 /// [`apply_kappa`], then [`rates`] of the new velocities.
-#[allow(clippy::too_many_arguments)]
 fn apply_kappa_then_rate<K: SphKernel>(
     ctx: &SphContext<K>,
     grads: Gradients,
@@ -361,17 +354,14 @@ fn apply_kappa_then_rate<K: SphKernel>(
     dt: f32,
     velocity: &mut [Vec3],
     out: &mut [f32],
-    keep: impl Fn(usize) -> bool + Sync + Send,
-    then: impl Fn(usize, f32) -> f32 + Sync + Send,
 ) {
     apply_kappa(ctx, grads, kappa, dt, velocity);
-    rates(ctx, grads, velocity, out, keep, then);
+    rates(ctx, grads, velocity, out);
 }
 
 /// A solve's warm start: [`apply_kappa_then_rate`] with last step's total stiffness
 /// `kappa_sum`, or, where that is zero everywhere, only the density rate of the current
-/// velocities (same `keep` and `then`).
-#[allow(clippy::too_many_arguments)]
+/// velocities.
 fn warm_start_then_rate<K: SphKernel>(
     ctx: &SphContext<K>,
     grads: Gradients,
@@ -379,13 +369,11 @@ fn warm_start_then_rate<K: SphKernel>(
     dt: f32,
     velocity: &mut [Vec3],
     out: &mut [f32],
-    keep: impl Fn(usize) -> bool + Sync + Send,
-    then: impl Fn(usize, f32) -> f32 + Sync + Send,
 ) {
     if kappa_sum.iter().any(|&k| k != 0.0) {
-        apply_kappa_then_rate(ctx, grads, kappa_sum, dt, velocity, out, keep, then);
+        apply_kappa_then_rate(ctx, grads, kappa_sum, dt, velocity, out);
     } else {
-        rates(ctx, grads, velocity, out, keep, then);
+        rates(ctx, grads, velocity, out);
     }
 }
 
@@ -427,29 +415,24 @@ pub fn pressure_solve<K: SphKernel>(
         pairs: pair_gradient,
         radial: pair_radial,
     };
-    let predicted = |i: usize, rate: f32| density[i] / rho0 + dt * rate;
-    let error = |adv: &[f32], ks: &[f32]| complementarity_residual(adv, ks, 1.0);
-    let all = |_: usize| true;
-    warm_start_then_rate(
-        ctx,
-        grads,
-        kappa_sum,
-        dt,
-        velocity,
-        density_adv,
-        all,
-        predicted,
-    );
+    // The predicted density ratio of the rates in `density_adv`.
+    let predicted = |adv: &[f32], i: usize| density[i] / rho0 + dt * adv[i];
+    let error = |adv: &[f32], ks: &[f32]| {
+        complementarity_residual(adv.len(), |i| predicted(adv, i), ks, 1.0)
+    };
+    warm_start_then_rate(ctx, grads, kappa_sum, dt, velocity, density_adv);
     let tol = tolerance_percent * 0.01;
     let mut err = error(density_adv, kappa_sum);
     let mut it = 0;
     while (err > tol || it < min_iterations) && it < max_iterations {
         crate::parallel::for_each_mut2(kappa, kappa_sum, |i, k, ks| {
-            let total = (*ks + RELAXATION * (density_adv[i] - 1.0) * factor[i] * inv_dt2).max(0.0);
+            let total = (*ks
+                + RELAXATION * (predicted(density_adv, i) - 1.0) * factor[i] * inv_dt2)
+                .max(0.0);
             *k = total - *ks;
             *ks = total;
         });
-        apply_kappa_then_rate(ctx, grads, kappa, dt, velocity, density_adv, all, predicted);
+        apply_kappa_then_rate(ctx, grads, kappa, dt, velocity, density_adv);
         err = error(density_adv, kappa_sum);
         it += 1;
     }
@@ -506,37 +489,23 @@ pub fn divergence_solve<K: SphKernel>(
             *k = 0.0;
         }
     });
-    let rate = |_: usize, r: f32| r;
-    warm_start_then_rate(
-        ctx,
-        grads,
-        kappa_v_sum,
-        dt,
-        velocity,
-        density_adv,
-        constrained,
-        rate,
-    );
+    // The rates in `density_adv` of the particles the solve constrains (0 elsewhere).
+    let rate = |adv: &[f32], i: usize| if constrained(i) { adv[i] } else { 0.0 };
+    let error = |adv: &[f32], ks: &[f32]| {
+        complementarity_residual(adv.len(), |i| rate(adv, i), ks, 0.0) * dt
+    };
+    warm_start_then_rate(ctx, grads, kappa_v_sum, dt, velocity, density_adv);
     let tol = tolerance_percent * 0.01;
-    let mut err = complementarity_residual(density_adv, kappa_v_sum, 0.0) * dt;
+    let mut err = error(density_adv, kappa_v_sum);
     let mut it = 0;
     while (err > tol || it < 1) && it < max_iterations {
         crate::parallel::for_each_mut2(kappa, kappa_v_sum, |i, k, ks| {
-            let total = (*ks + RELAXATION * density_adv[i] * factor[i] * inv_dt).max(0.0);
+            let total = (*ks + RELAXATION * rate(density_adv, i) * factor[i] * inv_dt).max(0.0);
             *k = total - *ks;
             *ks = total;
         });
-        apply_kappa_then_rate(
-            ctx,
-            grads,
-            kappa,
-            dt,
-            velocity,
-            density_adv,
-            constrained,
-            rate,
-        );
-        err = complementarity_residual(density_adv, kappa_v_sum, 0.0) * dt;
+        apply_kappa_then_rate(ctx, grads, kappa, dt, velocity, density_adv);
+        err = error(density_adv, kappa_v_sum);
         it += 1;
     }
     SolveReport {
@@ -550,17 +519,23 @@ pub fn divergence_solve<K: SphKernel>(
 /// or when it carries stiffness and sits exactly at rest (`kappa > 0`, `x = rest`). So
 /// compression always counts, and expansion counts where lowering the stiffness would fix
 /// it (over-pushed particles, e.g. after the warm start).
-fn complementarity_residual(values: &[f32], kappa: &[f32], rest: f32) -> f32 {
-    if values.is_empty() {
+/// The `n` values are `value(i)`.
+fn complementarity_residual(
+    n: usize,
+    value: impl Fn(usize) -> f32 + Sync + Send,
+    kappa: &[f32],
+    rest: f32,
+) -> f32 {
+    if n == 0 {
         return 0.0;
     }
-    let sum = crate::parallel::sum(values.len(), |i| {
-        let r = values[i] - rest;
+    let sum = crate::parallel::sum(n, |i| {
+        let r = value(i) - rest;
         if r > 0.0 || kappa[i] > 0.0 {
             r.abs() as f64
         } else {
             0.0
         }
     });
-    (sum / values.len() as f64) as f32
+    (sum / n as f64) as f32
 }
