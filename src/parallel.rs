@@ -57,6 +57,32 @@ pub fn for_each_mut2<A: Send, B: Send>(
         .for_each(|(i, (x, y))| f(i, x, y));
 }
 
+/// [`for_each_mut2`] over three arrays of one length.
+pub fn for_each_mut3<A: Send, B: Send, C: Send>(
+    a: &mut [A],
+    b: &mut [B],
+    c: &mut [C],
+    f: impl Fn(usize, &mut A, &mut B, &mut C) + Sync + Send,
+) {
+    assert!(a.len() == b.len() && b.len() == c.len());
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        a.par_iter_mut()
+            .zip(b.par_iter_mut())
+            .zip(c.par_iter_mut())
+            .with_min_len(256)
+            .enumerate()
+            .for_each(|(i, ((x, y), z))| f(i, x, y, z));
+    }
+    #[cfg(not(feature = "parallel"))]
+    a.iter_mut()
+        .zip(b.iter_mut())
+        .zip(c.iter_mut())
+        .enumerate()
+        .for_each(|(i, ((x, y), z))| f(i, x, y, z));
+}
+
 /// `sum_{i < n} f(i)` in f64, in parallel: halves summed apart down to runs of 4096, each
 /// summed as four interleaved partial sums (`i mod 4`; one chain of dependent adds a term
 /// was the bound of the solver's residual), so the association is a tree fixed by `n`

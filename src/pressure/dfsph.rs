@@ -324,17 +324,18 @@ fn apply_kappa<K: SphKernel>(
     });
 }
 
-/// `out[i]` = the rate of density change over rest density
+/// Adds to `out[i]` the rate of density change over rest density
 /// `rate_i = sum_j V (v_i - v_j) . grad W_ij + sum_b V_b v_i . grad W_ib` (1/s) of
-/// `velocity`, each pair once (its term is the same from both ends). The solves read what
-/// they need of it where they use it (no pass of its own).
+/// `velocity`, each pair once (its term is the same from both ends; the boundary's when
+/// `i`'s own turn comes). `out` must be zero: the warm start clears it, and each
+/// stiffness update clears what it has read, so no pass of its own prepares it or
+/// finalizes it (the solves read what they need where they use it).
 fn rates<K: SphKernel>(ctx: &SphContext<K>, grads: Gradients, velocity: &[Vec3], out: &mut [f32]) {
     let nb = ctx.fluid_nb;
-    crate::parallel::for_each_mut(out, |i, o| *o = velocity[i].dot(grads.boundary[i]));
     with_pair_gradients!(ctx, grads, g => {
         crate::parallel::scatter_pairs(out, nb.scatter_chunk(), |i, rate| {
             let (vi, xi) = (velocity[i], ctx.position[i]);
-            let mut s = 0.0;
+            let mut s = vi.dot(grads.boundary[i]);
             for (g, &j) in g(i, xi).zip(nb.later(i)) {
                 let j = j as usize;
                 let d = (vi - velocity[j]).dot(g);
@@ -361,7 +362,7 @@ fn apply_kappa_then_rate<K: SphKernel>(
 
 /// A solve's warm start: [`apply_kappa_then_rate`] with last step's total stiffness
 /// `kappa_sum`, or, where that is zero everywhere, only the density rate of the current
-/// velocities.
+/// velocities (into `out`, cleared first).
 fn warm_start_then_rate<K: SphKernel>(
     ctx: &SphContext<K>,
     grads: Gradients,
@@ -370,6 +371,7 @@ fn warm_start_then_rate<K: SphKernel>(
     velocity: &mut [Vec3],
     out: &mut [f32],
 ) {
+    crate::parallel::for_each_mut(out, |_, o| *o = 0.0);
     if kappa_sum.iter().any(|&k| k != 0.0) {
         apply_kappa_then_rate(ctx, grads, kappa_sum, dt, velocity, out);
     } else {
@@ -425,12 +427,13 @@ pub fn pressure_solve<K: SphKernel>(
     let mut err = error(density_adv, kappa_sum);
     let mut it = 0;
     while (err > tol || it < min_iterations) && it < max_iterations {
-        crate::parallel::for_each_mut2(kappa, kappa_sum, |i, k, ks| {
-            let total = (*ks
-                + RELAXATION * (predicted(density_adv, i) - 1.0) * factor[i] * inv_dt2)
-                .max(0.0);
+        // The rates read, they are cleared for the next sweep.
+        crate::parallel::for_each_mut3(kappa, kappa_sum, density_adv, |i, k, ks, adv| {
+            let predicted = density[i] / rho0 + dt * *adv;
+            let total = (*ks + RELAXATION * (predicted - 1.0) * factor[i] * inv_dt2).max(0.0);
             *k = total - *ks;
             *ks = total;
+            *adv = 0.0;
         });
         apply_kappa_then_rate(ctx, grads, kappa, dt, velocity, density_adv);
         err = error(density_adv, kappa_sum);
@@ -499,10 +502,13 @@ pub fn divergence_solve<K: SphKernel>(
     let mut err = error(density_adv, kappa_v_sum);
     let mut it = 0;
     while (err > tol || it < 1) && it < max_iterations {
-        crate::parallel::for_each_mut2(kappa, kappa_v_sum, |i, k, ks| {
-            let total = (*ks + RELAXATION * rate(density_adv, i) * factor[i] * inv_dt).max(0.0);
+        // The rates read, they are cleared for the next sweep.
+        crate::parallel::for_each_mut3(kappa, kappa_v_sum, density_adv, |i, k, ks, adv| {
+            let rate = if constrained(i) { *adv } else { 0.0 };
+            let total = (*ks + RELAXATION * rate * factor[i] * inv_dt).max(0.0);
             *k = total - *ks;
             *ks = total;
+            *adv = 0.0;
         });
         apply_kappa_then_rate(ctx, grads, kappa, dt, velocity, density_adv);
         err = error(density_adv, kappa_v_sum);
