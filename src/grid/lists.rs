@@ -260,12 +260,7 @@ impl NeighbourLists {
         }
         let sorted = grid.is_identity();
         let search = |c: usize, buf: &mut Vec<u32>, counts: &mut [u32], reach: &mut [u32; 2]| {
-            if kind == ListKind::Against
-                && !grid.any_in_box(
-                    queries_lo(queries, c, n) - Vec3::splat(radius),
-                    queries_hi(queries, c, n) + Vec3::splat(radius),
-                )
-            {
+            if kind == ListKind::Against && !chunk_near(grid, queries, c, n, radius) {
                 // No point near the chunk's queries (the fluid away from every wall): no
                 // search, a scene pays for the boundary only where the fluid is near it.
                 counts.fill(0);
@@ -352,18 +347,16 @@ fn chunk_span(c: usize, n: usize) -> std::ops::Range<usize> {
     c * CHUNK..((c + 1) * CHUNK).min(n)
 }
 
-/// The lower corner of the bounding box of chunk `c`'s query points.
-fn queries_lo(queries: &[Vec3], c: usize, n: usize) -> Vec3 {
-    queries[chunk_span(c, n)]
+/// Whether any point of `grid` lies in a cell within `radius` of the bounding box of chunk
+/// `c`'s query points (one pass over the queries, then [`NeighbourGrid::any_in_box`]):
+/// when none does, no query of the chunk has a neighbour.
+fn chunk_near(grid: &NeighbourGrid, queries: &[Vec3], c: usize, n: usize, radius: f32) -> bool {
+    let (lo, hi) = queries[chunk_span(c, n)]
         .iter()
-        .fold(Vec3::INFINITY, |a, &q| a.min(q))
-}
-
-/// The upper corner of the bounding box of chunk `c`'s query points.
-fn queries_hi(queries: &[Vec3], c: usize, n: usize) -> Vec3 {
-    queries[chunk_span(c, n)]
-        .iter()
-        .fold(Vec3::NEG_INFINITY, |a, &q| a.max(q))
+        .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &q| {
+            (lo.min(q), hi.max(q))
+        });
+    grid.any_in_box(lo - Vec3::splat(radius), hi + Vec3::splat(radius))
 }
 
 /// Chunk `c`'s own query points of `n` as an inclusive `[lo, hi]`.

@@ -21,7 +21,7 @@ pub struct DfsphState {
     pub factor: Vec<f32>,
     /// The density rates of the last sweep over the velocities (1/s, before a solve makes
     /// its predicted density ratio or its rate of them: [`pressure_solve`],
-    /// [`divergence_solve`]).
+    /// [`divergence_solve`]); each stiffness update clears them once it has read them.
     pub density_adv: Vec<f32>,
     /// Stiffness of the current iteration.
     pub kappa: Vec<f32>,
@@ -417,10 +417,10 @@ pub fn pressure_solve<K: SphKernel>(
         pairs: pair_gradient,
         radial: pair_radial,
     };
-    // The predicted density ratio of the rates in `density_adv`.
-    let predicted = |adv: &[f32], i: usize| density[i] / rho0 + dt * adv[i];
+    // The predicted density ratio of particle `i` at the density rate `rate`.
+    let predicted = |i: usize, rate: f32| density[i] / rho0 + dt * rate;
     let error = |adv: &[f32], ks: &[f32]| {
-        complementarity_residual(adv.len(), |i| predicted(adv, i), ks, 1.0)
+        complementarity_residual(adv.len(), |i| predicted(i, adv[i]), ks, 1.0)
     };
     warm_start_then_rate(ctx, grads, kappa_sum, dt, velocity, density_adv);
     let tol = tolerance_percent * 0.01;
@@ -429,8 +429,8 @@ pub fn pressure_solve<K: SphKernel>(
     while (err > tol || it < min_iterations) && it < max_iterations {
         // The rates read, they are cleared for the next sweep.
         crate::parallel::for_each_mut3(kappa, kappa_sum, density_adv, |i, k, ks, adv| {
-            let predicted = density[i] / rho0 + dt * *adv;
-            let total = (*ks + RELAXATION * (predicted - 1.0) * factor[i] * inv_dt2).max(0.0);
+            let total =
+                (*ks + RELAXATION * (predicted(i, *adv) - 1.0) * factor[i] * inv_dt2).max(0.0);
             *k = total - *ks;
             *ks = total;
             *adv = 0.0;
@@ -492,10 +492,10 @@ pub fn divergence_solve<K: SphKernel>(
             *k = 0.0;
         }
     });
-    // The rates in `density_adv` of the particles the solve constrains (0 elsewhere).
-    let rate = |adv: &[f32], i: usize| if constrained(i) { adv[i] } else { 0.0 };
+    // The density rate `raw` of particle `i` where the solve constrains it, 0 elsewhere.
+    let rate = |i: usize, raw: f32| if constrained(i) { raw } else { 0.0 };
     let error = |adv: &[f32], ks: &[f32]| {
-        complementarity_residual(adv.len(), |i| rate(adv, i), ks, 0.0) * dt
+        complementarity_residual(adv.len(), |i| rate(i, adv[i]), ks, 0.0) * dt
     };
     warm_start_then_rate(ctx, grads, kappa_v_sum, dt, velocity, density_adv);
     let tol = tolerance_percent * 0.01;
@@ -504,8 +504,7 @@ pub fn divergence_solve<K: SphKernel>(
     while (err > tol || it < 1) && it < max_iterations {
         // The rates read, they are cleared for the next sweep.
         crate::parallel::for_each_mut3(kappa, kappa_v_sum, density_adv, |i, k, ks, adv| {
-            let rate = if constrained(i) { *adv } else { 0.0 };
-            let total = (*ks + RELAXATION * rate * factor[i] * inv_dt).max(0.0);
+            let total = (*ks + RELAXATION * rate(i, *adv) * factor[i] * inv_dt).max(0.0);
             *k = total - *ks;
             *ks = total;
             *adv = 0.0;
@@ -524,8 +523,7 @@ pub fn divergence_solve<K: SphKernel>(
 /// solved when it is not compressed and carries no stiffness (`x <= rest`, `kappa = 0`),
 /// or when it carries stiffness and sits exactly at rest (`kappa > 0`, `x = rest`). So
 /// compression always counts, and expansion counts where lowering the stiffness would fix
-/// it (over-pushed particles, e.g. after the warm start).
-/// The `n` values are `value(i)`.
+/// it (over-pushed particles, e.g. after the warm start). The `n` values are `value(i)`.
 fn complementarity_residual(
     n: usize,
     value: impl Fn(usize) -> f32 + Sync + Send,
