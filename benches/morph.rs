@@ -10,6 +10,12 @@
 //! `cargo bench --bench morph -- systems fig7_transfer`: the step's systems one by one,
 //! timed inside real steps (ms per step), on the named scenes.
 //!
+//! `cargo bench --bench morph -- iterations`: the DFSPH solves' iterations per step with
+//! plain Jacobi updates and with Chebyshev acceleration at several spectral radii
+//! (`performance.solver_iteration`), over 1 s of the bundled dam break, resting tank and
+//! the quick Fig. 6 / 7 / 8 scenes, with the mean density error and the wall time per
+//! step on all cores.
+//!
 //! `cargo bench --bench morph -- correspondence`: the paper's eq. 4 clusters (two sort
 //! orders) against the transport assignment on the Fig. 6 quick scene: mean and largest
 //! travel of the source control particles, and the fill ratio and Chamfer distance after
@@ -293,6 +299,59 @@ fn correspondence() {
     }
 }
 
+/// See the module doc (`iterations`).
+fn iterations() {
+    use bevy_fluid_morph::pressure::dfsph::SolverIteration;
+    let dir = env!("CARGO_MANIFEST_DIR");
+    let scenes = [
+        "scenes/dam_break.fluid.ron",
+        "scenes/hydrostatic.fluid.ron",
+        "scenes/paper/fig6_bunny_to_star_quick.fluid.ron",
+        "scenes/paper/fig7_transfer_quick.fluid.ron",
+        "scenes/paper/fig8_constraint_quick.fluid.ron",
+    ];
+    let mut settings = vec![SolverIteration::Jacobi];
+    settings.extend(
+        [0.7, 0.8, 0.85, 0.9, 0.95]
+            .map(|spectral_radius| SolverIteration::Chebyshev { spectral_radius }),
+    );
+    println!(
+        "| scene | solver_iteration | steps | pressure iterations (mean / max) | divergence iterations | density error (mean %) | ms per step |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    for path in scenes {
+        let base = FluidScene::load(format!("{dir}/{path}"), &SimulationLimits::default())
+            .unwrap_or_else(|e| panic!("{path}: {e}"));
+        for &setting in &settings {
+            let mut s = base.clone();
+            s.performance.solver_iteration = setting;
+            let mut app = app(&s);
+            let w = app.world_mut();
+            let (mut steps, mut pressure, mut most, mut divergence, mut error) =
+                (0u32, 0u64, 0u32, 0u64, 0.0f64);
+            let start = Instant::now();
+            while w.resource::<SimulationClock>().time < 1.0 {
+                step::step(w);
+                let st = w.resource::<StepStats>();
+                steps += 1;
+                pressure += st.pressure_iterations as u64;
+                most = most.max(st.pressure_iterations);
+                divergence += st.divergence_iterations as u64;
+                error += st.density_error_avg as f64;
+            }
+            let ms = start.elapsed().as_secs_f64() * 1e3 / steps as f64;
+            let n = steps as f64;
+            println!(
+                "| {} | {setting:?} | {steps} | {:.2} / {most} | {:.2} | {:.4} | {ms:.1} |",
+                path.rsplit('/').next().unwrap_or(path),
+                pressure as f64 / n,
+                divergence as f64 / n,
+                error / n
+            );
+        }
+    }
+}
+
 fn main() {
     println!("{}", cpu::describe());
     let args: Vec<String> = std::env::args()
@@ -319,6 +378,9 @@ fn main() {
             .cloned()
             .collect();
         systems(&only);
+    }
+    if args.iter().any(|a| a == "iterations") {
+        iterations();
     }
     if all || args.iter().any(|a| a == "correspondence") {
         correspondence();

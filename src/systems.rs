@@ -232,8 +232,13 @@ pub fn dfsph_divergence(
             velocity,
             &mut state,
             clock.dt,
-            max_divergence_error,
-            max_iterations,
+            dfsph::SolveSettings {
+                tolerance_percent: max_divergence_error,
+                // As in SPlisHSPlasH: at least one iteration after the warm start.
+                min_iterations: 1,
+                max_iterations,
+                iteration: params.scene.performance.solver_iteration,
+            },
             params.min_neighbours_divergence,
         )
     });
@@ -342,9 +347,12 @@ pub fn dfsph_pressure(
             velocity,
             &mut state,
             clock.dt,
-            max_density_error,
-            min_iterations,
-            max_iterations,
+            dfsph::SolveSettings {
+                tolerance_percent: max_density_error,
+                min_iterations,
+                max_iterations,
+                iteration: params.scene.performance.solver_iteration,
+            },
         )
     });
     let rho0 = params.rest_density;

@@ -177,6 +177,18 @@ fn bad_values_name_their_field() {
             "obstacles: [Sphere(center: (0.1, 0.1, 0.1), radius: -1)]",
             "obstacles[0].radius",
         ),
+        (
+            "performance: (solver_iteration: Chebyshev(spectral_radius: 1.0))",
+            "performance.solver_iteration.spectral_radius",
+        ),
+        (
+            "performance: (solver_iteration: Chebyshev(spectral_radius: 0))",
+            "performance.solver_iteration.spectral_radius",
+        ),
+        (
+            "performance: (solver_iteration: Chebyshev(spectral_radius: NaN))",
+            "performance.solver_iteration.spectral_radius",
+        ),
     ];
     for (add, field) in extra {
         let text = GOOD.replace("(0.4, 0.4, 0.4)),", &format!("(0.4, 0.4, 0.4)), {add},"));

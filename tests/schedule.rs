@@ -186,6 +186,8 @@ fn result_does_not_depend_on_the_thread_count() {
 struct Collapse {
     by_id: Vec<Vec3>,
     iterations: Vec<u32>,
+    /// The mean over the steps of the average density error (%).
+    density_error: f32,
     hash: u64,
     caches: (usize, usize),
 }
@@ -195,9 +197,11 @@ fn collapse(performance: &str) -> Collapse {
     let mut app = app_with(&s);
     let n = app.world().resource::<FluidParticles>().len();
     let mut iterations = Vec::new();
+    let mut error = 0.0;
     run_until(&mut app, 0.1, |w| {
         let st = w.resource::<StepStats>();
         iterations.push(st.pressure_iterations + st.divergence_iterations);
+        error += st.density_error_avg;
     });
     let w = app.world();
     assert_invariants(w, n);
@@ -208,6 +212,7 @@ fn collapse(performance: &str) -> Collapse {
         by_id[id as usize] = f.position[k];
     }
     Collapse {
+        density_error: error / iterations.len().max(1) as f32,
         by_id,
         iterations,
         hash: state_hash(w),
@@ -263,6 +268,42 @@ fn pair_gradient_cache_does_not_change_the_physics() {
         assert_eq!(b.caches, sizes, "{cache}: cache sizes");
         assert_same_physics(cache, &a, &b);
     }
+}
+
+/// The solver iteration is a speed dial reached from the scene file: a collapsing column
+/// with Chebyshev-accelerated stiffness updates (the default) against plain Jacobi
+/// (`performance: (solver_iteration: Jacobi)`), nothing else changed, takes at least 20 %
+/// fewer solver iterations, ends as close to rest density on average (both solves stop at
+/// the same tolerances), and ends within a tenth of the spacing of the Jacobi state.
+#[test]
+fn chebyshev_takes_fewer_iterations_than_jacobi_for_the_same_physics() {
+    let jacobi = collapse("solver_iteration: Jacobi");
+    let chebyshev = collapse("");
+    let total = |c: &Collapse| c.iterations.iter().map(|&i| i as u64).sum::<u64>();
+    let (tj, tc) = (total(&jacobi), total(&chebyshev));
+    eprintln!(
+        "iterations over {} steps: Jacobi {tj}, Chebyshev {tc}; mean density error {} / {} %",
+        jacobi.iterations.len(),
+        jacobi.density_error,
+        chebyshev.density_error
+    );
+    assert!(tc * 5 <= tj * 4, "Chebyshev {tc} against Jacobi {tj}");
+    assert!(
+        chebyshev.density_error <= 1.1 * jacobi.density_error,
+        "mean density error {} against {} %",
+        chebyshev.density_error,
+        jacobi.density_error
+    );
+    let apart = jacobi
+        .by_id
+        .iter()
+        .zip(&chebyshev.by_id)
+        .map(|(a, b)| a.distance(*b))
+        .fold(0.0f32, f32::max);
+    assert!(
+        apart < 0.1 * 0.02,
+        "a particle ends {apart} m from its Jacobi position"
+    );
 }
 
 /// Reordering the particles by cell is a speed dial, not physics: with the particles never

@@ -91,6 +91,120 @@ pub struct FactorSums {
 /// Jacobi relaxation of the stiffness increments.
 pub const RELAXATION: f32 = 0.5;
 
+/// How the stiffness updates of both solves follow each other (scene
+/// `performance.solver_iteration`). Every variant stops at the same tolerances, so the
+/// solves end as close to rest density as before; they differ in how many iterations
+/// that takes.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum SolverIteration {
+    /// Relaxed Jacobi: each update is the last one plus [`RELAXATION`] times the
+    /// diagonal estimate (Bender & Koschier's DFSPH update).
+    Jacobi,
+    /// The Jacobi update accelerated by Chebyshev semi-iteration (Wang 2015, "A Chebyshev
+    /// Semi-Iterative Approach for Accelerating Projective and Position-based Dynamics"):
+    /// `kappa_{k+1} = omega_{k+1} (jacobi(kappa_k) - kappa_{k-1}) + kappa_{k-1}`, clamped at
+    /// zero, with `omega_1 = 1`, `omega_2 = 2 / (2 - rho^2)`, `omega_{k+1} = 4 / (4 - rho^2
+    /// omega_k)`. The recurrence restarts (`omega = 1`) whenever an iteration raises the
+    /// solve's error. It needs no memory: `kappa_{k-1}` is the total less the last
+    /// increment.
+    Chebyshev {
+        /// The estimate `rho` of the Jacobi iteration's spectral radius, in (0, 1). 0.85
+        /// took the fewest iterations over the bundled scenes (README, "DFSPH
+        /// iterations"); a deep resting tank converges faster with 0.95.
+        spectral_radius: f32,
+    },
+}
+
+impl Default for SolverIteration {
+    fn default() -> Self {
+        SolverIteration::Chebyshev {
+            spectral_radius: 0.85,
+        }
+    }
+}
+
+/// The weights `omega` of a solve's updates ([`SolverIteration`]).
+#[derive(Debug, Clone, Copy)]
+struct Weights {
+    /// `rho^2` (0: plain Jacobi, every weight 1).
+    rho2: f32,
+    /// Updates since the last (re)start.
+    k: u32,
+    omega: f32,
+}
+
+impl Weights {
+    fn new(iteration: SolverIteration) -> Self {
+        let rho = match iteration {
+            SolverIteration::Jacobi => 0.0,
+            SolverIteration::Chebyshev { spectral_radius } => spectral_radius,
+        };
+        Self {
+            rho2: rho * rho,
+            k: 0,
+            omega: 1.0,
+        }
+    }
+
+    /// The weight of the next update.
+    fn next(&mut self) -> f32 {
+        self.omega = match self.k {
+            0 => 1.0,
+            1 => 2.0 / (2.0 - self.rho2),
+            _ => 4.0 / (4.0 - self.rho2 * self.omega),
+        };
+        self.k += 1;
+        self.omega
+    }
+
+    /// The next update is a plain one again.
+    fn restart(&mut self) {
+        self.k = 0;
+    }
+}
+
+/// One stiffness update of a solve, weighted `omega` ([`SolverIteration`]): per particle,
+/// the relaxed Jacobi total `max(total + step(i, rate), 0)` (`step` includes
+/// [`RELAXATION`]) from the rate
+/// the last sweep left in `density_adv` (cleared here, for the next sweep), accelerated
+/// unless `omega` is 1; `kappa` becomes the increment (read by the next
+/// [`apply_kappa`]; on entry it is the last one, so `total - kappa` is the total before
+/// the last update).
+fn update_stiffness(
+    kappa: &mut [f32],
+    total: &mut [f32],
+    density_adv: &mut [f32],
+    omega: f32,
+    step: impl Fn(usize, f32) -> f32 + Sync + Send,
+) {
+    crate::parallel::for_each_mut3(kappa, total, density_adv, |i, k, ks, adv| {
+        let jacobi = (*ks + step(i, *adv)).max(0.0);
+        let new = if omega == 1.0 {
+            jacobi
+        } else {
+            let before = *ks - *k;
+            (omega * (jacobi - before) + before).max(0.0)
+        };
+        *k = new - *ks;
+        *ks = new;
+        *adv = 0.0;
+    });
+}
+
+/// When a solve stops, and how it iterates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolveSettings {
+    /// The average error to reach (%: density error, or density change per step).
+    pub tolerance_percent: f32,
+    /// Iterations run even where the error is already below the tolerance.
+    pub min_iterations: u32,
+    /// The iteration cap.
+    pub max_iterations: u32,
+    /// How the stiffness updates follow each other.
+    pub iteration: SolverIteration,
+}
+
 /// Outcome of one solve.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct SolveReport {
@@ -380,24 +494,28 @@ fn warm_start_then_rate<K: SphKernel>(
 }
 
 /// Constant-density solve: corrects `velocity` so the density predicted after a step of
-/// `dt` is at most `rho_0` within `tolerance_percent` on average.
+/// `dt` is at most `rho_0` within `settings.tolerance_percent` on average.
 ///
 /// The stiffness is solved as a total per particle, clamped at zero (no tensile pressure),
-/// and updated by signed Jacobi increments, as IISPH does with its pressure: an iteration
+/// and updated by signed Jacobi increments (accelerated as `settings.iteration` says), as
+/// IISPH does with its pressure: an iteration
 /// may lower a particle's stiffness where an earlier one (or the warm start) pushed too
 /// hard. Warm start: last step's total stiffness is applied first. The final total is in
 /// `state.kappa_sum` (`p = kappa rho^2 / rho_0`).
-#[allow(clippy::too_many_arguments)]
 pub fn pressure_solve<K: SphKernel>(
     ctx: &SphContext<K>,
     density: &[f32],
     velocity: &mut [Vec3],
     state: &mut DfsphState,
     dt: f32,
-    tolerance_percent: f32,
-    min_iterations: u32,
-    max_iterations: u32,
+    settings: SolveSettings,
 ) -> SolveReport {
+    let SolveSettings {
+        tolerance_percent,
+        min_iterations,
+        max_iterations,
+        iteration,
+    } = settings;
     let inv_dt2 = 1.0 / (dt * dt);
     let rho0 = ctx.rest_density;
     let DfsphState {
@@ -425,18 +543,18 @@ pub fn pressure_solve<K: SphKernel>(
     warm_start_then_rate(ctx, grads, kappa_sum, dt, velocity, density_adv);
     let tol = tolerance_percent * 0.01;
     let mut err = error(density_adv, kappa_sum);
+    let mut weights = Weights::new(iteration);
     let mut it = 0;
     while (err > tol || it < min_iterations) && it < max_iterations {
-        // The rates read, they are cleared for the next sweep.
-        crate::parallel::for_each_mut3(kappa, kappa_sum, density_adv, |i, k, ks, adv| {
-            let total =
-                (*ks + RELAXATION * (predicted(i, *adv) - 1.0) * factor[i] * inv_dt2).max(0.0);
-            *k = total - *ks;
-            *ks = total;
-            *adv = 0.0;
+        update_stiffness(kappa, kappa_sum, density_adv, weights.next(), |i, adv| {
+            RELAXATION * (predicted(i, adv) - 1.0) * factor[i] * inv_dt2
         });
         apply_kappa_then_rate(ctx, grads, kappa, dt, velocity, density_adv);
+        let before = err;
         err = error(density_adv, kappa_sum);
+        if err > before {
+            weights.restart();
+        }
         it += 1;
     }
     SolveReport {
@@ -446,7 +564,7 @@ pub fn pressure_solve<K: SphKernel>(
 }
 
 /// Divergence-free solve: corrects `velocity` so the average density change over one step
-/// of `dt` is below `tolerance_percent`. Particles with fewer than `min_neighbours`
+/// of `dt` is below `settings.tolerance_percent`. Particles with fewer than `min_neighbours`
 /// neighbours (the free surface) are not constrained, as in SPlisHSPlasH. Same clamped
 /// total stiffness, signed increments and warm start as [`pressure_solve`], kept in
 /// `state.kappa_v_sum`.
@@ -455,10 +573,15 @@ pub fn divergence_solve<K: SphKernel>(
     velocity: &mut [Vec3],
     state: &mut DfsphState,
     dt: f32,
-    tolerance_percent: f32,
-    max_iterations: u32,
+    settings: SolveSettings,
     min_neighbours: usize,
 ) -> SolveReport {
+    let SolveSettings {
+        tolerance_percent,
+        min_iterations,
+        max_iterations,
+        iteration,
+    } = settings;
     let inv_dt = 1.0 / dt;
     let DfsphState {
         factor,
@@ -500,17 +623,18 @@ pub fn divergence_solve<K: SphKernel>(
     warm_start_then_rate(ctx, grads, kappa_v_sum, dt, velocity, density_adv);
     let tol = tolerance_percent * 0.01;
     let mut err = error(density_adv, kappa_v_sum);
+    let mut weights = Weights::new(iteration);
     let mut it = 0;
-    while (err > tol || it < 1) && it < max_iterations {
-        // The rates read, they are cleared for the next sweep.
-        crate::parallel::for_each_mut3(kappa, kappa_v_sum, density_adv, |i, k, ks, adv| {
-            let total = (*ks + RELAXATION * rate(i, *adv) * factor[i] * inv_dt).max(0.0);
-            *k = total - *ks;
-            *ks = total;
-            *adv = 0.0;
+    while (err > tol || it < min_iterations) && it < max_iterations {
+        update_stiffness(kappa, kappa_v_sum, density_adv, weights.next(), |i, adv| {
+            RELAXATION * rate(i, adv) * factor[i] * inv_dt
         });
         apply_kappa_then_rate(ctx, grads, kappa, dt, velocity, density_adv);
+        let before = err;
         err = error(density_adv, kappa_v_sum);
+        if err > before {
+            weights.restart();
+        }
         it += 1;
     }
     SolveReport {
@@ -542,4 +666,134 @@ fn complementarity_residual(
         }
     });
     (sum / n as f64) as f32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::CubicSpline;
+
+    /// Plain Jacobi weighs every update 1; Chebyshev starts at 1, then follows
+    /// `omega_2 = 2 / (2 - rho^2)`, `omega_{k+1} = 4 / (4 - rho^2 omega_k)` down towards its
+    /// fixed point `2 / (1 + sqrt(1 - rho^2))`, and starts again at 1 after a restart.
+    #[test]
+    fn chebyshev_weights_follow_the_recurrence() {
+        let mut jacobi = Weights::new(SolverIteration::Jacobi);
+        assert!((0..20).all(|_| jacobi.next() == 1.0));
+        let rho = 0.85f32;
+        let mut w = Weights::new(SolverIteration::Chebyshev {
+            spectral_radius: rho,
+        });
+        assert_eq!(w.next(), 1.0);
+        let second = w.next();
+        assert!((second - 2.0 / (2.0 - rho * rho)).abs() < 1e-6);
+        let mut last = second;
+        for _ in 0..40 {
+            let o = w.next();
+            assert!(o <= last && o > 1.0, "{o} after {last}");
+            last = o;
+        }
+        let fixed = 2.0 / (1.0 + (1.0 - rho * rho).sqrt());
+        assert!((last - fixed).abs() < 1e-5, "{last} against {fixed}");
+        w.restart();
+        assert_eq!(w.next(), 1.0);
+    }
+
+    /// The state after a pressure solve, checked from scratch: the mean complementarity
+    /// residual of the predicted density ratio `rho_i / rho_0 + dt sum_j V (v_i - v_j) .
+    /// grad W_ij` (every neighbourhood in full, f64) and the total momentum change.
+    fn check_solved(
+        full: &SphContext<CubicSpline>,
+        density: &[f32],
+        before: &[Vec3],
+        after: &[Vec3],
+        kappa: &[f32],
+        dt: f32,
+    ) -> (f64, f64) {
+        let (k, v) = (full.kernel, full.rest_volume() as f64);
+        let mut residual = 0.0;
+        for i in 0..after.len() {
+            let mut rate = 0.0f64;
+            full.for_fluid(i, |j, x, r| {
+                rate += v
+                    * (after[i] - after[j])
+                        .as_dvec3()
+                        .dot(k.grad_w(x, r).as_dvec3());
+            });
+            let r = density[i] as f64 / 1000.0 + dt as f64 * rate - 1.0;
+            if r > 0.0 || kappa[i] > 0.0 {
+                residual += r.abs();
+            }
+        }
+        let momentum: glam::DVec3 = before
+            .iter()
+            .zip(after)
+            .map(|(a, b)| (*b - *a).as_dvec3())
+            .sum();
+        (residual / after.len() as f64, momentum.length())
+    }
+
+    /// One change only, the iteration: from the same compressed block (a velocity field
+    /// converging on its centre, about 1 % compression over the step), plain Jacobi and
+    /// Chebyshev both reach the tolerance (checked from scratch, not from the solver's own
+    /// report), keep every stiffness non-negative and the momentum, and Chebyshev takes
+    /// fewer iterations.
+    #[test]
+    fn chebyshev_reaches_the_same_tolerance_in_fewer_iterations() {
+        let (d, h, dt) = (0.01f32, 0.02f32, 1e-3f32);
+        let k = CubicSpline::new(h);
+        let lattice = crate::sph::fixtures::jittered_lattice(14, d, 0.2, h);
+        let mass = crate::density::lattice_mass(&k, d, 1000.0);
+        let ctx = lattice.context(k, mass, false);
+        let full = lattice.context(k, mass, true);
+        let centre = Vec3::splat(6.5 * d);
+        let start: Vec<Vec3> = lattice
+            .position
+            .iter()
+            .map(|p| -3.0 * (*p - centre))
+            .collect();
+        let tol = 0.01f32;
+        let solve = |iteration: SolverIteration| {
+            let mut state = DfsphState::default();
+            let mut density = vec![0.0; start.len()];
+            density_and_pair_gradients(&ctx, &mut state, PairCache::Vector, &mut density);
+            let mut v = start.clone();
+            let settings = SolveSettings {
+                tolerance_percent: tol,
+                min_iterations: 0,
+                max_iterations: 1000,
+                iteration,
+            };
+            let report = pressure_solve(&ctx, &density, &mut v, &mut state, dt, settings);
+            let (residual, momentum) =
+                check_solved(&full, &density, &start, &v, &state.kappa_sum, dt);
+            assert!(
+                residual <= 1.02 * (tol as f64) * 0.01,
+                "{iteration:?}: residual {residual} after {report:?}"
+            );
+            assert!(state.kappa_sum.iter().all(|&k| k >= 0.0 && k.is_finite()));
+            let scale: f64 = start.iter().map(|a| a.as_dvec3().length()).sum();
+            assert!(
+                momentum <= 1e-5 * scale,
+                "{iteration:?}: momentum {momentum}"
+            );
+            report.iterations
+        };
+        let jacobi = solve(SolverIteration::Jacobi);
+        let chebyshev = solve(SolverIteration::default());
+        // Far too large an estimate still converges, and not much slower than Jacobi: the
+        // recurrence restarts whenever an iteration raises the error.
+        let reckless = solve(SolverIteration::Chebyshev {
+            spectral_radius: 0.999,
+        });
+        eprintln!("iterations: Jacobi {jacobi}, Chebyshev {chebyshev}, at 0.999 {reckless}");
+        assert!(
+            jacobi >= 10,
+            "the block is too easy to compare on: {jacobi}"
+        );
+        assert!(
+            (chebyshev as f32) < 0.8 * jacobi as f32,
+            "Chebyshev {chebyshev} against Jacobi {jacobi}"
+        );
+    }
 }

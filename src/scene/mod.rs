@@ -36,6 +36,7 @@ pub use validate::{SceneCounts, SimulationLimits};
 use crate::io::mesh::TriMesh;
 use crate::kernel::KernelKind;
 pub use crate::morph::shape::{ShapeKind, ShapeSpec};
+pub use crate::pressure::dfsph::SolverIteration;
 use bevy::asset::Asset;
 use bevy::reflect::TypePath;
 use glam::Vec3;
@@ -395,6 +396,11 @@ pub struct PerformanceSpec {
     /// `Vector`). Same physics in all three; the trade is memory against speed.
     #[serde(default)]
     pub pair_cache: PairCache,
+    /// DFSPH only: how the solves' stiffness updates follow each other (default
+    /// `Chebyshev(spectral_radius: 0.85)`; `Jacobi` is the plain DFSPH update). The same
+    /// tolerances either way; the trade is iterations (README, "DFSPH iterations").
+    #[serde(default)]
+    pub solver_iteration: SolverIteration,
 }
 
 /// What the DFSPH solver keeps per fluid neighbour pair for one step, so that its
@@ -420,6 +426,7 @@ impl Default for PerformanceSpec {
         Self {
             reorder_interval: default_reorder_interval(),
             pair_cache: PairCache::Vector,
+            solver_iteration: SolverIteration::default(),
         }
     }
 }

@@ -424,6 +424,20 @@ impl FluidScene {
                 }
             }
         }
+        if let crate::scene::SolverIteration::Chebyshev { spectral_radius } =
+            self.performance.solver_iteration
+        {
+            // NaN fails both comparisons, so it is rejected too.
+            if !(spectral_radius > 0.0 && spectral_radius < 1.0) {
+                return Err(FieldError::new(
+                    "performance.solver_iteration.spectral_radius",
+                    format!(
+                        "must lie strictly between 0 and 1 (a spectral radius of a convergent \
+                         iteration), got {spectral_radius}"
+                    ),
+                ));
+            }
+        }
         match &self.viscosity {
             ViscositySpec::None => {}
             ViscositySpec::Xsph { strength } => {
