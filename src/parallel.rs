@@ -273,14 +273,17 @@ pub fn scatter_pairs<T: Send>(
 }
 
 /// [`scatter_pairs`] over the pairs of `lists` (a set listed against itself) taken once,
-/// with a per-pair array beside it: `f(i, window, &mut pairs[lists.later_range(i)])`, where
-/// `pairs` holds one element per pair taken once ([`crate::grid::NeighbourLists::later`]),
-/// and the chunk size is the lists' own ([`crate::grid::NeighbourLists::scatter_chunk`]).
-pub fn scatter_later_pairs<T: Send, U: Send>(
+/// with two per-pair arrays beside it: `f(i, window, &mut pairs[r], &mut extra[r])` with
+/// `r = lists.later_range(i)`, where `pairs` holds one element per pair taken once
+/// ([`crate::grid::NeighbourLists::later`]) and `extra` as many, or none (then its
+/// segments are empty); the chunk size is the lists' own
+/// ([`crate::grid::NeighbourLists::scatter_chunk`]).
+pub fn scatter_later_pairs<T: Send, U: Send, V: Send>(
     out: &mut [T],
     pairs: &mut [U],
+    extra: &mut [V],
     lists: &crate::grid::NeighbourLists,
-    f: impl Fn(usize, &mut Window<T>, &mut [U]) + Sync + Send,
+    f: impl Fn(usize, &mut Window<T>, &mut [U], &mut [V]) + Sync + Send,
 ) {
     assert_eq!(out.len(), lists.len(), "per-particle array does not match");
     assert_eq!(
@@ -288,16 +291,28 @@ pub fn scatter_later_pairs<T: Send, U: Send>(
         lists.later_pairs(),
         "per-pair array does not match the lists"
     );
+    let with_extra = !extra.is_empty();
+    assert!(
+        !with_extra || extra.len() == pairs.len(),
+        "second per-pair array does not match the lists"
+    );
     let base = SharedMut(pairs.as_mut_ptr());
-    let base = &base;
+    let base_extra = SharedMut(extra.as_mut_ptr());
+    let (base, base_extra) = (&base, &base_extra);
     scatter_pairs(out, lists.scatter_chunk(), |i, w| {
         let r = lists.later_range(i);
         // SAFETY: the ranges `later_range(i)` of different `i` are disjoint and lie inside
         // `pairs` (its length is `later_pairs()`, checked above, the end of the last
-        // range), and `scatter_pairs` calls this once per `i`, so each segment is
-        // borrowed once.
+        // range), and inside `extra` where it is not empty (the same length, checked), and
+        // `scatter_pairs` calls this once per `i`, so each segment is borrowed once.
         let seg = unsafe { std::slice::from_raw_parts_mut(base.0.add(r.start), r.len()) };
-        f(i, w, seg);
+        let seg_extra = if with_extra {
+            // SAFETY: as for `seg`.
+            unsafe { std::slice::from_raw_parts_mut(base_extra.0.add(r.start), r.len()) }
+        } else {
+            &mut []
+        };
+        f(i, w, seg, seg_extra);
     });
 }
 

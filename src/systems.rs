@@ -116,12 +116,16 @@ pub fn compute_densities(
         ..
     } = &mut *fluid;
     let cache = params.scene.performance.pair_cache;
+    // The step's XSPH reads the kernel values of this sweep instead of evaluating them again.
+    let keep_kernel = matches!(params.scene.viscosity, ViscositySpec::Xsph { .. });
     with_kernel!(params.kernel, params.support_radius, |k| {
         let ctx = ctx!(k, params, position, nb, boundary);
         match dfsph_state {
             // DFSPH's factors and pair gradients come from the same sweep (see
             // `dfsph::density_and_pair_gradients`).
-            Some(mut st) => dfsph::density_and_pair_gradients(&ctx, &mut st, cache, density),
+            Some(mut st) => {
+                dfsph::density_and_pair_gradients(&ctx, &mut st, cache, keep_kernel, density)
+            }
             None => compute_density(&ctx, density),
         }
     });
@@ -253,6 +257,7 @@ pub fn apply_viscosity(
     mut fluid: ResMut<FluidParticles>,
     nb: Res<FluidNeighbours>,
     boundary: Res<BoundaryParticles>,
+    dfsph_state: Option<Res<dfsph::DfsphState>>,
 ) {
     let FluidParticles {
         position,
@@ -261,13 +266,23 @@ pub fn apply_viscosity(
         acceleration,
         ..
     } = &mut *fluid;
+    // The kernel values the density sweep kept for these lists (DFSPH with a pair cache).
+    let kernel = dfsph_state
+        .as_deref()
+        .and_then(|st| st.pair_kernel_for(&nb.fluid));
     with_kernel!(params.kernel, params.support_radius, |k| {
         let ctx = ctx!(k, params, position, nb, boundary);
         match params.scene.viscosity {
             ViscositySpec::None => {}
-            ViscositySpec::Xsph { strength } => {
-                add_xsph(&ctx, velocity, density, strength, clock.dt, acceleration)
-            }
+            ViscositySpec::Xsph { strength } => add_xsph(
+                &ctx,
+                kernel,
+                velocity,
+                density,
+                strength,
+                clock.dt,
+                acceleration,
+            ),
             ViscositySpec::Laminar {
                 kinematic_viscosity,
             } => add_laminar(&ctx, velocity, density, kinematic_viscosity, acceleration),

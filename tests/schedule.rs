@@ -95,6 +95,46 @@ fn the_scene_decides_what_is_allocated() {
     assert!(w.resource::<TargetControlParticles>().0.position.is_empty());
 }
 
+/// DFSPH keeps each pair's kernel value for the step only where the scene has XSPH
+/// viscosity (which reads them) and the vector pair cache (the speed setting; `Radial` and
+/// `Off` save memory); the viscosity then finds them for the current lists.
+#[test]
+fn kernel_values_are_kept_only_for_xsph() {
+    for (viscosity, cache, kept) in [
+        ("viscosity: Xsph(strength: 0.02),", "Vector", true),
+        ("viscosity: Xsph(strength: 0.02),", "Radial", false),
+        ("viscosity: Xsph(strength: 0.02),", "Off", false),
+        ("viscosity: None,", "Vector", false),
+        (
+            "viscosity: Laminar(kinematic_viscosity: 1e-4),",
+            "Vector",
+            false,
+        ),
+    ] {
+        let s = small(
+            "Dfsph()",
+            &format!("{viscosity} performance: (pair_cache: {cache}),"),
+        );
+        let mut app = app_with(&s);
+        for _ in 0..3 {
+            app.world_mut().run_schedule(FluidStep);
+        }
+        let w = app.world();
+        let st = w.resource::<DfsphState>();
+        let lists = &w
+            .resource::<bevy_fluid_morph::setup::FluidNeighbours>()
+            .fluid;
+        assert_eq!(
+            st.pair_kernel_for(lists).is_some(),
+            kept,
+            "{viscosity} {cache}"
+        );
+        if !kept {
+            assert_eq!(st.pair_kernel.capacity(), 0, "{viscosity} {cache}");
+        }
+    }
+}
+
 #[test]
 fn obstacle_keeps_fluid_out() {
     let s = small(
@@ -369,7 +409,7 @@ fn fused_density_and_pair_gradients_match_the_separate_passes() {
     let mut fused = DfsphState::default();
     fused.resize(n);
     let mut rho_fused = vec![0.0f32; n];
-    density_and_pair_gradients(&ctx, &mut fused, PairCache::Vector, &mut rho_fused);
+    density_and_pair_gradients(&ctx, &mut fused, PairCache::Vector, false, &mut rho_fused);
     assert_eq!(
         fused.filled_for,
         Some((nb.fluid.generation(), PairCache::Vector))

@@ -69,9 +69,13 @@ pub fn cfl_time_step(
 
 /// XSPH: `a_i += (c / dt) sum_j (m / rho_j) (v_j - v_i) W_ij`, each pair once (its kernel
 /// value added to both ends, [`crate::parallel::scatter_pairs`]): the fluid lists are
-/// symmetric (the same distance test both ways).
+/// symmetric (the same distance test both ways). `kernel`: the pairs' `W_ij` aligned with
+/// [`crate::grid::NeighbourLists::later_range`] where a sweep over the same positions kept
+/// them (DFSPH's density sweep: the same values, so the same bits), else `None` and they
+/// are evaluated here.
 pub fn add_xsph<K: SphKernel>(
     ctx: &SphContext<K>,
+    kernel: Option<&[f32]>,
     velocity: &[Vec3],
     density: &[f32],
     strength: f32,
@@ -79,17 +83,57 @@ pub fn add_xsph<K: SphKernel>(
     acceleration: &mut [Vec3],
 ) {
     let k = ctx.kernel;
+    match kernel {
+        Some(w) => {
+            assert_eq!(
+                w.len(),
+                ctx.fluid_nb.later_pairs(),
+                "kernel values per pair"
+            );
+            xsph_with(
+                ctx,
+                velocity,
+                density,
+                strength,
+                dt,
+                acceleration,
+                |n, _, _| w[n],
+            );
+        }
+        None => xsph_with(
+            ctx,
+            velocity,
+            density,
+            strength,
+            dt,
+            acceleration,
+            |_, i, j| k.w((ctx.position[i] - ctx.position[j]).length()),
+        ),
+    }
+}
+
+/// [`add_xsph`] with `w(n, i, j)` the kernel value of pair `n` (its position in the flat
+/// order of the pairs taken once), between `i` and `j`.
+fn xsph_with<K: SphKernel>(
+    ctx: &SphContext<K>,
+    velocity: &[Vec3],
+    density: &[f32],
+    strength: f32,
+    dt: f32,
+    acceleration: &mut [Vec3],
+    w: impl Fn(usize, usize, usize) -> f32 + Sync + Send,
+) {
     let c = strength / dt * ctx.mass;
     let nb = ctx.fluid_nb;
     // Each pair once (the lists are symmetric): its kernel value serves both ends.
     crate::parallel::scatter_pairs(acceleration, nb.scatter_chunk(), |i, out| {
-        let (xi, vi) = (ctx.position[i], velocity[i]);
+        let vi = velocity[i];
         // `c / rho_i` once per particle: one division per pair, as with full lists.
         let ci = c / density[i];
         let mut s = Vec3::ZERO;
-        for &j in nb.later(i) {
+        for (n, &j) in nb.later_range(i).zip(nb.later(i)) {
             let j = j as usize;
-            let w = k.w((xi - ctx.position[j]).length());
+            let w = w(n, i, j);
             let dv = velocity[j] - vi;
             s += dv * (w / density[j]);
             *out.get_mut(j) -= (ci * w) * dv;
@@ -241,7 +285,7 @@ mod tests {
             let (k, pos) = (ctx.kernel, ctx.position);
             let (strength, dt) = (0.05, 1e-3);
             let mut acc = vec![Vec3::ZERO; pos.len()];
-            add_xsph(ctx, vel, rho, strength, dt, &mut acc);
+            add_xsph(ctx, None, vel, rho, strength, dt, &mut acc);
             let c = (strength / dt * ctx.mass) as f64;
             matches_the_full_sum(&acc, c, |i| {
                 nb.of(i)
@@ -256,10 +300,53 @@ mod tests {
             // Equal densities: the two ends of a pair get opposite terms, the total is zero.
             let even = vec![1000.0f32; pos.len()];
             let mut acc = vec![Vec3::ZERO; pos.len()];
-            add_xsph(ctx, vel, &even, strength, dt, &mut acc);
+            add_xsph(ctx, None, vel, &even, strength, dt, &mut acc);
             let total: glam::DVec3 = acc.iter().map(|a| a.as_dvec3()).sum();
             let scale: f64 = acc.iter().map(|a| a.as_dvec3().length()).sum();
             assert!(total.length() <= 1e-5 * scale, "{total} against {scale}");
+        });
+    }
+
+    /// The kernel values DFSPH's density sweep keeps per pair (with the vector cache) give
+    /// XSPH bit for bit the accelerations it gets by evaluating them itself; with the
+    /// memory settings `Radial` and `Off`, or without `keep_kernel`, nothing is kept.
+    #[test]
+    fn xsph_from_the_kept_kernel_values_is_the_same_bits() {
+        use crate::pressure::dfsph::{DfsphState, PairCache, density_and_pair_gradients};
+        shear_flow(|ctx, vel, rho, _| {
+            let (strength, dt) = (0.05, 1e-3);
+            let mut evaluated = vec![Vec3::ZERO; vel.len()];
+            add_xsph(ctx, None, vel, rho, strength, dt, &mut evaluated);
+            {
+                let cache = PairCache::Vector;
+                let mut state = DfsphState::default();
+                let mut density = vec![0.0; vel.len()];
+                density_and_pair_gradients(ctx, &mut state, cache, true, &mut density);
+                let kept = state.pair_kernel_for(ctx.fluid_nb).expect("kept");
+                assert_eq!(kept.len(), ctx.fluid_nb.later_pairs());
+                let mut cached = vec![Vec3::ZERO; vel.len()];
+                add_xsph(ctx, Some(kept), vel, rho, strength, dt, &mut cached);
+                for (a, b) in evaluated.iter().zip(&cached) {
+                    assert_eq!(
+                        a.to_array().map(f32::to_bits),
+                        b.to_array().map(f32::to_bits)
+                    );
+                }
+            }
+            for (cache, keep) in [
+                (PairCache::Off, true),
+                (PairCache::Radial, true),
+                (PairCache::Vector, false),
+            ] {
+                let mut state = DfsphState::default();
+                let mut density = vec![0.0; vel.len()];
+                density_and_pair_gradients(ctx, &mut state, cache, keep, &mut density);
+                assert!(
+                    state.pair_kernel_for(ctx.fluid_nb).is_none(),
+                    "{cache:?} {keep}"
+                );
+                assert_eq!(state.pair_kernel.capacity(), 0, "{cache:?} {keep}");
+            }
         });
     }
 

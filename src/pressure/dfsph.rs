@@ -41,6 +41,11 @@ pub struct DfsphState {
     /// gradient of a radial kernel is its offset scaled), aligned like `pair_gradient`
     /// ([`PairCache::Radial`]; empty otherwise).
     pub pair_radial: Vec<f32>,
+    /// `W_ij` per fluid pair taken once, aligned like `pair_gradient`, for the XSPH
+    /// viscosity of the same step (filled only where the scene has XSPH and the
+    /// [`PairCache::Vector`] cache, the speed setting: [`density_and_pair_gradients`]'s
+    /// `keep_kernel`; empty otherwise).
+    pub pair_kernel: Vec<f32>,
     /// The [`crate::grid::NeighbourLists::generation`] and the cache that `factor`,
     /// `boundary_gradient` and the pair cache were filled for (`None`: not filled).
     pub filled_for: Option<(u64, PairCache)>,
@@ -66,10 +71,19 @@ impl DfsphState {
             + self.kappa.capacity()
             + self.kappa_sum.capacity()
             + self.kappa_v_sum.capacity()
-            + self.pair_radial.capacity())
+            + self.pair_radial.capacity()
+            + self.pair_kernel.capacity())
             * 4
             + (self.boundary_gradient.capacity() + self.pair_gradient.capacity()) * 12
             + self.factor_sums.capacity() * std::mem::size_of::<FactorSums>()
+    }
+
+    /// The kernel values [`DfsphState::pair_kernel`] where they were filled for `lists`
+    /// (the current lists of the fluid), else `None`.
+    pub fn pair_kernel_for(&self, lists: &crate::grid::NeighbourLists) -> Option<&[f32]> {
+        let filled = self.filled_for.map(|(g, _)| g) == Some(lists.generation());
+        (filled && !self.pair_kernel.is_empty() && self.pair_kernel.len() == lists.later_pairs())
+            .then_some(&self.pair_kernel[..])
     }
 }
 
@@ -221,21 +235,25 @@ pub struct SolveReport {
 /// lists and this cache, nothing is done.
 pub fn compute_factor<K: SphKernel>(ctx: &SphContext<K>, state: &mut DfsphState, cache: PairCache) {
     if state.filled_for != Some((ctx.fluid_nb.generation(), cache)) {
-        fill(ctx, state, cache, None);
+        fill(ctx, state, cache, false, None);
     }
 }
 
 /// The density (the same sums in the same order as [`crate::density::compute_density`],
 /// so the same bits) and everything [`compute_factor`] computes, in one sweep over the
 /// pairs, each pair once: both read the same neighbours and distances. [`compute_factor`]
-/// then finds them filled for the current lists and does nothing.
+/// then finds them filled for the current lists and does nothing. With `keep_kernel`
+/// and [`PairCache::Vector`] (the speed setting; `Radial` and `Off` are there to save
+/// memory) the sweep also keeps each pair's `W_ij` in [`DfsphState::pair_kernel`], for the
+/// step's XSPH viscosity.
 pub fn density_and_pair_gradients<K: SphKernel>(
     ctx: &SphContext<K>,
     state: &mut DfsphState,
     cache: PairCache,
+    keep_kernel: bool,
     density: &mut [f32],
 ) {
-    fill(ctx, state, cache, Some(density));
+    fill(ctx, state, cache, keep_kernel, Some(density));
 }
 
 /// `1 / sum_sq`, or 0 for a lone particle (no neighbours to push against).
@@ -254,6 +272,7 @@ fn fill<K: SphKernel>(
     ctx: &SphContext<K>,
     state: &mut DfsphState,
     cache: PairCache,
+    keep_kernel: bool,
     density: Option<&mut [f32]>,
 ) {
     let k = ctx.kernel;
@@ -265,11 +284,17 @@ fn fill<K: SphKernel>(
         boundary_gradient,
         pair_gradient,
         pair_radial,
+        pair_kernel,
         filled_for,
         factor_sums,
         ..
     } = state;
     let pairs = nb.later_pairs();
+    if keep_kernel && cache == PairCache::Vector {
+        crate::parallel::resize_with_headroom(pair_kernel, pairs, 0.0);
+    } else {
+        pair_kernel.clear();
+    }
     factor_sums.resize(nb.len(), FactorSums::default());
     let start = FactorSums {
         kernel: k.w_zero(),
@@ -281,7 +306,7 @@ fn fill<K: SphKernel>(
         PairCache::Vector => {
             pair_radial.clear();
             crate::parallel::resize_with_headroom(pair_gradient, pairs, Vec3::ZERO);
-            sum_pairs(ctx, factor_sums, pair_gradient, |x, r| {
+            sum_pairs(ctx, factor_sums, pair_gradient, pair_kernel, |x, r| {
                 let g = v * k.grad_w(x, r);
                 (g, g)
             });
@@ -289,7 +314,7 @@ fn fill<K: SphKernel>(
         PairCache::Radial => {
             pair_gradient.clear();
             crate::parallel::resize_with_headroom(pair_radial, pairs, 0.0);
-            sum_pairs(ctx, factor_sums, pair_radial, |x, r| {
+            sum_pairs(ctx, factor_sums, pair_radial, pair_kernel, |x, r| {
                 let s = v * k.grad_w(Vec3::X, r).x;
                 (s * x, s)
             });
@@ -299,7 +324,9 @@ fn fill<K: SphKernel>(
             pair_radial.clear();
             // Nothing kept: a per-pair array of `()` holds no memory.
             let mut none = vec![(); pairs];
-            sum_pairs(ctx, factor_sums, &mut none, |x, r| (v * k.grad_w(x, r), ()));
+            sum_pairs(ctx, factor_sums, &mut none, &mut [], |x, r| {
+                (v * k.grad_w(x, r), ())
+            });
         }
     }
     // The boundary's kernel values and gradients in one loop; `kernel` becomes the density.
@@ -328,24 +355,44 @@ fn fill<K: SphKernel>(
 }
 
 /// The fluid part of [`fill`]: each pair once, its kernel value and gradient added to the
-/// sums of both ends (`grad W_ji = -grad W_ij`), and `gradient(x_ij, r_ij)`'s stored value
-/// written to the pair's slot.
+/// sums of both ends (`grad W_ji = -grad W_ij`), `gradient(x_ij, r_ij)`'s stored value
+/// written to the pair's slot, and the kernel value to its slot of `kernel` unless that is
+/// empty.
 fn sum_pairs<K: SphKernel, U: Send>(
     ctx: &SphContext<K>,
     sums: &mut [FactorSums],
     stored: &mut [U],
+    kernel: &mut [f32],
+    gradient: impl Fn(Vec3, f32) -> (Vec3, U) + Sync + Send,
+) {
+    if kernel.is_empty() {
+        sum_pairs_keeping::<K, U, false>(ctx, sums, stored, kernel, gradient);
+    } else {
+        sum_pairs_keeping::<K, U, true>(ctx, sums, stored, kernel, gradient);
+    }
+}
+
+/// [`sum_pairs`], the kernel values kept where `KEEP` (a loop of each kind).
+fn sum_pairs_keeping<K: SphKernel, U: Send, const KEEP: bool>(
+    ctx: &SphContext<K>,
+    sums: &mut [FactorSums],
+    stored: &mut [U],
+    kernel: &mut [f32],
     gradient: impl Fn(Vec3, f32) -> (Vec3, U) + Sync + Send,
 ) {
     let k = ctx.kernel;
     let nb = ctx.fluid_nb;
-    crate::parallel::scatter_later_pairs(sums, stored, nb, |i, sums, out| {
+    crate::parallel::scatter_later_pairs(sums, stored, kernel, nb, |i, sums, out, ws| {
         let xi = ctx.position[i];
         let mut own = FactorSums::default();
-        for (o, &j) in out.iter_mut().zip(nb.later(i)) {
+        for (n, (o, &j)) in out.iter_mut().zip(nb.later(i)).enumerate() {
             let j = j as usize;
             let x = xi - ctx.position[j];
             let r = x.length();
             let w = k.w(r);
+            if KEEP {
+                ws[n] = w;
+            }
             let (g, keep) = gradient(x, r);
             *o = keep;
             let sq = g.length_squared();
@@ -756,7 +803,7 @@ mod tests {
         let solve = |iteration: SolverIteration| {
             let mut state = DfsphState::default();
             let mut density = vec![0.0; start.len()];
-            density_and_pair_gradients(&ctx, &mut state, PairCache::Vector, &mut density);
+            density_and_pair_gradients(&ctx, &mut state, PairCache::Vector, false, &mut density);
             let mut v = start.clone();
             let settings = SolveSettings {
                 tolerance_percent: tol,

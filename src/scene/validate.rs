@@ -58,7 +58,7 @@ pub struct SceneCounts {
 /// cell-ordered x / y / z copy), `5 P + 8` for the fluid lists (with the buffers' growth),
 /// 20 for the boundary lists, and for DFSPH 52 (with the per-particle sums of the pass
 /// that fills the cache) plus the pair cache, each pair once (`Vector` 6.75 P, `Radial`
-/// 2.25 P); 36 per fluid particle and 76 per control particle for control; 32 per
+/// 2.25 P; and with `Vector` 2.25 P more for the kernel values kept for XSPH); 36 per fluid particle and 76 per control particle for control; 32 per
 /// boundary particle; 8 per grid cell. The memory bench
 /// (`cargo bench --bench dam_break -- memory`) measures the same parts; the test in
 /// `tests/scenes.rs` holds the estimate between 1x and 2.5x of what is held.
@@ -72,12 +72,19 @@ pub fn estimate_bytes(
     let p = 4.0 / 3.0 * std::f64::consts::PI * (scene.fluid.support_factor as f64).powi(3);
     let mut per = 48.0 + 24.0 + 5.0 * p + 8.0 + 20.0;
     if let SolverSpec::Dfsph { .. } = scene.solver {
+        let cache = scene.performance.pair_cache;
         per += 52.0
-            + match scene.performance.pair_cache {
+            + match cache {
                 crate::scene::PairCache::Vector => 6.75 * p,
                 crate::scene::PairCache::Radial => 2.25 * p,
                 crate::scene::PairCache::Off => 0.0,
             };
+        // The kernel values kept for XSPH with the vector cache, 4 bytes a pair taken once.
+        if matches!(scene.viscosity, crate::scene::ViscositySpec::Xsph { .. })
+            && cache == crate::scene::PairCache::Vector
+        {
+            per += 2.25 * p;
+        }
     }
     if control > 0 {
         per += 36.0;
