@@ -10,9 +10,27 @@
 //! boundary term) was tried and pumps energy into a resting tank; it is not used.
 
 use crate::kernel::SphKernel;
-pub use crate::scene::PairCache;
 use crate::sph::SphContext;
 use glam::Vec3;
+use serde::{Deserialize, Serialize};
+
+/// What the DFSPH solver keeps per fluid neighbour pair for one step, so that its
+/// iterations read the kernel gradient instead of re-evaluating it (positions do not move
+/// during the solves). Measured by `cargo bench --bench dam_break -- memory` (150k
+/// particles, 2 threads; README, "Memory").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum PairCache {
+    /// `V grad W_ij` (12 bytes a pair, each pair once): fastest.
+    #[default]
+    Vector,
+    /// The gradient's radial factor `s_ij`, `V grad W_ij = s_ij (x_i - x_j)` (4 bytes a
+    /// pair, each pair once): about 125 bytes per particle less than `Vector`, the step
+    /// about 5 % slower (`cargo bench --bench dam_break -- memory`).
+    Radial,
+    /// Nothing: the solver re-evaluates every gradient in every iteration, about 1.9x
+    /// slower than `Vector` for 190 bytes per particle less.
+    Off,
+}
 
 /// Per-particle scratch of the DFSPH solver (allocated only for DFSPH scenes).
 #[derive(Debug, Clone, Default, bevy::prelude::Resource)]
@@ -557,12 +575,6 @@ pub fn pressure_solve<K: SphKernel>(
     dt: f32,
     settings: SolveSettings,
 ) -> SolveReport {
-    let SolveSettings {
-        tolerance_percent,
-        min_iterations,
-        max_iterations,
-        iteration,
-    } = settings;
     let inv_dt2 = 1.0 / (dt * dt);
     let rho0 = ctx.rest_density;
     let DfsphState {
@@ -587,27 +599,21 @@ pub fn pressure_solve<K: SphKernel>(
     let error = |adv: &[f32], ks: &[f32]| {
         complementarity_residual(adv.len(), |i| predicted(i, adv[i]), ks, 1.0)
     };
-    warm_start_then_rate(ctx, grads, kappa_sum, dt, velocity, density_adv);
-    let tol = tolerance_percent * 0.01;
-    let mut err = error(density_adv, kappa_sum);
-    let mut weights = Weights::new(iteration);
-    let mut it = 0;
-    while (err > tol || it < min_iterations) && it < max_iterations {
-        update_stiffness(kappa, kappa_sum, density_adv, weights.next(), |i, adv| {
-            RELAXATION * (predicted(i, adv) - 1.0) * factor[i] * inv_dt2
-        });
-        apply_kappa_then_rate(ctx, grads, kappa, dt, velocity, density_adv);
-        let before = err;
-        err = error(density_adv, kappa_sum);
-        if err > before {
-            weights.restart();
-        }
-        it += 1;
-    }
-    SolveReport {
-        iterations: it,
-        error_percent: err * 100.0,
-    }
+    let arrays = SolveArrays {
+        increment: kappa,
+        total: kappa_sum,
+        rate: density_adv,
+        velocity,
+    };
+    iterate(
+        ctx,
+        grads,
+        arrays,
+        dt,
+        settings,
+        |i, adv| RELAXATION * (predicted(i, adv) - 1.0) * factor[i] * inv_dt2,
+        error,
+    )
 }
 
 /// Divergence-free solve: corrects `velocity` so the average density change over one step
@@ -623,12 +629,6 @@ pub fn divergence_solve<K: SphKernel>(
     settings: SolveSettings,
     min_neighbours: usize,
 ) -> SolveReport {
-    let SolveSettings {
-        tolerance_percent,
-        min_iterations,
-        max_iterations,
-        iteration,
-    } = settings;
     let inv_dt = 1.0 / dt;
     let DfsphState {
         factor,
@@ -667,18 +667,61 @@ pub fn divergence_solve<K: SphKernel>(
     let error = |adv: &[f32], ks: &[f32]| {
         complementarity_residual(adv.len(), |i| rate(i, adv[i]), ks, 0.0) * dt
     };
-    warm_start_then_rate(ctx, grads, kappa_v_sum, dt, velocity, density_adv);
-    let tol = tolerance_percent * 0.01;
-    let mut err = error(density_adv, kappa_v_sum);
-    let mut weights = Weights::new(iteration);
+    let arrays = SolveArrays {
+        increment: kappa,
+        total: kappa_v_sum,
+        rate: density_adv,
+        velocity,
+    };
+    iterate(
+        ctx,
+        grads,
+        arrays,
+        dt,
+        settings,
+        |i, adv| RELAXATION * rate(i, adv) * factor[i] * inv_dt,
+        error,
+    )
+}
+
+/// The arrays a solve works on: the last stiffness increment, the total stiffness, the
+/// density rates of the last sweep, and the velocities it corrects.
+struct SolveArrays<'a> {
+    increment: &'a mut [f32],
+    total: &'a mut [f32],
+    rate: &'a mut [f32],
+    velocity: &'a mut [Vec3],
+}
+
+/// A solve from its warm start on: the warm start with `a.total`, then stiffness updates
+/// ([`update_stiffness`] with `step`, weighted as `settings.iteration` says) each followed
+/// by [`apply_kappa_then_rate`], until `error(rates, totals)` is within the tolerance and
+/// at least `settings.min_iterations` ran, or `settings.max_iterations` did.
+fn iterate<K: SphKernel>(
+    ctx: &SphContext<K>,
+    grads: Gradients,
+    a: SolveArrays,
+    dt: f32,
+    settings: SolveSettings,
+    step: impl Fn(usize, f32) -> f32 + Sync + Send,
+    error: impl Fn(&[f32], &[f32]) -> f32,
+) -> SolveReport {
+    let SolveArrays {
+        increment,
+        total,
+        rate,
+        velocity,
+    } = a;
+    warm_start_then_rate(ctx, grads, total, dt, velocity, rate);
+    let tol = settings.tolerance_percent * 0.01;
+    let mut err = error(rate, total);
+    let mut weights = Weights::new(settings.iteration);
     let mut it = 0;
-    while (err > tol || it < min_iterations) && it < max_iterations {
-        update_stiffness(kappa, kappa_v_sum, density_adv, weights.next(), |i, adv| {
-            RELAXATION * rate(i, adv) * factor[i] * inv_dt
-        });
-        apply_kappa_then_rate(ctx, grads, kappa, dt, velocity, density_adv);
+    while (err > tol || it < settings.min_iterations) && it < settings.max_iterations {
+        update_stiffness(increment, total, rate, weights.next(), &step);
+        apply_kappa_then_rate(ctx, grads, increment, dt, velocity, rate);
         let before = err;
-        err = error(density_adv, kappa_v_sum);
+        err = error(rate, total);
         if err > before {
             weights.restart();
         }

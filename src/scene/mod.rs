@@ -36,7 +36,7 @@ pub use validate::{SceneCounts, SimulationLimits};
 use crate::io::mesh::TriMesh;
 use crate::kernel::KernelKind;
 pub use crate::morph::shape::{ShapeKind, ShapeSpec};
-pub use crate::pressure::dfsph::SolverIteration;
+pub use crate::pressure::dfsph::{PairCache, SolverIteration};
 use bevy::asset::Asset;
 use bevy::reflect::TypePath;
 use glam::Vec3;
@@ -401,24 +401,6 @@ pub struct PerformanceSpec {
     /// tolerances either way; the trade is iterations (README, "DFSPH iterations").
     #[serde(default)]
     pub solver_iteration: SolverIteration,
-}
-
-/// What the DFSPH solver keeps per fluid neighbour pair for one step, so that its
-/// iterations read the kernel gradient instead of re-evaluating it (positions do not move
-/// during the solves). Measured by `cargo bench --bench dam_break -- memory` (150k
-/// particles, 2 threads; README, "Memory").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub enum PairCache {
-    /// `V grad W_ij` (12 bytes a pair, each pair once): fastest.
-    #[default]
-    Vector,
-    /// The gradient's radial factor `s_ij`, `V grad W_ij = s_ij (x_i - x_j)` (4 bytes a
-    /// pair, each pair once): about 125 bytes per particle less than `Vector`, the step
-    /// about 5 % slower (`cargo bench --bench dam_break -- memory`).
-    Radial,
-    /// Nothing: the solver re-evaluates every gradient in every iteration, about 1.9x
-    /// slower than `Vector` for 190 bytes per particle less.
-    Off,
 }
 
 impl Default for PerformanceSpec {
