@@ -137,9 +137,12 @@ pub enum SolverIteration {
     /// Semi-Iterative Approach for Accelerating Projective and Position-based Dynamics"):
     /// `kappa_{k+1} = omega_{k+1} (jacobi(kappa_k) - kappa_{k-1}) + kappa_{k-1}`, clamped at
     /// zero, with `omega_1 = 1`, `omega_2 = 2 / (2 - rho^2)`, `omega_{k+1} = 4 / (4 - rho^2
-    /// omega_k)`. The recurrence restarts (`omega = 1`) whenever an iteration raises the
-    /// solve's error. It needs no memory: `kappa_{k-1}` is the total less the last
-    /// increment.
+    /// omega_k)`. The recurrence restarts whenever an iteration raises the solve's error.
+    /// It needs no memory: `kappa_{k-1}` is the total less the last increment. Known
+    /// limit: at a loose tolerance, where a solve stops after its two minimum iterations
+    /// (`quality: Preview`), the resting tank's pressure per depth came out at 0.6 of
+    /// `rho_0 g` instead of Jacobi's 0.99 (its density error lower); README, "DFSPH
+    /// iterations".
     Chebyshev {
         /// The estimate `rho` of the Jacobi iteration's spectral radius, in (0, 1). 0.85
         /// took the fewest iterations over the bundled scenes (README, "DFSPH
@@ -787,6 +790,7 @@ mod tests {
         assert!((last - fixed).abs() < 1e-5, "{last} against {fixed}");
         w.restart();
         assert_eq!(w.next(), 1.0);
+        assert!(w.next() > 1.0);
     }
 
     /// The state after a pressure solve, checked from scratch: the mean complementarity
@@ -884,6 +888,11 @@ mod tests {
         assert!(
             (chebyshev as f32) < 0.8 * jacobi as f32,
             "Chebyshev {chebyshev} against Jacobi {jacobi}"
+        );
+        // Without the restarts it took 96 (measured; 31 with them).
+        assert!(
+            reckless <= 2 * jacobi,
+            "at 0.999: {reckless} against Jacobi {jacobi}"
         );
     }
 }
