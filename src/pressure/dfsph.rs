@@ -136,13 +136,10 @@ pub enum SolverIteration {
     /// The Jacobi update accelerated by Chebyshev semi-iteration (Wang 2015, "A Chebyshev
     /// Semi-Iterative Approach for Accelerating Projective and Position-based Dynamics"):
     /// `kappa_{k+1} = omega_{k+1} (jacobi(kappa_k) - kappa_{k-1}) + kappa_{k-1}`, clamped at
-    /// zero, with `omega_1 = 1`, `omega_2 = 2 / (2 - rho^2)`, `omega_{k+1} = 4 / (4 - rho^2
-    /// omega_k)`. The recurrence restarts whenever an iteration raises the solve's error.
-    /// It needs no memory: `kappa_{k-1}` is the total less the last increment. Known
-    /// limit: at a loose tolerance, where a solve stops after its two minimum iterations
-    /// (`quality: Preview`), the resting tank's pressure per depth came out at 0.6 of
-    /// `rho_0 g` instead of Jacobi's 0.99 (its density error lower); README, "DFSPH
-    /// iterations".
+    /// zero, with `omega = 1` for the first update (the first two in the pressure solve),
+    /// then `2 / (2 - rho^2)`, then `omega_{k+1} = 4 / (4 - rho^2 omega_k)`. The recurrence
+    /// restarts whenever an iteration raises the solve's error. It needs no memory:
+    /// `kappa_{k-1}` is the total less the last increment.
     Chebyshev {
         /// The estimate `rho` of the Jacobi iteration's spectral radius, in (0, 1). 0.85
         /// took the fewest iterations over the bundled scenes (README, "DFSPH
@@ -159,24 +156,38 @@ impl Default for SolverIteration {
     }
 }
 
+/// Plain updates of the pressure solve before its Chebyshev recurrence begins (Wang also
+/// delays it), at the start and after each restart: so a solve of two iterations (a loose
+/// tolerance's usual count, `quality: Preview`) is plain Jacobi. Accelerating its second
+/// update left a resting tank's pressure per depth at 0.60 `rho_0 g` against Jacobi's 0.99
+/// (`cargo bench --bench tradeoff -- quality`); the longer solves gain as much with it.
+/// The divergence solve begins at once: delayed there too, particles of the DFSPH
+/// hydrostatic test's tank crossed its walls (32 position corrections, against none).
+const PRESSURE_PLAIN_FIRST: u32 = 1;
+
 /// The weights `omega` of a solve's updates ([`SolverIteration`]).
 #[derive(Debug, Clone, Copy)]
 struct Weights {
     /// `rho^2` (0: plain Jacobi, every weight 1).
     rho2: f32,
+    /// Plain updates (weight 1) at each (re)start before the recurrence begins.
+    plain_first: u32,
     /// Updates since the last (re)start.
     k: u32,
     omega: f32,
 }
 
 impl Weights {
-    fn new(iteration: SolverIteration) -> Self {
+    /// The weights of `iteration`, the recurrence beginning after `plain_first` plain
+    /// updates.
+    fn new(iteration: SolverIteration, plain_first: u32) -> Self {
         let rho = match iteration {
             SolverIteration::Jacobi => 0.0,
             SolverIteration::Chebyshev { spectral_radius } => spectral_radius,
         };
         Self {
             rho2: rho * rho,
+            plain_first,
             k: 0,
             omega: 1.0,
         }
@@ -184,10 +195,10 @@ impl Weights {
 
     /// The weight of the next update.
     fn next(&mut self) -> f32 {
-        self.omega = match self.k {
-            0 => 1.0,
-            1 => 2.0 / (2.0 - self.rho2),
-            _ => 4.0 / (4.0 - self.rho2 * self.omega),
+        self.omega = match self.k.checked_sub(self.plain_first) {
+            None | Some(0) => 1.0,
+            Some(1) => 2.0 / (2.0 - self.rho2),
+            Some(_) => 4.0 / (4.0 - self.rho2 * self.omega),
         };
         self.k += 1;
         self.omega
@@ -614,6 +625,7 @@ pub fn pressure_solve<K: SphKernel>(
         arrays,
         dt,
         settings,
+        PRESSURE_PLAIN_FIRST,
         |i, adv| RELAXATION * (predicted(i, adv) - 1.0) * factor[i] * inv_dt2,
         error,
     )
@@ -682,6 +694,7 @@ pub fn divergence_solve<K: SphKernel>(
         arrays,
         dt,
         settings,
+        0,
         |i, adv| RELAXATION * rate(i, adv) * factor[i] * inv_dt,
         error,
     )
@@ -697,15 +710,18 @@ struct SolveArrays<'a> {
 }
 
 /// A solve from its warm start on: the warm start with `a.total`, then stiffness updates
-/// ([`update_stiffness`] with `step`, weighted as `settings.iteration` says) each followed
-/// by [`apply_kappa_then_rate`], until `error(rates, totals)` is within the tolerance and
-/// at least `settings.min_iterations` ran, or `settings.max_iterations` did.
+/// ([`update_stiffness`] with `step`, weighted as `settings.iteration` says, the
+/// recurrence beginning after `plain_first` plain updates) each followed by
+/// [`apply_kappa_then_rate`], until `error(rates, totals)` is within the tolerance and at
+/// least `settings.min_iterations` ran, or `settings.max_iterations` did.
+#[allow(clippy::too_many_arguments)] // a private loop shared by the two solves
 fn iterate<K: SphKernel>(
     ctx: &SphContext<K>,
     grads: Gradients,
     a: SolveArrays,
     dt: f32,
     settings: SolveSettings,
+    plain_first: u32,
     step: impl Fn(usize, f32) -> f32 + Sync + Send,
     error: impl Fn(&[f32], &[f32]) -> f32,
 ) -> SolveReport {
@@ -718,7 +734,7 @@ fn iterate<K: SphKernel>(
     warm_start_then_rate(ctx, grads, total, dt, velocity, rate);
     let tol = settings.tolerance_percent * 0.01;
     let mut err = error(rate, total);
-    let mut weights = Weights::new(settings.iteration);
+    let mut weights = Weights::new(settings.iteration, plain_first);
     let mut it = 0;
     while (err > tol || it < settings.min_iterations) && it < settings.max_iterations {
         update_stiffness(increment, total, rate, weights.next(), &step);
@@ -768,15 +784,19 @@ mod tests {
 
     /// Plain Jacobi weighs every update 1; Chebyshev starts at 1, then follows
     /// `omega_2 = 2 / (2 - rho^2)`, `omega_{k+1} = 4 / (4 - rho^2 omega_k)` down towards its
-    /// fixed point `2 / (1 + sqrt(1 - rho^2))`, and starts again at 1 after a restart.
+    /// fixed point `2 / (1 + sqrt(1 - rho^2))`, and starts again at 1 after a restart; with
+    /// the pressure solve's delay the same weights come one update later.
     #[test]
     fn chebyshev_weights_follow_the_recurrence() {
-        let mut jacobi = Weights::new(SolverIteration::Jacobi);
+        let mut jacobi = Weights::new(SolverIteration::Jacobi, 1);
         assert!((0..20).all(|_| jacobi.next() == 1.0));
         let rho = 0.85f32;
-        let mut w = Weights::new(SolverIteration::Chebyshev {
-            spectral_radius: rho,
-        });
+        let mut w = Weights::new(
+            SolverIteration::Chebyshev {
+                spectral_radius: rho,
+            },
+            0,
+        );
         assert_eq!(w.next(), 1.0);
         let second = w.next();
         assert!((second - 2.0 / (2.0 - rho * rho)).abs() < 1e-6);
@@ -791,6 +811,15 @@ mod tests {
         w.restart();
         assert_eq!(w.next(), 1.0);
         assert!(w.next() > 1.0);
+        // The pressure solve's delayed start: one plain update more, then the same weights.
+        let mut delayed = Weights::new(
+            SolverIteration::Chebyshev {
+                spectral_radius: rho,
+            },
+            PRESSURE_PLAIN_FIRST,
+        );
+        assert_eq!((delayed.next(), delayed.next()), (1.0, 1.0));
+        assert_eq!(delayed.next(), second);
     }
 
     /// The state after a pressure solve, checked from scratch: the mean complementarity
@@ -889,7 +918,7 @@ mod tests {
             (chebyshev as f32) < 0.8 * jacobi as f32,
             "Chebyshev {chebyshev} against Jacobi {jacobi}"
         );
-        // Without the restarts it took 96 (measured; 31 with them).
+        // Without the restarts it took 93 (measured; 19 with them).
         assert!(
             reckless <= 2 * jacobi,
             "at 0.999: {reckless} against Jacobi {jacobi}"
