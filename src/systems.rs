@@ -266,7 +266,8 @@ pub fn apply_viscosity(
         acceleration,
         ..
     } = &mut *fluid;
-    // The kernel values the density sweep kept for these lists (DFSPH with a pair cache).
+    // The kernel values the density sweep kept for these lists (DFSPH with the vector
+    // pair cache: `PairCache::keeps_kernel_values`).
     let kernel = dfsph_state
         .as_deref()
         .and_then(|st| st.pair_kernel_for(&nb.fluid));

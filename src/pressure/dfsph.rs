@@ -32,6 +32,15 @@ pub enum PairCache {
     Off,
 }
 
+impl PairCache {
+    /// Whether the density sweep also keeps each pair's `W_ij` for a scene's XSPH
+    /// ([`DfsphState::pair_kernel`]): with `Vector`, the speed setting, only; `Radial` and
+    /// `Off` are there to save memory.
+    pub fn keeps_kernel_values(self) -> bool {
+        self == PairCache::Vector
+    }
+}
+
 /// Per-particle scratch of the DFSPH solver (allocated only for DFSPH scenes).
 #[derive(Debug, Clone, Default, bevy::prelude::Resource)]
 pub struct DfsphState {
@@ -127,7 +136,7 @@ pub const RELAXATION: f32 = 0.5;
 /// `performance.solver_iteration`). Every variant stops at the same tolerances, so the
 /// solves end as close to rest density as before; they differ in how many iterations
 /// that takes.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub enum SolverIteration {
     /// Relaxed Jacobi: each update is the last one plus [`RELAXATION`] times the
@@ -212,11 +221,10 @@ impl Weights {
 
 /// One stiffness update of a solve, weighted `omega` ([`SolverIteration`]): per particle,
 /// the relaxed Jacobi total `max(total + step(i, rate), 0)` (`step` includes
-/// [`RELAXATION`]) from the rate
-/// the last sweep left in `density_adv` (cleared here, for the next sweep), accelerated
-/// unless `omega` is 1; `kappa` becomes the increment (read by the next
-/// [`apply_kappa`]; on entry it is the last one, so `total - kappa` is the total before
-/// the last update).
+/// [`RELAXATION`]) from the rate the last sweep left in `density_adv` (cleared here, for
+/// the next sweep), accelerated unless `omega` is 1; `kappa` becomes the increment (read
+/// by the next [`apply_kappa`]; on entry it is the last one, so `total - kappa` is the
+/// total before the last update).
 fn update_stiffness(
     kappa: &mut [f32],
     total: &mut [f32],
@@ -274,10 +282,9 @@ pub fn compute_factor<K: SphKernel>(ctx: &SphContext<K>, state: &mut DfsphState,
 /// The density (the same sums in the same order as [`crate::density::compute_density`],
 /// so the same bits) and everything [`compute_factor`] computes, in one sweep over the
 /// pairs, each pair once: both read the same neighbours and distances. [`compute_factor`]
-/// then finds them filled for the current lists and does nothing. With `keep_kernel`
-/// and [`PairCache::Vector`] (the speed setting; `Radial` and `Off` are there to save
-/// memory) the sweep also keeps each pair's `W_ij` in [`DfsphState::pair_kernel`], for the
-/// step's XSPH viscosity.
+/// then finds them filled for the current lists and does nothing. With `keep_kernel`,
+/// where the cache [`PairCache::keeps_kernel_values`], the sweep also keeps each pair's
+/// `W_ij` in [`DfsphState::pair_kernel`], for the step's XSPH viscosity.
 pub fn density_and_pair_gradients<K: SphKernel>(
     ctx: &SphContext<K>,
     state: &mut DfsphState,
@@ -322,7 +329,7 @@ fn fill<K: SphKernel>(
         ..
     } = state;
     let pairs = nb.later_pairs();
-    if keep_kernel && cache == PairCache::Vector {
+    if keep_kernel && cache.keeps_kernel_values() {
         crate::parallel::resize_with_headroom(pair_kernel, pairs, 0.0);
     } else {
         pair_kernel.clear();

@@ -58,8 +58,9 @@ pub struct SceneCounts {
 /// cell-ordered x / y / z copy), `5 P + 8` for the fluid lists (with the buffers' growth),
 /// 20 for the boundary lists, and for DFSPH 52 (with the per-particle sums of the pass
 /// that fills the cache) plus the pair cache, each pair once (`Vector` 6.75 P, `Radial`
-/// 2.25 P; and with `Vector` 2.25 P more for the kernel values kept for XSPH); 36 per fluid particle and 76 per control particle for control; 32 per
-/// boundary particle; 8 per grid cell. The memory bench
+/// 2.25 P; and with `Vector` 2.25 P more for the kernel values kept for XSPH); 36 per
+/// fluid particle and 76 per control particle for control; 32 per boundary particle; 8
+/// per grid cell. The memory bench
 /// (`cargo bench --bench dam_break -- memory`) measures the same parts; the test in
 /// `tests/scenes.rs` holds the estimate between 1x and 2.5x of what is held.
 pub fn estimate_bytes(
@@ -79,9 +80,9 @@ pub fn estimate_bytes(
                 crate::scene::PairCache::Radial => 2.25 * p,
                 crate::scene::PairCache::Off => 0.0,
             };
-        // The kernel values kept for XSPH with the vector cache, 4 bytes a pair taken once.
+        // The kernel values kept for XSPH, 4 bytes a pair taken once.
         if matches!(scene.viscosity, crate::scene::ViscositySpec::Xsph { .. })
-            && cache == crate::scene::PairCache::Vector
+            && cache.keeps_kernel_values()
         {
             per += 2.25 * p;
         }
