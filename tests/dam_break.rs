@@ -1,7 +1,8 @@
 //! Dam break against Martin & Moyce (1952): a column of width a and height 2a collapses;
 //! the surge front Z = x / a against T = t sqrt(2 g / a) stays within 10 % of the
 //! experiment over the tabulated range once the experiment's release delay is fitted (one
-//! offset, bounded), and the two solvers agree with each other without any fit. See
+//! offset, bounded), within 25 % without the fit, and the two solvers agree with each
+//! other without any fit. See
 //! `validation::martin_moyce`.
 
 mod common;
@@ -45,8 +46,18 @@ fn surge(solver: &str) -> SurgeRun {
     r
 }
 
+/// The largest raw error (the simulation's own time origin, no fitted delay) a solver may
+/// show: about 20 % today (the front runs ahead of the experiment, whose floor has
+/// friction; issue 17). A regression of the front speed cannot hide in the fitted delay.
+const MAX_RAW_ERROR: f64 = 0.25;
+
 fn check(solver: &str) -> SurgeRun {
     let r = surge(solver);
+    assert!(
+        r.worst() < MAX_RAW_ERROR,
+        "{solver}: surge front off by {:.1} % without a fitted delay",
+        r.worst() * 100.0
+    );
     assert!(
         r.worst_fitted() < 0.10,
         "{solver}: surge front off by {:.1} % even with the release delay fitted",

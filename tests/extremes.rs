@@ -1,12 +1,15 @@
 //! Numerical stability at the extremes. Every case states what it checks; the common
 //! invariants ([`Run::check`]) after every step are: no NaN or infinity, the particle count
-//! conserved (ids a permutation), every particle inside the container, and the largest
-//! speed bounded by what gravity and the control forces can inject over the container's
-//! size (`v^2 <= 2 (|g| + a_ctrl) L`, with a margin). A run that cannot go on must halt
-//! with a reason ([`SimulationClock::halted`]), never explode silently.
+//! conserved (ids a permutation), every particle inside the container, the position
+//! guard's corrections bounded (inside the container holds by construction, since the
+//! guard puts escaped particles back: what is checked is how often the walls needed it),
+//! and the largest speed bounded by what gravity and the control forces can inject over
+//! the container's size (`v^2 <= 2 (|g| + a_ctrl) L`, with a margin). A run that cannot
+//! go on must halt with a reason ([`SimulationClock::halted`]), never explode silently.
 
 mod common;
 use bevy::prelude::*;
+use bevy_fluid_morph::control::state::MorphState;
 use bevy_fluid_morph::prelude::*;
 use common::*;
 
@@ -28,7 +31,19 @@ struct Run {
     /// Bound on the largest speed (m/s).
     v_bound: f32,
     max_speed: f32,
+    /// Bound on the position guard's corrections as a share of the particle-steps run, or
+    /// `None` where the guard is the wall ([`GUARD_SHARE`]).
+    guard_share: Option<f64>,
 }
+
+/// The default bound on the position guard's corrections: 3 % of the particle-steps.
+/// Measured (DFSPH and WCSPH, every case of this file): 0-0.3 % for blocks and morphs of
+/// hundreds of particles or more, 1.0-1.4 % in the dense coincident and strong-control
+/// cases, 2.6 % at most (125 coincident particles, WCSPH). Tiny groups (fewer than a kernel's
+/// worth of particles) have too little density for the particle walls to push: there the
+/// guard is the wall (75 % of the steps of a particle resting on the floor) and the cases
+/// say so. Issue 17's implicit walls are to bring all of this to zero.
+const GUARD_SHARE: f64 = 0.03;
 
 impl Run {
     /// `a_ctrl`: the largest non-gravity, non-pressure acceleration the scene can apply
@@ -48,6 +63,7 @@ impl Run {
             n,
             v_bound,
             max_speed: 0.0,
+            guard_share: Some(GUARD_SHARE),
         }
     }
 
@@ -64,6 +80,21 @@ impl Run {
             self.v_bound
         );
         self.max_speed = self.max_speed.max(v);
+        // The guard: at most `guard_share` of the particle-steps so far, with a first
+        // step's slack of 10 corrections and 5 % of the particles (a block started
+        // compressed puts 87 of 1,728 back in its first step, measured). Not promised once
+        // steps over the stability limit were reported, like the speed bound.
+        if let Some(share) = self.guard_share {
+            let corrections = w.resource::<StepStats>().boundary_corrections;
+            let steps = w.resource::<SimulationClock>().steps;
+            let allowed = share * (self.n as u64 * steps) as f64 + 10.0 + 0.05 * self.n as f64;
+            assert!(
+                reported || corrections as f64 <= allowed,
+                "{corrections} position guard corrections in {steps} steps of {} particles \
+                 (at most {allowed:.0})",
+                self.n
+            );
+        }
     }
 
     /// Steps to `t` (or `max_steps`), checking after every step. Returns the halt reason,
@@ -97,7 +128,13 @@ impl Run {
 }
 
 fn stable(text: &str, a_ctrl: f32, t: f64) -> Run {
+    stable_with_guard(text, a_ctrl, t, Some(GUARD_SHARE))
+}
+
+/// [`stable`] with its own bound on the guard's corrections ([`Run::guard_share`]).
+fn stable_with_guard(text: &str, a_ctrl: f32, t: f64, guard_share: Option<f64>) -> Run {
     let mut r = Run::new(&scene(text), a_ctrl);
+    r.guard_share = guard_share;
     if let Some(why) = r.run(t, 100_000) {
         panic!("halted: {why}\nscene: {text}");
     }
@@ -210,6 +247,9 @@ fn one_and_two_particles_fall_and_rest_on_the_floor() {
               container: (min: (0, 0, 0), max: (0.2, 0.2, 0.2)), {solver})"
         );
         let mut r = Run::new(&scene(&text), 0.0);
+        // One or two particles have no density to push against the wall particles with:
+        // the guard holds them on the floor (75-77 % of the particle-steps, measured).
+        r.guard_share = None;
         let e0 = energy(r.app.world());
         let mut peak = e0;
         r.app.world_mut().resource_mut::<SimulationClock>().stop_at = Some(1.0);
@@ -239,7 +279,10 @@ fn all_particles_in_one_cell_and_coincident_particles_keep_the_invariants() {
     let one_cell =
         "(fluid: (spacing: 0.01, blocks: [(min: (0.1, 0.1, 0.1), max: (0.12, 0.12, 0.12))]),
                     container: (min: (0, 0, 0), max: (0.3, 0.3, 0.3)))";
-    let r = stable(one_cell, 0.0, 0.5);
+    // Eight particles have too little density for the particle walls to hold them: the
+    // guard put them back in 58 % of the particle-steps (measured), so it is not bounded
+    // here.
+    let r = stable_with_guard(one_cell, 0.0, 0.5, None);
     assert_eq!(r.n, 8);
     // The same block three times fills the block once (blocks fill their union).
     let thrice = "(fluid: (spacing: 0.02, blocks: [
@@ -647,9 +690,29 @@ fn a_morph_sequence_back_and_forth_for_thousands_of_steps_keeps_mass_and_shape()
     );
     let s = scene(&text);
     let mut r = Run::new(&s, 200.0);
-    let mass = r.app.world().resource::<FluidParams>().particle_mass * r.n as f32;
+    // The mass the density field accounts for, `sum_i rho_i V` (`V = d^3`, the particle
+    // volume at rest density), over the particles' mass: 1 for a body of fluid at rest
+    // density throughout, lower where particles lack neighbours (a surface, a splash),
+    // higher where the fluid is compressed. (The particles' own mass is conserved by
+    // construction: the count and the ids are checked every step.) Measured: 0.887 after
+    // the first step (the ball's surface layer has too few neighbours), 1.000 after the
+    // eight morphs (the attraction gathers the surface layer to rest density, which the
+    // solver's clamp at zero pressure does not resist; the interior stays at rest density).
+    let field_mass = |w: &World| {
+        let f = w.resource::<FluidParticles>();
+        let p = w.resource::<FluidParams>();
+        let seen =
+            f.density.iter().map(|&rho| f64::from(rho)).sum::<f64>() * f64::from(p.spacing).powi(3);
+        seen / (f64::from(p.particle_mass) * f.len() as f64)
+    };
     let mut steps = 0u64;
     let mut density_ok = 0u64;
+    // Targets reached: a morph that reaches its target starts the next one in the same
+    // step, so each change of the current target is one reached, and the last counts once
+    // it is finished.
+    let mut started = 0usize;
+    let mut current = 0usize;
+    let mut start_field_mass = None;
     while steps < 4000 || r.clock().time < 8.0 {
         r.app.world_mut().run_schedule(FluidStep);
         if let Some(why) = r.clock().halted.clone() {
@@ -660,16 +723,32 @@ fn a_morph_sequence_back_and_forth_for_thousands_of_steps_keeps_mass_and_shape()
         if r.stats().density_error_avg < 5.0 {
             density_ok += 1;
         }
+        start_field_mass.get_or_insert_with(|| field_mass(r.app.world()));
+        let now = r.app.world().resource::<MorphState>().current;
+        if now != current {
+            assert_eq!(now, current + 1, "a target was skipped");
+            started += 1;
+            current = now;
+        }
         if steps > 20_000 {
             break;
         }
     }
     let w = r.app.world();
-    let p = w.resource::<FluidParams>();
+    let m = w.resource::<MorphState>();
+    let reached = started + usize::from(m.finished);
     assert_eq!(
-        p.particle_mass * r.n as f32,
-        mass,
-        "mass is particle count times mass"
+        (reached, m.current),
+        (8, 7),
+        "targets reached and the current one after {steps} steps ({:.2} s)",
+        r.clock().time
+    );
+    let (m0, m1) = (start_field_mass.unwrap(), field_mass(w));
+    eprintln!("density field mass over particle mass: {m0:.3} after one step, {m1:.3} at the end");
+    assert!(
+        m1 > 0.85 && m1 < 1.03,
+        "the density field holds {m1:.3} of the mass at the end ({m0:.3} at the start): \
+         scattered (< 0.85) or compressed (> 1.03)"
     );
     assert!(steps >= 4000, "{steps}");
     assert!(
