@@ -16,6 +16,12 @@
 //! the quick Fig. 6 / 7 / 8 scenes, with the mean density error and the wall time per
 //! step on all cores.
 //!
+//! `cargo bench --bench morph -- ablation`: the method one term at a time
+//! (`validation::ablation::Variant`) on the quick Fig. 7 and Fig. 8 scenes, without and
+//! with gravity (`ablation fig8 gravity` runs one of the four): the morph measures at the
+//! end of 2.5 s, the worst leak and the mean detail over 24 frames a second, the peak
+//! speed, when the target was reached, the guard's corrections and the wall time.
+//!
 //! `cargo bench --bench morph -- correspondence`: the paper's eq. 4 clusters (two sort
 //! orders) against the transport assignment on the Fig. 6 quick scene: mean and largest
 //! travel of the source control particles, and the fill ratio and Chamfer distance after
@@ -299,6 +305,58 @@ fn correspondence() {
     }
 }
 
+/// See the module doc (`ablation`).
+fn ablation(args: &[String]) {
+    use bevy_fluid_morph::validation::ablation::{Variant, run_morph, with_gravity};
+    let picked = |options: &[&str]| -> Vec<String> {
+        let named: Vec<String> = options
+            .iter()
+            .filter(|o| args.iter().any(|a| a == *o))
+            .map(|o| o.to_string())
+            .collect();
+        if named.is_empty() {
+            options.iter().map(|o| o.to_string()).collect()
+        } else {
+            named
+        }
+    };
+    for fig in picked(&["fig7", "fig8"]) {
+        let name = if fig == "fig7" {
+            "fig7_transfer_quick"
+        } else {
+            "fig8_constraint_quick"
+        };
+        for g in picked(&["nogravity", "gravity"]) {
+            let g = if g == "gravity" { 9.81 } else { 0.0 };
+            let base = with_gravity(&scene(name), g);
+            println!("\n{name}, gravity {g} m/s^2, 2.5 s");
+            println!(
+                "| variant | fill | leaked (end / worst) | Chamfer (mm) | detail (mJ/kg, mean / end) | vorticity (1/s, mean) | peak speed (m/s) | reached at (s) | guard | wall (s) |"
+            );
+            println!("|---|---|---|---|---|---|---|---|---|---|");
+            for v in Variant::ALL {
+                let s = v.scene(&base).expect("a control scene");
+                let r = run_morph(&s, 2.5, 24.0).expect("a control scene");
+                println!(
+                    "| {} | {:.3} | {} / {} | {:.1} | {:.2} / {:.2} | {:.2} | {:.2} | {} | {} | {:.1} |",
+                    v.label(),
+                    r.end.fill_ratio,
+                    r.end.leaked,
+                    r.leaked_worst,
+                    r.end.chamfer * 1e3,
+                    r.detail_mean * 1e3,
+                    r.end.detail_energy * 1e3,
+                    r.vorticity_mean,
+                    r.peak_speed,
+                    r.reached_at.map_or("-".to_string(), |t| format!("{t:.2}")),
+                    r.boundary_corrections,
+                    r.wall_seconds
+                );
+            }
+        }
+    }
+}
+
 /// See the module doc (`iterations`).
 fn iterations() {
     use bevy_fluid_morph::pressure::dfsph::SolverIteration;
@@ -381,6 +439,9 @@ fn main() {
     }
     if args.iter().any(|a| a == "iterations") {
         iterations();
+    }
+    if args.iter().any(|a| a == "ablation") {
+        ablation(&args);
     }
     if all || args.iter().any(|a| a == "correspondence") {
         correspondence();

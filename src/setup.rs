@@ -481,6 +481,8 @@ fn build_control(
         target_scale: Vec::new(),
         energy_source: Vec::with_capacity(fluid_count),
         energy_target: Vec::with_capacity(fluid_count),
+        members: None,
+        member_mask: Vec::with_capacity(fluid_count),
     };
     let target = state.begin(0, &source);
     Ok((

@@ -518,8 +518,14 @@ fn run(args: RunArgs) -> Result<(), String> {
     );
     if let Some(m) = last_morph {
         println!(
-            "morph          target {} at progress {:.3}: fill ratio {:.3}, {} leaked, Chamfer {:.4} m, mean vorticity {:.2} 1/s",
-            m.target, m.progress, m.fill_ratio, m.leaked, m.chamfer, m.mean_vorticity
+            "morph          target {} at progress {:.3}: fill ratio {:.3}, {} leaked, Chamfer {:.4} m, detail {:.3e} J/kg, mean vorticity {:.2} 1/s",
+            m.target,
+            m.progress,
+            m.fill_ratio,
+            m.leaked,
+            m.chamfer,
+            m.detail_energy,
+            m.mean_vorticity
         );
     }
     println!("output         {}", out.display());

@@ -168,6 +168,29 @@ pub struct Terms {
     pub spring: Option<(f32, f32, f32)>,
     /// Eq. 13-14 `eta` (1/s), if on.
     pub eta: Option<f32>,
+    /// The gravity hold, if on: the acceleration `a_hold` (m/s^2, `-k g`) carried in full
+    /// by fluid that the set covers, and the normalised kernel sum `S` of a particle inside
+    /// a filled set ([`filled_kernel_sum`]): the term is `min(1, 2 sum W~ / S) a_hold`, in
+    /// full up to the set's surface (where half the neighbourhood is filled), fading to
+    /// nothing at `H` outside it.
+    pub hold: Option<(Vec3, f32)>,
+}
+
+/// The sum of the normalised kernel `W~ = W / W(0)` over the control particles around a
+/// point deep inside a filled lattice of spacing `spacing`, on average over where the point
+/// lies: `integral W~ dV / spacing^3` (the integral by the midpoint rule over 1,024 shells).
+pub fn filled_kernel_sum<K: SphKernel>(kernel: &K, spacing: f32) -> f32 {
+    const SHELLS: usize = 1024;
+    let h = kernel.support();
+    let dr = h / SHELLS as f32;
+    let w0 = kernel.w(0.0);
+    let volume: f32 = (0..SHELLS)
+        .map(|k| {
+            let r = (k as f32 + 0.5) * dr;
+            4.0 * std::f32::consts::PI * r * r * dr * kernel.w(r) / w0
+        })
+        .sum();
+    volume / spacing.powi(3)
 }
 
 /// Adds the enabled terms of eq. 5-15 of one control set to `out`, in one pass over each
@@ -181,9 +204,16 @@ pub struct Terms {
 ///   `f(d) = 1 / (1 + exp(gamma - delta d))` and `E_s = psi (2 f(d) - 1) (q_j - p_j) / d`:
 ///   it pulls towards `q_j` beyond the rest distance `d_0 = gamma / delta` (where `f = 1/2`),
 ///   up to `psi` far away, and pushes away inside it. (Eq. 12 as printed points away from
-///   `q_j` at every distance.) Particles with no control particle that near feel nothing.
+///   `q_j` at every distance.) A particle with no control particle within `2 H` feels
+///   nothing, unless `members` (per fluid particle; empty: none) marks it as the morph's
+///   own fluid: then its nearest control particle is searched at any distance, so water
+///   that splashed away is pulled back from wherever it went.
 /// - Velocity constraint (eq. 13-14): `eta (dv_j - v_j)` with
 ///   `dv_j = sum_i v_i W / sum_i W` over control particles within `H` (none: no term).
+/// - Gravity hold (not in the paper): `min(1, 2 sum_i W~ / S) a_hold`, so the fluid the
+///   set covers, up to its surface, carries `a_hold` (the scene's `-k g`) in full and
+///   fluid that has left it none. (With `min(1, sum W~ / S)` the shape's top layer sagged:
+///   the Fig. 8 quick scene under gravity filled 0.898 of its target against 0.919.)
 pub fn add_control<K: SphKernel>(
     kernel: &K,
     set: &ControlSet,
@@ -191,17 +221,32 @@ pub fn add_control<K: SphKernel>(
     fluid_velocity: &[Vec3],
     terms: &Terms,
     out: &mut [Vec3],
+    members: &[bool],
 ) {
     if set.is_empty() {
         return;
     }
+    assert!(
+        members.is_empty() || members.len() == fluid_position.len(),
+        "one membership flag per fluid particle"
+    );
     debug_assert!(
         (set.grid.cell_size() * SET_REACH as f32 - kernel.support()).abs()
             <= 1e-4 * kernel.support(),
         "control set grids have cells of H / SET_REACH"
     );
-    let coarse = terms.w_a != 0.0 || terms.w_v != 0.0;
-    let args = (kernel, set, fluid_position, fluid_velocity, terms, out);
+    // The hold reads the coarse loop's `sum W~`.
+    let coarse = terms.w_a != 0.0 || terms.w_v != 0.0 || terms.hold.is_some();
+    let members = if terms.spring.is_some() { members } else { &[] };
+    let args = (
+        kernel,
+        set,
+        fluid_position,
+        fluid_velocity,
+        terms,
+        out,
+        members,
+    );
     match (coarse, terms.spring.is_some(), terms.eta.is_some()) {
         (false, false, false) => {}
         (true, false, false) => fused::<K, true, false, false>(args),
@@ -221,10 +266,11 @@ type Args<'a, K> = (
     &'a [Vec3],
     &'a Terms,
     &'a mut [Vec3],
+    &'a [bool],
 );
 
 fn fused<K: SphKernel, const C: bool, const S: bool, const V: bool>(args: Args<K>) {
-    let (kernel, set, fluid_position, fluid_velocity, t, out) = args;
+    let (kernel, set, fluid_position, fluid_velocity, t, out, members) = args;
     let h = kernel.support();
     let reach = if S { 2.0 * h } else { h };
     crate::parallel::for_each_part_mut(out, 512, |start, part| {
@@ -239,7 +285,7 @@ fn fused<K: SphKernel, const C: bool, const S: bool, const V: bool>(args: Args<K
             let (mut lo, mut hi) = (Vec3::INFINITY, Vec3::NEG_INFINITY);
             while k < part.len() && n < LANES {
                 let p = fluid_position[start + k];
-                if set.near(p, reach) {
+                if set.near(p, reach) || members.get(start + k) == Some(&true) {
                     let (l, u) = (lo.min(p), hi.max(p));
                     if n > 0 && (u - l).max_element() > h {
                         break;
@@ -263,6 +309,7 @@ fn fused<K: SphKernel, const C: bool, const S: bool, const V: bool>(args: Args<K
                 lanes: &lanes[..n],
                 position: fluid_position,
                 velocity: fluid_velocity,
+                members,
             };
             let acc = tile_at::<K, C, S, V>(kernel, set, rows.as_slice(), &mut cluster, &tile, t);
             for (&j, a) in tile.lanes.iter().zip(acc) {
@@ -313,6 +360,25 @@ struct Tile<'a> {
     lanes: &'a [usize],
     position: &'a [Vec3],
     velocity: &'a [Vec3],
+    /// Which fluid particles the spring reaches at any distance (empty: none).
+    members: &'a [bool],
+}
+
+/// The nearest control particle of `set` to `p` at any distance (distance squared, slot;
+/// the set must not be empty): ball searches from `from` outwards, the radius doubling
+/// until one holds a control particle (the farthest corner of the set's bounds bounds the
+/// search).
+fn nearest_anywhere(set: &ControlSet, p: Vec3, from: f32) -> (f32, u32) {
+    let farthest = (p - set.lo).abs().max((p - set.hi).abs()).length();
+    let mut r = from;
+    loop {
+        let near = nearest_in_ball(set, p, r);
+        // A candidate within `r` is the nearest of all (every cell within `r` was seen).
+        if near.0 <= r * r || r >= farthest {
+            return near;
+        }
+        r = (2.0 * r).min(farthest * (1.0 + 1e-5));
+    }
 }
 
 crate::wide_fn! {
@@ -417,7 +483,10 @@ crate::wide_fn! {
                     let r = near.0.min(4.0 * h2).sqrt() * (1.0 + 1e-5);
                     near = nearest_in_ball(set, pj, r);
                 }
-                if near.0 < 4.0 * h2 && near.0 > 0.0 {
+                if near.0 >= 4.0 * h2 && tile.members.get(j) == Some(&true) {
+                    near = nearest_anywhere(set, pj, 4.0 * h);
+                }
+                if (near.0 < 4.0 * h2 || tile.members.get(j) == Some(&true)) && near.0 > 0.0 {
                     let d = near.0.sqrt();
                     let f = 1.0 / (1.0 + (gamma - delta * d).exp());
                     acc += (psi * (2.0 * f - 1.0) / d) * (pos[near.1 as usize] - pj);
@@ -425,6 +494,9 @@ crate::wide_fn! {
             }
             if V && sw[l] > 0.0 {
                 acc += eta * (wv / sw[l] - vj);
+            }
+            if C && let Some((a, full)) = t.hold {
+                acc += (2.0 * sw[l] / full).min(1.0) * a;
             }
             out[l] = acc;
         }
@@ -521,6 +593,7 @@ mod tests {
         zeta: 1.5,
         spring: Some((2.0, 5.0, 100.0)),
         eta: Some(4.0),
+        hold: None,
     };
 
     /// Control positions, velocities and scalings, fluid positions and velocities.
@@ -553,7 +626,7 @@ mod tests {
             let (cp, cv, sc, fp, fv) = scene(n_cp, 2000);
             let set = &control_set(&cp, &cv, &sc, h);
             let mut out = vec![Vec3::ZERO; fp.len()];
-            add_control(&k, set, &fp, &fv, &ALL, &mut out);
+            add_control(&k, set, &fp, &fv, &ALL, &mut out, &[]);
             let mut springs = 0;
             for j in 0..fp.len() {
                 let want = reference(&k, &cp, &cv, &sc, fp[j], fv[j], &ALL);
@@ -585,16 +658,16 @@ mod tests {
         let (cp, cv, sc, fp, fv) = scene(300, 1500);
         let set = &control_set(&cp, &cv, &sc, h);
         let mut all = vec![Vec3::ZERO; fp.len()];
-        add_control(&k, set, &fp, &fv, &ALL, &mut all);
+        add_control(&k, set, &fp, &fv, &ALL, &mut all, &[]);
         let (rp, rv): (Vec<Vec3>, Vec<Vec3>) = (
             fp.iter().rev().copied().collect(),
             fv.iter().rev().copied().collect(),
         );
         let mut rev = vec![Vec3::ZERO; fp.len()];
-        add_control(&k, set, &rp, &rv, &ALL, &mut rev);
+        add_control(&k, set, &rp, &rv, &ALL, &mut rev, &[]);
         for j in 0..fp.len() {
             let mut one = [Vec3::ZERO];
-            add_control(&k, set, &fp[j..=j], &fv[j..=j], &ALL, &mut one);
+            add_control(&k, set, &fp[j..=j], &fv[j..=j], &ALL, &mut one, &[]);
             assert_eq!(
                 one[0].to_array().map(f32::to_bits),
                 all[j].to_array().map(f32::to_bits),
@@ -628,13 +701,21 @@ mod tests {
             zeta: 0.5,
             ..Default::default()
         };
-        add_control(&k, set, &fp, &fv, &coarse, &mut out);
+        add_control(&k, set, &fp, &fv, &coarse, &mut out, &[]);
         // zeta (w_a beta W~ (-x) + w_v W~ (v_i - v_j)) = 0.5 (10 3 0.25 (-1, 0, 0) + 4 0.25 (-1, 2, 0))
         let want = 0.5 * (Vec3::new(-7.5, 0.0, 0.0) + Vec3::new(-1.0, 2.0, 0.0));
         assert!((out[0] - want).length() < 1e-4, "{} against {want}", out[0]);
         // Outside H: nothing.
         let mut far = [Vec3::ZERO];
-        add_control(&k, set, &[Vec3::new(0.2, 0.0, 0.0)], &fv, &coarse, &mut far);
+        add_control(
+            &k,
+            set,
+            &[Vec3::new(0.2, 0.0, 0.0)],
+            &fv,
+            &coarse,
+            &mut far,
+            &[],
+        );
         assert_eq!(far[0], Vec3::ZERO);
     }
 
@@ -670,7 +751,7 @@ mod tests {
             spring: Some((psi, gamma, delta)),
             ..Default::default()
         };
-        add_control(&k, set, &fp, &[Vec3::ZERO; 3], &spring, &mut out);
+        add_control(&k, set, &fp, &[Vec3::ZERO; 3], &spring, &mut out, &[]);
         let f = |d: f32| 1.0 / (1.0 + (gamma - delta * d).exp());
         assert!(
             (out[0].x + psi * (2.0 * f(0.08) - 1.0)).abs() < 1e-5,
@@ -704,7 +785,7 @@ mod tests {
             ..Default::default()
         };
         let mut out = [Vec3::ZERO; 3];
-        add_control(&k, set, &fp, &[Vec3::ZERO; 3], &spring, &mut out);
+        add_control(&k, set, &fp, &[Vec3::ZERO; 3], &spring, &mut out, &[]);
         let f = 1.0 / (1.0 + (5.0f32 - 100.0 * 0.17).exp());
         let pull = 2.0 * (2.0 * f - 1.0);
         assert!(
@@ -718,6 +799,124 @@ mod tests {
             out[1]
         );
         assert_eq!(out[2], Vec3::ZERO);
+    }
+
+    /// The morph's own fluid is pulled back from any distance, towards its nearest control
+    /// particle; other fluid as far away feels nothing.
+    #[test]
+    fn the_spring_pulls_the_morphs_own_fluid_back_from_any_distance() {
+        let h = 0.1;
+        let k = CubicSpline::new(h);
+        let cp = [Vec3::ZERO, Vec3::new(0.5, 0.0, 0.0)];
+        let set = &control_set(&cp, &[Vec3::ZERO; 2], &[1.0; 2], h);
+        // 4 H from the origin (4.6 H from the other), then 11 H away outside the set's
+        // bounds, then within H (the ordinary spring).
+        let fp = [
+            Vec3::new(0.2, 0.35, 0.0),
+            Vec3::new(-0.8, 0.6, 0.5),
+            Vec3::new(0.05, 0.0, 0.0),
+        ];
+        let spring = Terms {
+            spring: Some((2.0, 5.0, 100.0)),
+            ..Default::default()
+        };
+        let pull = |p: Vec3, q: Vec3| {
+            let d = p.distance(q);
+            let f = 1.0 / (1.0 + (5.0f32 - 100.0 * d).exp());
+            2.0 * (2.0 * f - 1.0) / d * (q - p)
+        };
+        let mut strangers = [Vec3::ZERO; 3];
+        add_control(&k, set, &fp, &[Vec3::ZERO; 3], &spring, &mut strangers, &[]);
+        let mut members = [Vec3::ZERO; 3];
+        let marked = [true; 3];
+        add_control(
+            &k,
+            set,
+            &fp,
+            &[Vec3::ZERO; 3],
+            &spring,
+            &mut members,
+            &marked,
+        );
+        assert_eq!(strangers[..2], [Vec3::ZERO; 2]);
+        for (i, want) in [pull(fp[0], cp[0]), pull(fp[1], cp[0]), pull(fp[2], cp[0])]
+            .into_iter()
+            .enumerate()
+        {
+            assert!(
+                (members[i] - want).length() < 1e-4,
+                "{i}: {} against {want}",
+                members[i]
+            );
+        }
+        // Within 2 H membership changes nothing.
+        assert_eq!(members[2], strangers[2]);
+    }
+
+    /// The filled sum is the lattice sum on average, and the hold carries its acceleration
+    /// in full inside a filled lattice and on its surface, in part just outside it, and
+    /// not at all beyond `H`.
+    #[test]
+    fn gravity_hold_carries_covered_fluid_only() {
+        let (s, h) = (0.02f32, 0.04f32);
+        let k = CubicSpline::new(h);
+        let full = filled_kernel_sum(&k, s);
+        // For the cubic spline `integral W~ = pi H^3 / 8`: pi at H = 2 s.
+        assert!((full - std::f32::consts::PI).abs() < 1e-3, "{full}");
+        // A lattice of 9^3 control particles around the origin.
+        let mut cp = Vec::new();
+        for i in -4..=4 {
+            for j in -4..=4 {
+                for l in -4..=4 {
+                    cp.push(Vec3::new(i as f32, j as f32, l as f32) * s);
+                }
+            }
+        }
+        let lattice_sum = |p: Vec3| {
+            cp.iter()
+                .map(|q| k.w(p.distance(*q)) / k.w(0.0))
+                .sum::<f32>()
+        };
+        // The lattice sum at a few points inside, against the average.
+        let inside = [
+            Vec3::ZERO,
+            Vec3::splat(0.5 * s),
+            Vec3::new(0.3, 0.1, 0.7) * s,
+        ];
+        for p in inside {
+            assert!(
+                (lattice_sum(p) / full - 1.0).abs() < 0.1,
+                "{p}: {}",
+                lattice_sum(p)
+            );
+        }
+        let set = &control_set(&cp, &vec![Vec3::ZERO; cp.len()], &vec![1.0; cp.len()], h);
+        let a = Vec3::new(0.0, 9.81, 0.0);
+        let terms = Terms {
+            hold: Some((a, full)),
+            ..Default::default()
+        };
+        let edge = 4.0 * s;
+        let fluid = [
+            Vec3::ZERO,
+            Vec3::splat(0.5 * s),
+            Vec3::new(edge, 0.0, 0.0),
+            Vec3::new(edge + 0.5 * h, 0.0, 0.0),
+            Vec3::new(edge + 1.01 * h, 0.0, 0.0),
+        ];
+        let mut out = [Vec3::ZERO; 5];
+        add_control(&k, set, &fluid, &[Vec3::ZERO; 5], &terms, &mut out, &[]);
+        for (p, o) in fluid.iter().zip(&out) {
+            let want = (2.0 * lattice_sum(*p) / full).min(1.0) * a;
+            assert!((*o - want).length() < 1e-4, "{p}: {o} against {want}");
+        }
+        assert!(out[..3].iter().all(|o| *o == a), "{out:?}");
+        assert!(
+            out[3].y > 0.1 * a.y && out[3].y < 0.9 * a.y,
+            "outside: {}",
+            out[3]
+        );
+        assert_eq!(out[4], Vec3::ZERO);
     }
 
     #[test]
@@ -740,20 +939,22 @@ mod tests {
             &[Vec3::new(0.5, 0.0, 0.0)],
             &vc,
             &mut out,
+            &[],
         );
         assert!((out[0].x - 6.0).abs() < 1e-4, "{}", out[0]);
-        // All three at once add up to the three alone (one fused pass).
+        // All four at once add up to the four alone (one fused pass).
         let all = Terms {
             w_a: 3.0,
             w_v: 2.0,
             zeta: 1.5,
             spring: Some((2.0, 5.0, 100.0)),
             eta: Some(4.0),
+            hold: Some((Vec3::new(0.0, 9.81, 0.0), 3.0)),
         };
         let p = [Vec3::new(0.01, 0.03, -0.02)];
         let v = [Vec3::new(0.5, -0.2, 0.1)];
         let mut together = [Vec3::ZERO];
-        add_control(&k, set, &p, &v, &all, &mut together);
+        add_control(&k, set, &p, &v, &all, &mut together, &[]);
         let mut apart = [Vec3::ZERO];
         for t in [
             Terms {
@@ -770,8 +971,12 @@ mod tests {
                 eta: all.eta,
                 ..Default::default()
             },
+            Terms {
+                hold: all.hold,
+                ..Default::default()
+            },
         ] {
-            add_control(&k, set, &p, &v, &t, &mut apart);
+            add_control(&k, set, &p, &v, &t, &mut apart, &[]);
         }
         assert!((together[0] - apart[0]).length() < 1e-4 * apart[0].length().max(1.0));
         // Density of two fluid particles at one control particle: m (W(0) + W(0.05)).

@@ -113,6 +113,13 @@ pub struct ControlSpec {
     /// Eq. 13-14 velocity constraint strength `eta` (1/s).
     #[serde(default)]
     pub velocity_constraint: Option<Term<f32>>,
+    /// The gravity hold (not in the paper): the fraction `k` of gravity the control
+    /// carries for the fluid its control particles cover, `-k g min(1, sum W~ / S)` per
+    /// set (`S`: the sum of a particle inside a filled control lattice), blended by the
+    /// transfer like every term. 1 holds the shape's water as if weightless; water that
+    /// leaves the shape falls. Default `On(1.0)` in `FengLiu2018`, `Off` in the baselines.
+    #[serde(default)]
+    pub gravity_hold: Option<Term<f32>>,
     /// Eq. 16 transfer schedule.
     #[serde(default)]
     pub transfer: Option<TransferSpec>,
@@ -120,15 +127,6 @@ pub struct ControlSpec {
     /// target of the sequence then starts.
     #[serde(default)]
     pub finish_progress: Option<f32>,
-}
-
-/// How sources are matched (resolved from the scene and preset).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Matching {
-    /// Through [`CorrespondenceSpec`].
-    Spec(CorrespondenceSpec),
-    /// One target per source (Madill & Mould): the first target of each eq. 4 cluster.
-    OneToOne,
 }
 
 /// The control parameters in force: preset defaults with the scene's overrides.
@@ -141,7 +139,7 @@ pub struct ControlParams {
     /// Control radius `H` (m).
     pub radius: f32,
     /// Correspondence.
-    pub matching: Matching,
+    pub matching: CorrespondenceSpec,
     /// Mover.
     pub mover: MoverSpec,
     /// Attraction, if on.
@@ -154,6 +152,8 @@ pub struct ControlParams {
     pub spring: Option<Spring>,
     /// `eta`, if on.
     pub velocity_constraint: Option<f32>,
+    /// The gravity hold's fraction `k`, if on.
+    pub gravity_hold: Option<f32>,
     /// Transfer schedule.
     pub transfer: TransferSpec,
     /// Progress at which a target counts as reached.
@@ -208,11 +208,11 @@ impl ControlSpec {
             gamma: 6.0,
             delta: 12.0 / s,
         };
-        let (matching, attraction, w_v, spring, eta, transfer) = match self.preset {
+        let (matching, attraction, w_v, spring, eta, transfer, hold) = match self.preset {
             Preset::FengLiu2018 => (
-                Matching::Spec(CorrespondenceSpec::Clusters {
+                CorrespondenceSpec::Clusters {
                     order: SortOrder::Lexicographic,
-                }),
+                },
                 Attraction {
                     weight: 40.0,
                     scaling: AttractionScaling::FillDensity { mu: 100.0 },
@@ -221,9 +221,10 @@ impl ControlSpec {
                 Some(spring),
                 Some(2.0),
                 TransferSpec::Progress,
+                Some(1.0),
             ),
             Preset::Thuerey2009 => (
-                Matching::Spec(CorrespondenceSpec::default()),
+                CorrespondenceSpec::default(),
                 Attraction {
                     weight: 40.0,
                     scaling: AttractionScaling::Thuerey,
@@ -232,9 +233,10 @@ impl ControlSpec {
                 None,
                 None,
                 TransferSpec::Off,
+                None,
             ),
             Preset::MadillMould2013 => (
-                Matching::OneToOne,
+                CorrespondenceSpec::OneToOne,
                 Attraction {
                     weight: 40.0,
                     scaling: AttractionScaling::Unscaled,
@@ -243,19 +245,21 @@ impl ControlSpec {
                 None,
                 None,
                 TransferSpec::Off,
+                None,
             ),
         };
         ControlParams {
             spacing: s,
             source_spacing: self.source_spacing.unwrap_or(s),
             radius: self.radius.unwrap_or(2.0 * s),
-            matching: self.correspondence.map(Matching::Spec).unwrap_or(matching),
+            matching: self.correspondence.unwrap_or(matching),
             mover: self.mover.unwrap_or_default(),
             attraction: term(self.attraction, Some(attraction)),
             velocity_correction: term(self.velocity_correction, w_v),
             coarse_scale: self.coarse_scale.unwrap_or(1.0),
             spring: term(self.spring, spring),
             velocity_constraint: term(self.velocity_constraint, eta),
+            gravity_hold: term(self.gravity_hold, hold),
             transfer: self.transfer.unwrap_or(transfer),
             finish_progress: self.finish_progress.unwrap_or(0.98),
         }
@@ -339,6 +343,14 @@ impl ControlSpec {
         }
         if let Some(Term::On(e)) = self.velocity_constraint {
             fin("velocity_constraint", e)?;
+        }
+        if let Some(Term::On(k)) = self.gravity_hold
+            && !(k.is_finite() && k >= 0.0)
+        {
+            return Err((
+                "gravity_hold".into(),
+                format!("must be a finite number >= 0 (1 carries all of gravity), got {k}"),
+            ));
         }
         match self.transfer {
             Some(TransferSpec::Linear { duration })

@@ -2,8 +2,8 @@
 //! and the scratch the control stages share. Present only in scenes with control.
 
 use crate::control::energy::ControlSet;
-use crate::control::spec::{ControlParams, Matching as MatchingMode};
-use crate::morph::correspond::{Matching, cluster, correspond, sorted};
+use crate::control::spec::ControlParams;
+use crate::morph::correspond::{Matching, correspond};
 use bevy::prelude::*;
 use glam::Vec3;
 
@@ -46,33 +46,18 @@ pub struct MorphState {
     pub energy_source: Vec<Vec3>,
     /// Control energy of the target set per fluid particle (`E_tcp`).
     pub energy_target: Vec<Vec3>,
+    /// The morph's own fluid, by particle id: the particles within `2 H` of a source
+    /// control particle when the current morph began (`None`: not yet marked for it). The
+    /// spring pulls these back from any distance; other fluid (a pool the shape rises
+    /// from) feels it only within `2 H`.
+    pub members: Option<(usize, Vec<bool>)>,
+    /// `members` in the fluid's current order (scratch of the control energy stage).
+    pub member_mask: Vec<bool>,
 }
 
 /// Matches `source` with `target` the way the parameters say.
 pub fn match_sets(params: &ControlParams, source: &[Vec3], target: &[Vec3]) -> Matching {
-    match params.matching {
-        MatchingMode::Spec(spec) => correspond(source, target, spec, params.spacing),
-        MatchingMode::OneToOne => {
-            // Madill & Mould: one target per source, the first of its eq. 4 cluster.
-            let c = crate::morph::correspond::centroid;
-            let (cs, ct) = (c(source), c(target));
-            let rs: Vec<Vec3> = source.iter().map(|p| *p - cs).collect();
-            let rt: Vec<Vec3> = target.iter().map(|p| *p - ct).collect();
-            let os = sorted(&rs, Default::default(), params.spacing);
-            let ot = sorted(&rt, Default::default(), params.spacing);
-            let mut m = Matching {
-                target: vec![Vec3::ZERO; source.len()],
-                members: vec![0; source.len()],
-                offsets: (0..=source.len() as u32).collect(),
-            };
-            for (rank, &i) in os.iter().enumerate() {
-                let j = ot[cluster(rank, source.len(), target.len()).start];
-                m.target[i as usize] = target[j as usize];
-                m.members[i as usize] = j;
-            }
-            m
-        }
-    }
+    correspond(source, target, params.matching, params.spacing)
 }
 
 impl MorphState {
@@ -92,6 +77,37 @@ impl MorphState {
         self.target_scale.resize(set.len(), 1.0);
         self.target_set
             .set_points(&set, &vec![Vec3::ZERO; set.len()]);
+        self.members = None;
         set
+    }
+
+    /// Marks the morph's own fluid for the current morph if it is not marked yet (see
+    /// [`MorphState::members`]), and fills [`MorphState::member_mask`] in the order of
+    /// `fluid_position` / `fluid_id`.
+    pub fn mark_members(&mut self, source: &[Vec3], fluid_position: &[Vec3], fluid_id: &[u32]) {
+        let reach = 2.0 * self.params.radius;
+        let stale = self
+            .members
+            .as_ref()
+            .is_none_or(|(m, v)| *m != self.current || v.len() != fluid_id.len());
+        if stale {
+            let mut by_id = vec![false; fluid_id.len()];
+            if !source.is_empty() {
+                let grid = crate::grid::NeighbourGrid::over(source, reach);
+                let r2 = reach * reach;
+                for (p, &id) in fluid_position.iter().zip(fluid_id) {
+                    let mut near = false;
+                    grid.for_each_candidate(*p, |i| {
+                        near |= p.distance_squared(source[i as usize]) <= r2;
+                    });
+                    by_id[id as usize] = near;
+                }
+            }
+            self.members = Some((self.current, by_id));
+        }
+        let by_id = &self.members.as_ref().expect("marked above").1;
+        self.member_mask.clear();
+        self.member_mask
+            .extend(fluid_id.iter().map(|&id| by_id[id as usize]));
     }
 }

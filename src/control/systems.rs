@@ -3,7 +3,7 @@
 //! app but run only when the scene has control ([`MorphState`] present).
 
 use crate::control::energy::{
-    Terms, add_control, control_density, fill_density_scaling, thuerey_scaling,
+    Terms, add_control, control_density, fill_density_scaling, filled_kernel_sum, thuerey_scaling,
 };
 use crate::control::spec::AttractionScaling;
 use crate::control::state::MorphState;
@@ -102,6 +102,9 @@ pub fn control_energy(
     debug_assert_eq!(nb.grid.points().len(), n);
     st.source_set
         .set_points(&source.0.position, &source.0.velocity);
+    if p.spring.is_some() {
+        st.mark_members(&source.0.position, &fluid.position, &fluid.id);
+    }
     with_kernel!(params.kernel, p.radius, |k| {
         let sets: [(bool, bool); 2] = [(omega > 0.0, true), (theta > 0.0, false)];
         for (active, is_source) in sets {
@@ -117,6 +120,7 @@ pub fn control_energy(
                 target_scale,
                 energy_source,
                 energy_target,
+                member_mask,
                 ..
             } = st;
             let (pos, set, density, scale, out) = if is_source {
@@ -159,8 +163,24 @@ pub fn control_energy(
                 zeta: p.coarse_scale,
                 spring: p.spring.map(|s| (s.strength, s.gamma, s.delta)),
                 eta: p.velocity_constraint,
+                hold: p.gravity_hold.map(|fraction| {
+                    let spacing = if is_source {
+                        p.source_spacing
+                    } else {
+                        p.spacing
+                    };
+                    (-fraction * params.gravity, filled_kernel_sum(&k, spacing))
+                }),
             };
-            add_control(&k, set, &fluid.position, &fluid.velocity, &terms, out);
+            add_control(
+                &k,
+                set,
+                &fluid.position,
+                &fluid.velocity,
+                &terms,
+                out,
+                member_mask,
+            );
         }
     });
 }

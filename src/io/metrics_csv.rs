@@ -11,7 +11,7 @@ cfl_violations,boundary_corrections,coincident_separated";
 /// Extra columns of control scenes, filled on the last step of each output frame (the
 /// other rows leave them empty): measuring them costs more than a step of small scenes.
 pub const MORPH_HEADER: &str =
-    "frame,morph_target,morph_progress,fill_ratio,leaked,chamfer,mean_vorticity";
+    "frame,morph_target,morph_progress,fill_ratio,leaked,chamfer,mean_vorticity,detail_energy";
 
 /// Writes the header line (with the morph columns for control scenes).
 pub fn write_header<W: Write>(w: &mut W, morph: bool) -> io::Result<()> {
@@ -30,10 +30,16 @@ pub fn write_morph_cells<W: Write>(
     match frame {
         Some((f, m)) => writeln!(
             w,
-            ",{f},{},{:.5},{:.5},{},{:.6e},{:.5}",
-            m.target, m.progress, m.fill_ratio, m.leaked, m.chamfer, m.mean_vorticity
+            ",{f},{},{:.5},{:.5},{},{:.6e},{:.5},{:.6e}",
+            m.target,
+            m.progress,
+            m.fill_ratio,
+            m.leaked,
+            m.chamfer,
+            m.mean_vorticity,
+            m.detail_energy
         ),
-        None => writeln!(w, ",,,,,,,"),
+        None => writeln!(w, ",,,,,,,,"),
     }
 }
 

@@ -1,6 +1,6 @@
 //! Morph quality measures (the paper's figures are pictures; these are the numbers): fill
-//! ratio of the target, leaked particles, Chamfer distance between fluid and target, and
-//! mean vorticity (the "detail").
+//! ratio of the target, leaked particles, Chamfer distance between fluid and target, the
+//! small-scale kinetic energy (the "detail", [`detail_energy`]) and mean vorticity.
 
 use crate::grid::NeighbourGrid;
 use crate::kernel::SphKernel;
@@ -83,6 +83,44 @@ pub fn chamfer(a: &[Vec3], b: &[Vec3], cell: f32) -> f32 {
     (0.5 * (one_way(a, b) + one_way(b, a))) as f32
 }
 
+/// The kinetic energy per unit mass of the fluid's motion below the scale `radius` (J/kg,
+/// m^2/s^2): `1/N sum_i 1/2 |v_i - v~_i|^2`, with `v~_i` the fluid's own velocity averaged
+/// around `x_i` with the cubic spline of support `radius`
+/// (`v~_i = sum_j W_ij v_j / sum_j W_ij`, `j` over the fluid, `i` included; `grid`: cells
+/// of at least `radius` over `position`).
+///
+/// The measure of the paper's "detail": control (of every method compared here) acts
+/// through control particles at a spacing `s` and radius `H = 2 s`, so what the fluid does
+/// at scales below `H` is its own motion, which detail-preserving control should leave
+/// alone. The coarse average removes the control-driven flow whatever the method (the
+/// bulk motion towards the target, a whole-body rotation), which the mean vorticity does
+/// not: a fluid turning as a body has vorticity and no detail. A fluid at rest, or moving
+/// as a rigid translation, has none.
+pub fn detail_energy(
+    position: &[Vec3],
+    velocity: &[Vec3],
+    grid: &NeighbourGrid,
+    radius: f32,
+) -> f32 {
+    let n = position.len();
+    if n == 0 {
+        return 0.0;
+    }
+    let k = crate::kernel::CubicSpline::new(radius);
+    let sum = crate::parallel::sum(n, |i| {
+        let (mut wv, mut ws) = (Vec3::ZERO, 0.0f32);
+        grid.for_each_within(position, position[i], radius, |j, _, r2| {
+            let w = k.w(r2.sqrt());
+            wv += w * velocity[j as usize];
+            ws += w;
+        });
+        // `i` itself is within the radius, so `ws >= W(0) > 0`.
+        let rel = velocity[i] - wv / ws;
+        0.5 * f64::from(rel.length_squared())
+    });
+    (sum / n as f64) as f32
+}
+
 /// Mean vorticity magnitude (1/s): `|omega_i|` with
 /// `omega_i = sum_j (m / rho_j) (v_j - v_i) x grad W_ij`, averaged over the particles.
 /// Each pair once ([`crate::parallel::scatter_pairs`]; `(v_i - v_j) x grad W_ji` is the
@@ -130,6 +168,52 @@ mod tests {
         let b: Vec<Vec3> = a.iter().map(|p| *p + Vec3::new(0.0, 0.03, 0.0)).collect();
         assert!((chamfer(&a, &b, 0.1) - 0.03).abs() < 1e-5);
         assert_eq!(chamfer(&a, &a, 0.1), 0.0);
+    }
+
+    /// A block of `n^3` points at spacing `d` with velocities `v(index, position)`.
+    fn block(n: i32, d: f32, v: impl Fn(i32, Vec3) -> Vec3) -> (Vec<Vec3>, Vec<Vec3>) {
+        let mut x = Vec::new();
+        let mut u = Vec::new();
+        for k in 0..n {
+            for j in 0..n {
+                for i in 0..n {
+                    let p = Vec3::new(i as f32, j as f32, k as f32) * d;
+                    x.push(p);
+                    u.push(v(i + j + k, p));
+                }
+            }
+        }
+        (x, u)
+    }
+
+    #[test]
+    fn detail_energy_sees_small_scale_motion_only() {
+        let (d, h) = (0.01, 0.04);
+        let detail =
+            |(x, u): (Vec<Vec3>, Vec<Vec3>)| detail_energy(&x, &u, &NeighbourGrid::over(&x, h), h);
+        // Moving as one body: no detail, however fast.
+        let e = detail(block(10, d, |_, _| Vec3::new(3.0, -2.0, 1.0)));
+        assert!(e < 1e-9, "translation: {e}");
+        // A linear shear (0.9 m/s across the block, kinetic energy 0.041 J/kg): the
+        // symmetric average reproduces a linear field inside, so only the block's faces
+        // count, where the average is one-sided (1 % of it, measured).
+        let shear = block(10, d, |_, p| Vec3::new(10.0 * p.y - 0.45, 0.0, 0.0));
+        let kinetic = shear
+            .1
+            .iter()
+            .map(|v| 0.5 * v.length_squared())
+            .sum::<f32>()
+            / 1000.0;
+        let e = detail(shear);
+        assert!(e < 0.02 * kinetic, "shear: {e} against {kinetic}");
+        // Neighbours moving against each other at +-1 m/s: nearly all of the energy
+        // (0.5 J/kg) is detail (0.498, measured).
+        let e = detail(block(10, d, |c, _| {
+            Vec3::X * if c % 2 == 0 { 1.0 } else { -1.0 }
+        }));
+        assert!(e > 0.45 && e <= 0.5 + 1e-6, "checkerboard: {e}");
+        // Nothing to measure.
+        assert_eq!(detail((Vec::new(), Vec::new())), 0.0);
     }
 
     #[test]
@@ -217,6 +301,9 @@ pub struct MorphMetrics {
     pub chamfer: f32,
     /// Mean vorticity magnitude of the fluid (1/s).
     pub mean_vorticity: f32,
+    /// Kinetic energy per unit mass of the fluid's motion below the control radius `H`
+    /// (J/kg, [`detail_energy`]): the detail.
+    pub detail_energy: f32,
 }
 
 /// Measures a world that holds a control scene (`None` without control).
@@ -232,8 +319,9 @@ pub fn measure(world: &bevy::prelude::World) -> Option<MorphMetrics> {
     let source = &world.resource::<SourceControlParticles>().0.position;
     let target = &world.resource::<TargetControlParticles>().0.position;
     let h = state.params.radius;
+    let fluid_grid = NeighbourGrid::over(&fluid.position, h);
     let fill = crate::with_kernel!(params.kernel, h, |k| {
-        let g = NeighbourGrid::over(&fluid.position, h);
+        let g = &fluid_grid;
         fill_ratio(
             &k,
             target,
@@ -273,5 +361,6 @@ pub fn measure(world: &bevy::prelude::World) -> Option<MorphMetrics> {
         leaked,
         chamfer: chamfer(&fluid.position, target, h),
         mean_vorticity: vort,
+        detail_energy: detail_energy(&fluid.position, &fluid.velocity, &fluid_grid, h),
     })
 }

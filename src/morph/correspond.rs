@@ -41,6 +41,10 @@ pub enum CorrespondenceSpec {
     /// takes `floor(r)` or `ceil(r)` of the targets nearest to it (each target once), or, for
     /// `r < 1`, each target is shared by `floor(1 / r)` or `ceil(1 / r)` sources.
     Transport,
+    /// One target per source (Madill & Mould 2013, the matching the paper's eq. 4 replaces):
+    /// the first target of the source's eq. 4 cluster in the lexicographic order. With more
+    /// targets than sources (`r > 1`) the rest of each cluster has no source of its own.
+    OneToOne,
 }
 
 impl Default for CorrespondenceSpec {
@@ -156,6 +160,12 @@ pub fn correspond(
     let groups = match spec {
         CorrespondenceSpec::Clusters { order } => clusters(&rel_s, &rel_t, order, cell),
         CorrespondenceSpec::Transport => transport(&rel_s, &rel_t, cell),
+        CorrespondenceSpec::OneToOne => {
+            let mut groups = clusters(&rel_s, &rel_t, SortOrder::Lexicographic, cell);
+            // Clusters are never empty (`cluster`).
+            groups.iter_mut().for_each(|g| g.truncate(1));
+            groups
+        }
     };
     let mut m = Matching {
         target: Vec::with_capacity(source.len()),

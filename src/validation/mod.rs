@@ -1,6 +1,8 @@
 //! Validation against experiments: the cases, their data, and how a simulation is measured
-//! against them. Reachable from the command line as `fluid-morph validate`.
+//! against them. Reachable from the command line as `fluid-morph validate`. Also the
+//! ablations of the paper's method ([`ablation`]).
 
+pub mod ablation;
 pub mod hydrostatic;
 pub mod martin_moyce;
 
