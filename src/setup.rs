@@ -473,6 +473,8 @@ fn build_control(
         progress: 0.0,
         weights: (1.0, 0.0),
         finished: false,
+        finished_at: None,
+        released: false,
         source_set: ControlSet::new(grid(set_cell)),
         target_set: ControlSet::new(grid(set_cell)),
         source_density: vec![0.0; n],

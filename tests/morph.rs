@@ -1,5 +1,6 @@
 //! The paper's method end to end on the quick morph (a ball of water becomes a torus):
-//! the fluid ends in the target, the paper's Fig. 7 and Fig. 8 claims hold, sequences and
+//! the fluid ends in the target, the paper's Fig. 7 and Fig. 8 claims hold (each term
+//! switched off alone, `validation::ablation`), morphs hold under gravity, sequences and
 //! run-time requests work, and control errors name their field.
 
 mod common;
@@ -8,6 +9,7 @@ use bevy_fluid_morph::control::systems::{MorphFinished, MorphStarted, MorphTo};
 use bevy_fluid_morph::metrics::{MorphMetrics, measure};
 use bevy_fluid_morph::morph::shape::{ShapeKind, ShapeSpec};
 use bevy_fluid_morph::prelude::*;
+use bevy_fluid_morph::validation::ablation::{MorphRun, Variant, run_morph, with_gravity};
 use common::*;
 
 const QUICK: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/morph_quick.fluid.ron");
@@ -76,28 +78,144 @@ fn energy_transfer_fills_the_target_better() {
     assert!(with.chamfer < without.chamfer);
 }
 
-/// Fig. 8 (quick variant): with the deforming constraint (spring, velocity constraint)
-/// far fewer particles leak than under Thürey 2009's plain control.
-#[test]
-fn deforming_constraint_leaks_less_than_thuerey() {
-    let ours = run(&paper("fig8_constraint_quick"), 2.5).0;
-    let thuerey = run(&paper("fig8_thuerey_quick"), 2.5).0;
+/// Runs the quick paper scene `name` changed by `variant` (under gravity `g` m/s^2) for
+/// `t` seconds.
+fn ablated(name: &str, variant: Variant, g: f32, t: f64) -> MorphRun {
+    let s = variant.scene(&with_gravity(&paper(name), g)).unwrap();
+    let r = run_morph(&s, t, 24.0).unwrap();
     eprintln!(
-        "Fig. 8 quick: leaked FengLiu2018 {}, Thuerey2009 {}; fill {:.3} / {:.3}",
-        ours.leaked, thuerey.leaked, ours.fill_ratio, thuerey.fill_ratio
+        "{name}, {}, g {g}: fill {:.3}, leaked {} (worst {}), Chamfer {:.1} mm, detail {:.2} mJ/kg, peak {:.2} m/s",
+        variant.label(),
+        r.end.fill_ratio,
+        r.end.leaked,
+        r.leaked_worst,
+        r.end.chamfer * 1e3,
+        r.detail_mean * 1e3,
+        r.peak_speed
     );
+    r
+}
+
+/// Fig. 8 (quick variant), one term at a time: the spring is what stops the leaks; the
+/// velocity constraint only lowers the worst of them; the fill-density scaling (eq. 8)
+/// fills the target better than Thürey's `a_i`. Each claim compares two runs that differ
+/// in that one thing.
+#[test]
+fn fig8_each_term_does_what_the_ablation_says() {
+    let fig8 = |v| ablated("fig8_constraint_quick", v, 0.0, 2.5);
+    let full = fig8(Variant::Full);
+    let no_spring = fig8(Variant::NoSpring);
+    let no_vc = fig8(Variant::NoVelocityConstraint);
+    let thuerey_a = fig8(Variant::ThuereyScaling);
+    // Measured: 0 against 141 leaked at the end, Chamfer 4.4 against 9.2 mm.
+    assert_eq!(full.end.leaked, 0);
     assert!(
-        thuerey.leaked >= 50,
-        "the baseline should splash: {}",
-        thuerey.leaked
+        no_spring.end.leaked >= 50,
+        "without the spring: {}",
+        no_spring.end.leaked
     );
+    assert!(full.end.chamfer < 0.7 * no_spring.end.chamfer);
+    // Measured: the worst frame 25 against 43 leaked, the end the same (0, 0).
+    assert_eq!(no_vc.end.leaked, 0);
     assert!(
-        ours.leaked * 10 < thuerey.leaked,
-        "{} against {}",
-        ours.leaked,
-        thuerey.leaked
+        (full.leaked_worst as f64) <= 0.8 * no_vc.leaked_worst as f64,
+        "worst leak {} with, {} without the velocity constraint",
+        full.leaked_worst,
+        no_vc.leaked_worst
     );
-    assert!(ours.fill_ratio > thuerey.fill_ratio);
+    assert!((full.end.fill_ratio - no_vc.end.fill_ratio).abs() < 0.03);
+    // Measured: fill 0.905 against 0.722, Chamfer 4.4 against 9.4 mm.
+    assert!(full.end.fill_ratio > thuerey_a.end.fill_ratio + 0.1);
+    assert!(full.end.chamfer < 0.7 * thuerey_a.end.chamfer);
+}
+
+/// Under gravity the default preset reaches its target and stays there (1.5 s after it
+/// reached it): fill at least 0.9, under 1 % of the fluid leaked, Chamfer within 1.5x of
+/// the same morph without gravity. The gravity hold and the spring's reach are what make
+/// it (each switched off alone).
+#[test]
+fn fig8_holds_its_shape_under_gravity() {
+    let t = 3.5;
+    let fig8 = |v, g| ablated("fig8_constraint_quick", v, g, t);
+    let free = fig8(Variant::Full, 0.0);
+    let full = fig8(Variant::Full, 9.81);
+    let fluid = paper("fig8_constraint_quick");
+    let n = app_with(&fluid).world().resource::<FluidParticles>().len();
+    assert!(
+        full.reached_at.is_some_and(|r| r < t - 1.4),
+        "{:?}",
+        full.reached_at
+    );
+    assert!(full.end.fill_ratio >= 0.9, "fill {}", full.end.fill_ratio);
+    assert!(
+        full.end.leaked * 100 < n,
+        "{} of {n} leaked",
+        full.end.leaked
+    );
+    assert!(full.end.chamfer <= 1.5 * free.end.chamfer);
+    // Measured at 2.5 s: without the hold the shape sags (fill 0.576 against 0.919);
+    // with the spring only within 2 H, 554 particles stay on the floor.
+    let no_hold = fig8(Variant::NoGravityHold, 9.81);
+    assert!(no_hold.end.fill_ratio < full.end.fill_ratio - 0.2);
+    let local = fig8(Variant::LocalSpring, 9.81);
+    assert!(
+        local.end.leaked * 100 >= n,
+        "{} of {n} leaked",
+        local.end.leaked
+    );
+}
+
+/// The same for Fig. 7 (quick variant) under gravity.
+#[test]
+fn fig7_holds_its_shape_under_gravity() {
+    let t = 3.5;
+    let free = ablated("fig7_transfer_quick", Variant::Full, 0.0, t);
+    let full = ablated("fig7_transfer_quick", Variant::Full, 9.81, t);
+    let n = app_with(&paper("fig7_transfer_quick"))
+        .world()
+        .resource::<FluidParticles>()
+        .len();
+    assert!(full.end.fill_ratio >= 0.9, "fill {}", full.end.fill_ratio);
+    assert!(
+        full.end.leaked * 100 < n,
+        "{} of {n} leaked",
+        full.end.leaked
+    );
+    assert!(full.end.chamfer <= 1.5 * free.end.chamfer);
+}
+
+/// Fig. 7 (quick variant): what the paper's mover and correspondence buy, and the detail
+/// the methods keep.
+///
+/// - The geometric mover starts fast (its peak speed is higher than the constant-speed
+///   mover's, its worst leak no lower) and both end in the same place: the overshoot the
+///   paper attributes to a constant speed does not show in fill or Chamfer.
+/// - Without the transfer (the case eq. 4 is for: only the source control particles
+///   act), eq. 4 clusters and one-to-one matching fill the target alike.
+/// - FengLiu2018 fills best and keeps the most small-scale motion (the detail energy):
+///   more than twice Thürey 2009's, more than Madill & Mould's (preset against preset).
+#[test]
+fn fig7_mover_correspondence_and_detail() {
+    let fig7 = |v| ablated("fig7_transfer_quick", v, 0.0, 2.5);
+    let full = fig7(Variant::Full);
+    // Measured: peak 3.09 against 2.31 m/s, worst leak 303 against 246, fill 0.977 /
+    // 0.978, Chamfer 4.8 / 4.8 mm.
+    let constant = fig7(Variant::ConstantSpeedMover);
+    assert!(full.peak_speed > 1.15 * constant.peak_speed);
+    assert!(full.leaked_worst >= constant.leaked_worst);
+    assert!((full.end.fill_ratio - constant.end.fill_ratio).abs() < 0.02);
+    assert!((full.end.chamfer / constant.end.chamfer - 1.0).abs() < 0.1);
+    // Measured: fill 0.923 (clusters) against 0.947 (one-to-one), Chamfer 8.1 / 8.9 mm.
+    let clusters = fig7(Variant::NoTransfer);
+    let one_to_one = fig7(Variant::OneToOneNoTransfer);
+    assert!((clusters.end.fill_ratio - one_to_one.end.fill_ratio).abs() < 0.05);
+    // Measured: fill 0.977 / 0.812 / 0.839, detail 9.6 / 0.68 / 3.0 mJ/kg.
+    let thuerey = fig7(Variant::Thuerey2009);
+    let madill = fig7(Variant::MadillMould2013);
+    assert!(full.end.fill_ratio > thuerey.end.fill_ratio + 0.1);
+    assert!(full.end.fill_ratio > madill.end.fill_ratio + 0.1);
+    assert!(full.detail_mean > 2.0 * thuerey.detail_mean);
+    assert!(full.detail_mean > madill.detail_mean);
 }
 
 #[test]

@@ -69,6 +69,22 @@ pub struct Spring {
     pub gamma: f32,
     /// `delta` (1/m): steepness of the sigmoid.
     pub delta: f32,
+    /// Which fluid the spring reaches beyond `2 H` (default `MorphFluid`).
+    #[serde(default)]
+    pub reach: SpringReach,
+}
+
+/// How far the spring looks for a fluid particle's nearest control particle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum SpringReach {
+    /// The morph's own fluid (within `2 H` of a source control particle when the morph
+    /// began) at any distance, so water that splashed away is pulled back wherever it
+    /// went; other fluid (a pool the shape rises from) only within `2 H`.
+    #[default]
+    MorphFluid,
+    /// Every fluid particle only within `2 H` (a particle farther from every control
+    /// particle feels no spring).
+    Local,
 }
 
 /// The `control` section of a scene.
@@ -127,6 +143,11 @@ pub struct ControlSpec {
     /// target of the sequence then starts.
     #[serde(default)]
     pub finish_progress: Option<f32>,
+    /// Seconds after the last target of the sequence is reached when the control lets go
+    /// of the fluid (every term stops; under gravity the shape falls). Default: never. A
+    /// `MorphTo` request afterwards takes hold again.
+    #[serde(default)]
+    pub release_after: Option<f32>,
 }
 
 /// The control parameters in force: preset defaults with the scene's overrides.
@@ -158,6 +179,8 @@ pub struct ControlParams {
     pub transfer: TransferSpec,
     /// Progress at which a target counts as reached.
     pub finish_progress: f32,
+    /// Seconds after the last target is reached when the control lets go, if ever.
+    pub release_after: Option<f32>,
 }
 
 impl ControlParams {
@@ -207,6 +230,7 @@ impl ControlSpec {
             strength: 20.0,
             gamma: 6.0,
             delta: 12.0 / s,
+            reach: SpringReach::MorphFluid,
         };
         let (matching, attraction, w_v, spring, eta, transfer, hold) = match self.preset {
             Preset::FengLiu2018 => (
@@ -262,6 +286,7 @@ impl ControlSpec {
             gravity_hold: term(self.gravity_hold, hold),
             transfer: self.transfer.unwrap_or(transfer),
             finish_progress: self.finish_progress.unwrap_or(0.98),
+            release_after: self.release_after,
         }
     }
 
@@ -356,6 +381,14 @@ impl ControlSpec {
             Some(TransferSpec::Linear { duration })
             | Some(TransferSpec::Smoothstep { duration }) => pos("transfer.duration", duration)?,
             _ => {}
+        }
+        if let Some(r) = self.release_after
+            && !(r.is_finite() && r >= 0.0)
+        {
+            return Err((
+                "release_after".into(),
+                format!("must be a finite number of seconds >= 0, got {r}"),
+            ));
         }
         if let Some(p) = self.finish_progress
             && !(p > 0.0 && p <= 1.0)

@@ -29,6 +29,11 @@ pub struct MorphState {
     pub weights: (f32, f32),
     /// Whether the current morph has reached its target.
     pub finished: bool,
+    /// Morph time at which the current morph reached its target (s).
+    pub finished_at: Option<f32>,
+    /// Whether the control has let go of the fluid (`release_after` passed since the last
+    /// target was reached): no term acts until a new morph begins.
+    pub released: bool,
     /// The source control particles as the control energy reads them (rebuilt each step).
     pub source_set: ControlSet,
     /// The target control particles as the control energy reads them (binned when a morph
@@ -71,6 +76,8 @@ impl MorphState {
         self.time = 0.0;
         self.progress = 0.0;
         self.finished = false;
+        self.finished_at = None;
+        self.released = false;
         self.target_density.clear();
         self.target_density.resize(set.len(), 0.0);
         self.target_scale.clear();

@@ -5,7 +5,7 @@
 use crate::control::energy::{
     Terms, add_control, control_density, fill_density_scaling, filled_kernel_sum, thuerey_scaling,
 };
-use crate::control::spec::AttractionScaling;
+use crate::control::spec::{AttractionScaling, SpringReach};
 use crate::control::state::MorphState;
 use crate::morph::mover::{MoverSpec, constant_speed_step, geometric_step, progress};
 use crate::morph::shape::ShapeSpec;
@@ -102,8 +102,10 @@ pub fn control_energy(
     debug_assert_eq!(nb.grid.points().len(), n);
     st.source_set
         .set_points(&source.0.position, &source.0.velocity);
-    if p.spring.is_some() {
+    if p.spring.is_some_and(|s| s.reach == SpringReach::MorphFluid) {
         st.mark_members(&source.0.position, &fluid.position, &fluid.id);
+    } else {
+        st.member_mask.clear();
     }
     with_kernel!(params.kernel, p.radius, |k| {
         let sets: [(bool, bool); 2] = [(omega > 0.0, true), (theta > 0.0, false)];
@@ -185,8 +187,12 @@ pub fn control_energy(
     });
 }
 
-/// `(omega, theta)` of eq. 16 for the current morph state.
+/// `(omega, theta)` of eq. 16 for the current morph state; both zero once the control
+/// has let go ([`MorphState::released`]).
 fn blend_weights(st: &MorphState) -> (f32, f32) {
+    if st.released {
+        return (0.0, 0.0);
+    }
     st.params.transfer.weights(st.time, st.progress)
 }
 
@@ -292,7 +298,16 @@ pub fn morph_mover(
     st.time += dt;
     if !st.finished && st.progress >= st.params.finish_progress {
         st.finished = true;
+        st.finished_at = Some(st.time);
         finished.write(MorphFinished { target: st.current });
+    }
+    if let (Some(after), Some(at)) = (st.params.release_after, st.finished_at)
+        && st.current + 1 == st.sequence.len()
+        && !st.released
+        && st.time - at >= after
+    {
+        st.released = true;
+        tracing::info!("control released the fluid {after} s after the last target");
     }
     if st.finished && st.current + 1 < st.sequence.len() {
         let next = st.current + 1;

@@ -4,7 +4,9 @@
 //! prints the table (README, "What each term of the method buys"); `tests/morph.rs` pins
 //! the claims it supports, each with two runs that differ in one thing only.
 
-use crate::control::spec::{Attraction, AttractionScaling, ControlSpec, Preset, Term};
+use crate::control::spec::{
+    Attraction, AttractionScaling, ControlSpec, Preset, Spring, SpringReach, Term,
+};
 use crate::metrics::{MorphMetrics, measure};
 use crate::morph::correspond::CorrespondenceSpec;
 use crate::morph::mover::MoverSpec;
@@ -23,6 +25,11 @@ pub enum Variant {
     NoVelocityConstraint,
     /// `spring: Off, velocity_constraint: Off`: the deforming constraint of Fig. 8 removed.
     NoConstraints,
+    /// The spring only within `2 H` of a control particle (`reach: Local`), as the
+    /// paper's nearest-particle search, instead of reaching the morph's own fluid anywhere.
+    LocalSpring,
+    /// `gravity_hold: Off`.
+    NoGravityHold,
     /// `transfer: Off`: only the source control particles act (Fig. 7's comparison).
     NoTransfer,
     /// The attraction scaled by Thürey's `a_i` (eq. 5) instead of the fill-density `beta_i`
@@ -33,6 +40,10 @@ pub enum Variant {
     ConstantSpeedMover,
     /// `correspondence: OneToOne` (one target per source) instead of the eq. 4 clusters.
     OneToOne,
+    /// `OneToOne` and `NoTransfer` together: against `NoTransfer`, the matching alone
+    /// where only the source control particles act (the case eq. 4 is for: with the
+    /// transfer, the target control particles fill the target whatever the matching).
+    OneToOneNoTransfer,
     /// `preset: Thuerey2009`: the plain detail-preserving control the paper compares with.
     Thuerey2009,
     /// `preset: MadillMould2013`.
@@ -41,15 +52,18 @@ pub enum Variant {
 
 impl Variant {
     /// Every variant, in the order of the README's table.
-    pub const ALL: [Variant; 10] = [
+    pub const ALL: [Variant; 13] = [
         Variant::Full,
         Variant::NoSpring,
         Variant::NoVelocityConstraint,
         Variant::NoConstraints,
+        Variant::LocalSpring,
+        Variant::NoGravityHold,
         Variant::NoTransfer,
         Variant::ThuereyScaling,
         Variant::ConstantSpeedMover,
         Variant::OneToOne,
+        Variant::OneToOneNoTransfer,
         Variant::Thuerey2009,
         Variant::MadillMould2013,
     ];
@@ -61,10 +75,13 @@ impl Variant {
             Variant::NoSpring => "without spring",
             Variant::NoVelocityConstraint => "without velocity constraint",
             Variant::NoConstraints => "without both constraints",
+            Variant::LocalSpring => "spring within 2H only",
+            Variant::NoGravityHold => "without gravity hold",
             Variant::NoTransfer => "without transfer",
             Variant::ThuereyScaling => "Thuerey's a_i instead of fill density",
             Variant::ConstantSpeedMover => "constant-speed mover",
             Variant::OneToOne => "one-to-one instead of eq. 4 clusters",
+            Variant::OneToOneNoTransfer => "one-to-one, without transfer",
             Variant::Thuerey2009 => "Thuerey2009 preset",
             Variant::MadillMould2013 => "MadillMould2013 preset",
         }
@@ -81,6 +98,15 @@ impl Variant {
                 control.spring = Some(Term::Off);
                 control.velocity_constraint = Some(Term::Off);
             }
+            Variant::LocalSpring => {
+                if let Some(sp) = params.spring {
+                    control.spring = Some(Term::On(Spring {
+                        reach: SpringReach::Local,
+                        ..sp
+                    }));
+                }
+            }
+            Variant::NoGravityHold => control.gravity_hold = Some(Term::Off),
             Variant::NoTransfer => {
                 control.transfer = Some(crate::control::transfer::TransferSpec::Off)
             }
@@ -103,6 +129,10 @@ impl Variant {
                 control.mover = Some(MoverSpec::ConstantSpeed { duration });
             }
             Variant::OneToOne => control.correspondence = Some(CorrespondenceSpec::OneToOne),
+            Variant::OneToOneNoTransfer => {
+                Variant::OneToOne.apply(control);
+                Variant::NoTransfer.apply(control);
+            }
             Variant::Thuerey2009 => control.preset = Preset::Thuerey2009,
             Variant::MadillMould2013 => control.preset = Preset::MadillMould2013,
         }
@@ -232,6 +262,24 @@ mod tests {
         assert_eq!(p.velocity_constraint, None);
         let p = changed(Variant::NoConstraints);
         assert_eq!((p.spring, p.velocity_constraint), (None, None));
+        let p = changed(Variant::LocalSpring);
+        assert_eq!(p.spring.unwrap().reach, SpringReach::Local);
+        assert_eq!(
+            crate::control::spec::ControlParams {
+                spring: base.spring,
+                ..p
+            },
+            base
+        );
+        let p = changed(Variant::NoGravityHold);
+        assert_eq!(p.gravity_hold, None);
+        assert_eq!(
+            crate::control::spec::ControlParams {
+                gravity_hold: base.gravity_hold,
+                ..p
+            },
+            base
+        );
         let p = changed(Variant::ThuereyScaling);
         let a = p.attraction.unwrap();
         assert_eq!(a.scaling, AttractionScaling::Thuerey);
