@@ -18,9 +18,13 @@
 //!
 //! `cargo bench --bench morph -- ablation`: the method one term at a time
 //! (`validation::ablation::Variant`) on the quick Fig. 7 and Fig. 8 scenes, without and
-//! with gravity (`ablation fig8 gravity` runs one of the four): the morph measures at the
+//! with gravity (`ablation fig8 withgravity` runs one of the four): the morph measures at the
 //! end of 2.5 s, the worst leak and the mean detail over 24 frames a second, the peak
 //! speed, when the target was reached, the guard's corrections and the wall time.
+//!
+//! `cargo bench --bench morph -- gravity`: the Table 1 scenes at the paper's sizes
+//! (`gravity fig8` runs one), the default preset without and with gravity: the same
+//! measures as `ablation` after 2.5 s.
 //!
 //! `cargo bench --bench morph -- correspondence`: the paper's eq. 4 clusters (two sort
 //! orders) against the transport assignment on the Fig. 6 quick scene: mean and largest
@@ -320,21 +324,35 @@ fn ablation(args: &[String]) {
             named
         }
     };
+    let full_size = args.iter().any(|a| a == "gravity");
     for fig in picked(&["fig7", "fig8"]) {
-        let name = if fig == "fig7" {
-            "fig7_transfer_quick"
-        } else {
-            "fig8_constraint_quick"
+        let name = match (fig.as_str(), full_size) {
+            ("fig7", false) => "fig7_transfer_quick",
+            ("fig7", true) => "fig7_transfer",
+            (_, false) => "fig8_constraint_quick",
+            (_, true) => "fig8_constraint",
         };
-        for g in picked(&["nogravity", "gravity"]) {
-            let g = if g == "gravity" { 9.81 } else { 0.0 };
+        let gravities: Vec<f32> = if full_size {
+            vec![0.0, 9.81]
+        } else {
+            picked(&["nogravity", "withgravity"])
+                .iter()
+                .map(|g| if g == "withgravity" { 9.81 } else { 0.0 })
+                .collect()
+        };
+        for g in gravities {
             let base = with_gravity(&scene(name), g);
+            let variants: &[Variant] = if full_size {
+                &[Variant::Full]
+            } else {
+                &Variant::ALL
+            };
             println!("\n{name}, gravity {g} m/s^2, 2.5 s");
             println!(
                 "| variant | fill | leaked (end / worst) | Chamfer (mm) | detail (mJ/kg, mean / end) | vorticity (1/s, mean) | peak speed (m/s) | reached at (s) | guard | wall (s) |"
             );
             println!("|---|---|---|---|---|---|---|---|---|---|");
-            for v in Variant::ALL {
+            for &v in variants {
                 let s = v.scene(&base).expect("a control scene");
                 let r = run_morph(&s, 2.5, 24.0).expect("a control scene");
                 println!(
@@ -440,7 +458,7 @@ fn main() {
     if args.iter().any(|a| a == "iterations") {
         iterations();
     }
-    if args.iter().any(|a| a == "ablation") {
+    if args.iter().any(|a| a == "ablation" || a == "gravity") {
         ablation(&args);
     }
     if all || args.iter().any(|a| a == "correspondence") {

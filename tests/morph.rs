@@ -259,6 +259,60 @@ fn sequences_and_run_time_requests_morph_on() {
     assert!(m.fill_ratio > 0.5 && m.progress > 0.9, "{m:?}");
 }
 
+/// Under gravity the quick morph holds its torus until `release_after` has passed since it
+/// reached it; then the control lets go and the water falls, until a `MorphTo` takes hold
+/// of it again (and lets go of it in its turn, 0.3 s after reaching its ball).
+#[test]
+fn released_water_falls_and_a_new_morph_takes_hold() {
+    let mut s = quick();
+    s.gravity = Vec3::new(0.0, -9.81, 0.0);
+    s.control.as_mut().unwrap().release_after = Some(0.3);
+    let mut app = app_with(&s);
+    let height = |w: &World| {
+        let f = w.resource::<FluidParticles>();
+        f.position.iter().map(|p| p.y).sum::<f32>() / f.len() as f32
+    };
+    let state = |w: &World| {
+        let m = w.resource::<bevy_fluid_morph::control::state::MorphState>();
+        (m.finished_at, m.released)
+    };
+    run_until(&mut app, 2.0, |_| {});
+    let (reached, released) = state(app.world());
+    let reached = reached.expect("the torus is reached within 2 s");
+    assert!(!released);
+    let held = height(app.world());
+    // The torus sits at y = 0.2: held there against gravity.
+    assert!((held - 0.2).abs() < 0.02, "held at {held}");
+    run_until(&mut app, f64::from(reached) + 0.6, |_| {});
+    assert!(state(app.world()).1, "not released 0.6 s after reaching");
+    let falling = height(app.world());
+    assert!(
+        falling < held - 0.05,
+        "{held} -> {falling}: the water did not fall"
+    );
+    app.world_mut().write_message(MorphTo {
+        shape: ShapeSpec {
+            kind: ShapeKind::Sphere { radius: 0.08 },
+            translation: Vec3::new(0.3, 0.2, 0.2),
+            rotation_degrees: Vec3::ZERO,
+            scale: 1.0,
+        },
+        mesh: None,
+    });
+    // The new morph (a ball beside the torus) pulls the dropped water back up: it was
+    // the morph's own fluid when the first morph began.
+    run_until(&mut app, f64::from(reached) + 2.6, |_| {});
+    let m = measure(app.world()).unwrap();
+    assert_eq!(m.target, 1);
+    let n = app.world().resource::<FluidParticles>().len();
+    // Measured: fill 1.0, 17 of 2,109 still on their way up as the ball is reached.
+    assert!(m.fill_ratio > 0.8 && m.leaked * 100 < n, "{m:?}");
+    assert!(
+        (height(app.world()) - 0.2).abs() < 0.02,
+        "the water is not back up"
+    );
+}
+
 #[test]
 fn control_errors_name_their_field() {
     let base = std::fs::read_to_string(QUICK).unwrap();
@@ -278,6 +332,16 @@ fn control_errors_name_their_field() {
             "preset: FengLiu2018,",
             "preset: FengLiu2018, finish_progress: 1.5,",
             "control.finish_progress",
+        ),
+        (
+            "preset: FengLiu2018,",
+            "preset: FengLiu2018, gravity_hold: On(-1.0),",
+            "control.gravity_hold",
+        ),
+        (
+            "preset: FengLiu2018,",
+            "preset: FengLiu2018, release_after: inf,",
+            "control.release_after",
         ),
     ];
     for (from, to, field) in cases {

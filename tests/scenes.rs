@@ -31,6 +31,7 @@ fn bundled_scenes_load_and_validate() {
         "water_bunny",
         "bunny_morph",
         "morph_quick",
+        "pool_rise",
     ] {
         let path = format!("{}/scenes/{name}.fluid.ron", env!("CARGO_MANIFEST_DIR"));
         let s = FluidScene::load(&path, &SimulationLimits::default()).unwrap();

@@ -51,10 +51,11 @@ pub struct MorphState {
     pub energy_source: Vec<Vec3>,
     /// Control energy of the target set per fluid particle (`E_tcp`).
     pub energy_target: Vec<Vec3>,
-    /// The morph's own fluid, by particle id: the particles within `2 H` of a source
-    /// control particle when the current morph began (`None`: not yet marked for it). The
-    /// spring pulls these back from any distance; other fluid (a pool the shape rises
-    /// from) feels it only within `2 H`.
+    /// The morph's own fluid, by particle id, and the morph it was last marked for: the
+    /// particles within `2 H` of a source control particle when a morph of the sequence
+    /// began, this one or an earlier one (water a released shape dropped stays the
+    /// morph's). The spring pulls these back from any distance; other fluid (a pool the
+    /// shape rises from) feels it only within `2 H`.
     pub members: Option<(usize, Vec<bool>)>,
     /// `members` in the fluid's current order (scratch of the control energy stage).
     pub member_mask: Vec<bool>,
@@ -84,7 +85,6 @@ impl MorphState {
         self.target_scale.resize(set.len(), 1.0);
         self.target_set
             .set_points(&set, &vec![Vec3::ZERO; set.len()]);
-        self.members = None;
         set
     }
 
@@ -98,7 +98,11 @@ impl MorphState {
             .as_ref()
             .is_none_or(|(m, v)| *m != self.current || v.len() != fluid_id.len());
         if stale {
-            let mut by_id = vec![false; fluid_id.len()];
+            // Members of the earlier morphs stay members.
+            let mut by_id = match self.members.take() {
+                Some((_, v)) if v.len() == fluid_id.len() => v,
+                _ => vec![false; fluid_id.len()],
+            };
             if !source.is_empty() {
                 let grid = crate::grid::NeighbourGrid::over(source, reach);
                 let r2 = reach * reach;
@@ -107,7 +111,7 @@ impl MorphState {
                     grid.for_each_candidate(*p, |i| {
                         near |= p.distance_squared(source[i as usize]) <= r2;
                     });
-                    by_id[id as usize] = near;
+                    by_id[id as usize] |= near;
                 }
             }
             self.members = Some((self.current, by_id));
