@@ -20,7 +20,9 @@
 //! (`validation::ablation::Variant`) on the quick Fig. 7 and Fig. 8 scenes, without and
 //! with gravity (`ablation fig8 withgravity` runs one of the four): the morph measures at the
 //! end of 2.5 s, the worst leak and the mean detail over 24 frames a second, the peak
-//! speed, when the target was reached, the guard's corrections and the wall time.
+//! speed, when the target was reached, the guard's corrections and the wall time; and
+//! `out/ablation/detail_vs_chamfer.png`, detail against shape error, one named point per
+//! variant.
 //!
 //! `cargo bench --bench morph -- gravity`: the Table 1 scenes at the paper's sizes
 //! (`gravity fig8` runs one), the default preset without and with gravity: the same
@@ -325,6 +327,8 @@ fn ablation(args: &[String]) {
         }
     };
     let full_size = args.iter().any(|a| a == "gravity");
+    #[cfg(feature = "pictures")]
+    let mut panels = Vec::new();
     for fig in picked(&["fig7", "fig8"]) {
         let name = match (fig.as_str(), full_size) {
             ("fig7", false) => "fig7_transfer_quick",
@@ -352,9 +356,17 @@ fn ablation(args: &[String]) {
                 "| variant | fill | leaked (end / worst) | Chamfer (mm) | detail (mJ/kg, mean / end) | vorticity (1/s, mean) | peak speed (m/s) | reached at (s) | guard | wall (s) |"
             );
             println!("|---|---|---|---|---|---|---|---|---|---|");
+            #[cfg(feature = "pictures")]
+            let mut points = Vec::new();
             for &v in variants {
                 let s = v.scene(&base).expect("a control scene");
                 let r = run_morph(&s, 2.5, 24.0).expect("a control scene");
+                #[cfg(feature = "pictures")]
+                points.push((
+                    v.label().to_string(),
+                    f64::from(r.end.chamfer) * 1e3,
+                    f64::from(r.detail_mean) * 1e3,
+                ));
                 println!(
                     "| {} | {:.3} | {} / {} | {:.1} | {:.2} / {:.2} | {:.2} | {:.2} | {} | {} | {:.1} |",
                     v.label(),
@@ -371,8 +383,31 @@ fn ablation(args: &[String]) {
                     r.wall_seconds
                 );
             }
+            #[cfg(feature = "pictures")]
+            panels.push(bevy_fluid_morph::preview::plot::ScatterPanel {
+                title: format!("{name}, g = {g}"),
+                x_label: "Chamfer at 2.5 s (mm): shape error".into(),
+                y_label: "detail (mJ/kg, mean over the run)".into(),
+                points,
+            });
         }
     }
+    #[cfg(feature = "pictures")]
+    write_ablation_plot(&panels, full_size);
+}
+
+/// Writes the ablation's detail-against-Chamfer plot.
+#[cfg(feature = "pictures")]
+fn write_ablation_plot(panels: &[bevy_fluid_morph::preview::plot::ScatterPanel], full: bool) {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("out/ablation");
+    std::fs::create_dir_all(&dir).unwrap();
+    let png = dir.join(if full {
+        "gravity_detail_vs_chamfer.png"
+    } else {
+        "detail_vs_chamfer.png"
+    });
+    bevy_fluid_morph::preview::plot::write_scatter_png(&png, panels).unwrap();
+    println!("\nwrote {}", png.display());
 }
 
 /// See the module doc (`iterations`).

@@ -84,10 +84,13 @@ pub fn chamfer(a: &[Vec3], b: &[Vec3], cell: f32) -> f32 {
 }
 
 /// The kinetic energy per unit mass of the fluid's motion below the scale `radius` (J/kg,
-/// m^2/s^2): `1/N sum_i 1/2 |v_i - v~_i|^2`, with `v~_i` the fluid's own velocity averaged
-/// around `x_i` with the cubic spline of support `radius`
-/// (`v~_i = sum_j W_ij v_j / sum_j W_ij`, `j` over the fluid, `i` included; `grid`: cells
-/// of at least `radius` over `position`).
+/// m^2/s^2): `1/N sum_i 1/2 |v_i - v~_i|^2`, with `v~` the fluid's own velocity averaged
+/// at the scale `radius`: the cubic-spline average `sum_j W_ij v_j / sum_j W_ij` (support
+/// `radius`, `j` over the fluid) taken at the nodes of a lattice of spacing `radius / 2`
+/// and interpolated trilinearly to each particle from the 8 nodes of its lattice cell
+/// (`grid`: cells of at least `radius` over `position`). A frame metric: the lattice
+/// keeps it at about `N (2 d / radius)^3` averages instead of one per particle, which at
+/// the paper's sizes (`radius` 12 fluid spacings) would be thousands of neighbours each.
 ///
 /// The measure of the paper's "detail": control (of every method compared here) acts
 /// through control particles at a spacing `s` and radius `H = 2 s`, so what the fluid does
@@ -107,16 +110,56 @@ pub fn detail_energy(
         return 0.0;
     }
     let k = crate::kernel::CubicSpline::new(radius);
-    let sum = crate::parallel::sum(n, |i| {
+    let step = 0.5 * radius;
+    let lo = position.iter().fold(Vec3::INFINITY, |a, p| a.min(*p));
+    let hi = position.iter().fold(Vec3::NEG_INFINITY, |a, p| a.max(*p));
+    // Nodes `lo + step * c`, `c` in `[0, dims)` on each axis: every particle lies in a
+    // cell whose 8 corners are nodes.
+    let dims = ((hi - lo) / step).floor().as_uvec3() + 2;
+    let node = |c: glam::UVec3| (c.x + dims.x * (c.y + dims.y * c.z)) as usize;
+    let cell_of = |p: Vec3| {
+        let f = (p - lo) / step;
+        let c = f.floor().as_uvec3().min(dims - 2);
+        (c, f - c.as_vec3())
+    };
+    // The nodes some particle's cell touches, averaged once each.
+    let mut needed = vec![false; (dims.x * dims.y * dims.z) as usize];
+    for p in position {
+        let (c, _) = cell_of(*p);
+        for corner in 0..8u32 {
+            let o = glam::UVec3::new(corner & 1, (corner >> 1) & 1, corner >> 2);
+            needed[node(c + o)] = true;
+        }
+    }
+    let nodes: Vec<usize> = (0..needed.len()).filter(|&i| needed[i]).collect();
+    let mut averages = vec![Vec3::ZERO; nodes.len()];
+    crate::parallel::for_each_mut(&mut averages, |a, out| {
+        let i = nodes[a] as u32;
+        let c = glam::UVec3::new(i % dims.x, (i / dims.x) % dims.y, i / (dims.x * dims.y));
+        let x = lo + step * c.as_vec3();
         let (mut wv, mut ws) = (Vec3::ZERO, 0.0f32);
-        grid.for_each_within(position, position[i], radius, |j, _, r2| {
+        grid.for_each_within(position, x, radius, |j, _, r2| {
             let w = k.w(r2.sqrt());
             wv += w * velocity[j as usize];
             ws += w;
         });
-        // `i` itself is within the radius, so `ws >= W(0) > 0`.
-        let rel = velocity[i] - wv / ws;
-        0.5 * f64::from(rel.length_squared())
+        // A node is a corner of a particle's cell, within `sqrt(3) / 2 radius` of it, so
+        // `ws > 0`.
+        *out = if ws > 0.0 { wv / ws } else { Vec3::ZERO };
+    });
+    let mut slot = vec![u32::MAX; needed.len()];
+    for (a, &i) in nodes.iter().enumerate() {
+        slot[i] = a as u32;
+    }
+    let sum = crate::parallel::sum(n, |i| {
+        let (c, f) = cell_of(position[i]);
+        let mut coarse = Vec3::ZERO;
+        for corner in 0..8u32 {
+            let o = glam::UVec3::new(corner & 1, (corner >> 1) & 1, corner >> 2);
+            let t = Vec3::select(o.as_vec3().cmpgt(Vec3::ZERO), f, Vec3::ONE - f);
+            coarse += t.x * t.y * t.z * averages[slot[node(c + o)] as usize];
+        }
+        0.5 * f64::from((velocity[i] - coarse).length_squared())
     });
     (sum / n as f64) as f32
 }
@@ -196,7 +239,7 @@ mod tests {
         assert!(e < 1e-9, "translation: {e}");
         // A linear shear (0.9 m/s across the block, kinetic energy 0.041 J/kg): the
         // symmetric average reproduces a linear field inside, so only the block's faces
-        // count, where the average is one-sided (1 % of it, measured).
+        // count, where the average is one-sided (1.3 % of it, measured).
         let shear = block(10, d, |_, p| Vec3::new(10.0 * p.y - 0.45, 0.0, 0.0));
         let kinetic = shear
             .1
@@ -207,7 +250,7 @@ mod tests {
         let e = detail(shear);
         assert!(e < 0.02 * kinetic, "shear: {e} against {kinetic}");
         // Neighbours moving against each other at +-1 m/s: nearly all of the energy
-        // (0.5 J/kg) is detail (0.498, measured).
+        // (0.5 J/kg) is detail (0.49994, measured).
         let e = detail(block(10, d, |c, _| {
             Vec3::X * if c % 2 == 0 { 1.0 } else { -1.0 }
         }));

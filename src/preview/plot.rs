@@ -288,9 +288,109 @@ pub fn write_tradeoff_png(path: &Path, panels: &[TradeoffPanel]) -> Result<(), P
     super::files::write_atomic(path, &super::files::rgb_png_bytes(w, h, &rgb))
 }
 
+/// One panel of a labelled scatter plot: named points, log-log.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScatterPanel {
+    /// Title.
+    pub title: String,
+    /// Label of the x axis.
+    pub x_label: String,
+    /// Label of the y axis.
+    pub y_label: String,
+    /// `(name, x, y)`; both must be positive (the axes are logarithmic), others are left
+    /// out.
+    pub points: Vec<(String, f64, f64)>,
+}
+
+/// Draws scatter panels side by side (log-log, each point a dot with its name beside it)
+/// as an RGB image of `width x height` pixels.
+pub fn scatter_rgb(panels: &[ScatterPanel], width: u32, height: u32) -> Result<Vec<u8>, String> {
+    register_font();
+    let mut buf = vec![0u8; width as usize * height as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (width, height)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let areas = root.split_evenly((1, panels.len().max(1)));
+        for (panel, area) in panels.iter().zip(areas) {
+            let points: Vec<&(String, f64, f64)> = panel
+                .points
+                .iter()
+                .filter(|(_, x, y)| x.is_finite() && y.is_finite() && *x > 0.0 && *y > 0.0)
+                .collect();
+            if points.is_empty() {
+                continue;
+            }
+            let range = |f: fn(&(String, f64, f64)) -> f64| {
+                let (lo, hi) = points
+                    .iter()
+                    .map(|p| f(p))
+                    .fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
+                (lo / 1.4)..(hi * 1.4)
+            };
+            let mut chart = ChartBuilder::on(&area)
+                .caption(&panel.title, ("sans-serif", 16))
+                .margin(10)
+                .x_label_area_size(40)
+                .y_label_area_size(60)
+                .build_cartesian_2d(range(|p| p.1).log_scale(), range(|p| p.2).log_scale())
+                .map_err(|e| e.to_string())?;
+            chart
+                .configure_mesh()
+                .x_desc(panel.x_label.as_str())
+                .y_desc(panel.y_label.as_str())
+                .label_style(("sans-serif", 12))
+                .draw()
+                .map_err(|e| e.to_string())?;
+            let c = RGBColor(31, 119, 180);
+            chart
+                .draw_series(points.iter().map(|p| {
+                    EmptyElement::at((p.1, p.2))
+                        + Circle::new((0, 0), 4, c.filled())
+                        + Text::new(p.0.clone(), (6, -6), ("sans-serif", 11))
+                }))
+                .map_err(|e| e.to_string())?;
+        }
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(buf)
+}
+
+/// Writes [`scatter_rgb`] as a PNG at `path` (atomically), `420 px` wide per panel.
+pub fn write_scatter_png(path: &Path, panels: &[ScatterPanel]) -> Result<(), PreviewError> {
+    let (w, h) = (420 * panels.len().max(1) as u32, 400);
+    let rgb = scatter_rgb(panels, w, h).map_err(|message| PreviewError::Invalid {
+        path: path.to_path_buf(),
+        message,
+    })?;
+    super::files::write_atomic(path, &super::files::rgb_png_bytes(w, h, &rgb))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_scatter_plot_draws_its_points() {
+        let panel = ScatterPanel {
+            title: "t".into(),
+            x_label: "x".into(),
+            y_label: "y".into(),
+            points: vec![
+                ("a".into(), 1.0, 2.0),
+                ("b".into(), 10.0, 0.5),
+                ("bad".into(), -1.0, 1.0),
+            ],
+        };
+        let rgb = scatter_rgb(&[panel.clone(), panel], 600, 300).unwrap();
+        // Something besides the white background was drawn in both panels.
+        let dark = |half: std::ops::Range<usize>| {
+            rgb.chunks(3)
+                .enumerate()
+                .filter(|(k, px)| half.contains(&(k % 600)) && px.iter().any(|&c| c < 128))
+                .count()
+        };
+        assert!(dark(0..300) > 100 && dark(300..600) > 100);
+    }
 
     #[test]
     fn a_plot_draws_its_line_and_bad_cells_name_the_line() {
