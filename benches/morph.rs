@@ -363,7 +363,7 @@ fn ablation(args: &[String]) {
                 let r = run_morph(&s, 2.5, 24.0).expect("a control scene");
                 #[cfg(feature = "pictures")]
                 points.push((
-                    v.label().to_string(),
+                    v.short().to_string(),
                     f64::from(r.end.chamfer) * 1e3,
                     f64::from(r.detail_mean) * 1e3,
                 ));

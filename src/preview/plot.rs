@@ -336,6 +336,9 @@ pub fn scatter_rgb(panels: &[ScatterPanel], width: u32, height: u32) -> Result<V
                 .map_err(|e| e.to_string())?;
             chart
                 .configure_mesh()
+                .x_labels(6)
+                .y_labels(6)
+                .light_line_style(WHITE)
                 .x_desc(panel.x_label.as_str())
                 .y_desc(panel.y_label.as_str())
                 .label_style(("sans-serif", 12))

@@ -87,6 +87,25 @@ impl Variant {
         }
     }
 
+    /// A short name, for a plot's point.
+    pub fn short(self) -> &'static str {
+        match self {
+            Variant::Full => "full",
+            Variant::NoSpring => "no spring",
+            Variant::NoVelocityConstraint => "no vel. constraint",
+            Variant::NoConstraints => "no constraints",
+            Variant::LocalSpring => "spring 2H",
+            Variant::NoGravityHold => "no hold",
+            Variant::NoTransfer => "no transfer",
+            Variant::ThuereyScaling => "a_i scaling",
+            Variant::ConstantSpeedMover => "const. speed",
+            Variant::OneToOne => "1:1",
+            Variant::OneToOneNoTransfer => "1:1, no transfer",
+            Variant::Thuerey2009 => "Thuerey2009",
+            Variant::MadillMould2013 => "MadillMould2013",
+        }
+    }
+
     /// `control` with this variant's change (the scene's other fields kept).
     pub fn apply(self, control: &mut ControlSpec) {
         let params = control.resolve();
