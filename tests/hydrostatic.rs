@@ -82,6 +82,39 @@ fn dfsph_tank_settles_under_a_tenth_of_a_percent() {
     check(&r, 0.1);
 }
 
+/// At `quality: Preview` (two pressure iterations a step at most) the tank still carries
+/// its weight: the pressure grows with depth at `rho_0 g` within the same bounds. Before
+/// the pressure solve's first update was made a plain Jacobi one (the Chebyshev
+/// recurrence after it), its slope was 0.60 `rho_0 g` (measured).
+#[test]
+fn dfsph_tank_at_preview_quality_carries_its_weight() {
+    let setup = tank("Dfsph()");
+    let mut s = setup.scene();
+    s.apply_quality(Quality::Preview);
+    let r = hydrostatic::settle(&setup, &s, |_| {});
+    eprintln!(
+        "Preview: slope {} rho g, rms {} rho g H, density error {} %, kinetic energy {} J",
+        r.pressure_slope_ratio, r.pressure_rms_error, r.density_error, r.kinetic_energy
+    );
+    // Measured: slope 0.995, rms 0.118, density error 0.14 %. Preview's looser tolerance
+    // leaves the tank moving more than the settled bound of `check` (0.21 J against
+    // 0.05), so the pressure profile, the density and the guard are checked.
+    assert!(
+        (0.85..1.3).contains(&r.pressure_slope_ratio),
+        "dp/ddepth = {} rho_0 g",
+        r.pressure_slope_ratio
+    );
+    assert!(r.pressure_rms_error < 0.2, "{}", r.pressure_rms_error);
+    assert!(r.density_error < 1.0, "{} %", r.density_error);
+    // The walls need the position guard here (173 corrections over the run, measured;
+    // none at the default quality): issue 17's implicit walls are to remove them.
+    assert!(
+        r.corrections < 350,
+        "{} position guard corrections",
+        r.corrections
+    );
+}
+
 /// The fresh lattice is at rest density everywhere a wall is flat: particles one half
 /// spacing from a single wall (away from edges) start within 0.05 % of rho_0, so the first
 /// step does not kick the fluid off the walls.

@@ -129,35 +129,47 @@ fn fig8_each_term_does_what_the_ablation_says() {
     assert!(full.end.chamfer < 0.7 * thuerey_a.end.chamfer);
 }
 
-/// Under gravity the default preset reaches its target and stays there (1.5 s after it
-/// reached it): fill at least 0.9, under 1 % of the fluid leaked, Chamfer within 1.5x of
-/// the same morph without gravity. The gravity hold and the spring's reach are what make
-/// it (each switched off alone).
-#[test]
-fn fig8_holds_its_shape_under_gravity() {
-    let t = 3.5;
-    let fig8 = |v, g| ablated("fig8_constraint_quick", v, g, t);
-    let free = fig8(Variant::Full, 0.0);
-    let full = fig8(Variant::Full, 9.81);
-    let fluid = paper("fig8_constraint_quick");
-    let n = app_with(&fluid).world().resource::<FluidParticles>().len();
+/// Under gravity the default preset reaches the target of the quick scene `name` and stays
+/// there until `t` (1.5 s after it reached it): fill at least 0.9, under 1 % of the fluid
+/// leaked, Chamfer within 1.5x of the same morph without gravity. Returns the run under
+/// gravity and the fluid particle count.
+fn holds_under_gravity(name: &str, t: f64) -> (MorphRun, usize) {
+    let free = ablated(name, Variant::Full, 0.0, t);
+    let full = ablated(name, Variant::Full, 9.81, t);
+    let n = app_with(&paper(name))
+        .world()
+        .resource::<FluidParticles>()
+        .len();
     assert!(
         full.reached_at.is_some_and(|r| r < t - 1.4),
-        "{:?}",
+        "{name}: reached at {:?}",
         full.reached_at
     );
-    assert!(full.end.fill_ratio >= 0.9, "fill {}", full.end.fill_ratio);
+    assert!(
+        full.end.fill_ratio >= 0.9,
+        "{name}: fill {}",
+        full.end.fill_ratio
+    );
     assert!(
         full.end.leaked * 100 < n,
-        "{} of {n} leaked",
+        "{name}: {} of {n} leaked",
         full.end.leaked
     );
-    assert!(full.end.chamfer <= 1.5 * free.end.chamfer);
-    // Measured at 2.5 s: without the hold the shape sags (fill 0.576 against 0.919);
+    assert!(full.end.chamfer <= 1.5 * free.end.chamfer, "{name}");
+    (full, n)
+}
+
+/// Fig. 8 (quick variant) holds under gravity ([`holds_under_gravity`]), and the gravity
+/// hold and the spring's reach are what make it (each switched off alone).
+#[test]
+fn fig8_holds_its_shape_under_gravity() {
+    let (full, n) = holds_under_gravity("fig8_constraint_quick", 3.5);
+    // Measured at 3.5 s: without the hold the shape sags (fill 0.581 against 0.914);
     // with the spring only within 2 H, 554 particles stay on the floor.
-    let no_hold = fig8(Variant::NoGravityHold, 9.81);
+    let fig8 = |v| ablated("fig8_constraint_quick", v, 9.81, 3.5);
+    let no_hold = fig8(Variant::NoGravityHold);
     assert!(no_hold.end.fill_ratio < full.end.fill_ratio - 0.2);
-    let local = fig8(Variant::LocalSpring, 9.81);
+    let local = fig8(Variant::LocalSpring);
     assert!(
         local.end.leaked * 100 >= n,
         "{} of {n} leaked",
@@ -165,23 +177,10 @@ fn fig8_holds_its_shape_under_gravity() {
     );
 }
 
-/// The same for Fig. 7 (quick variant) under gravity.
+/// Fig. 7 (quick variant) holds under gravity ([`holds_under_gravity`]).
 #[test]
 fn fig7_holds_its_shape_under_gravity() {
-    let t = 3.5;
-    let free = ablated("fig7_transfer_quick", Variant::Full, 0.0, t);
-    let full = ablated("fig7_transfer_quick", Variant::Full, 9.81, t);
-    let n = app_with(&paper("fig7_transfer_quick"))
-        .world()
-        .resource::<FluidParticles>()
-        .len();
-    assert!(full.end.fill_ratio >= 0.9, "fill {}", full.end.fill_ratio);
-    assert!(
-        full.end.leaked * 100 < n,
-        "{} of {n} leaked",
-        full.end.leaked
-    );
-    assert!(full.end.chamfer <= 1.5 * free.end.chamfer);
+    holds_under_gravity("fig7_transfer_quick", 3.5);
 }
 
 /// Fig. 7 (quick variant): what the paper's mover and correspondence buy, and the detail

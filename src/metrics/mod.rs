@@ -364,12 +364,11 @@ pub fn measure(world: &bevy::prelude::World) -> Option<MorphMetrics> {
     let h = state.params.radius;
     let fluid_grid = NeighbourGrid::over(&fluid.position, h);
     let fill = crate::with_kernel!(params.kernel, h, |k| {
-        let g = &fluid_grid;
         fill_ratio(
             &k,
             target,
             &fluid.position,
-            &g,
+            &fluid_grid,
             params.particle_mass,
             params.rest_density,
             0.5,

@@ -205,6 +205,13 @@ pub fn pareto_front(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
     front
 }
 
+/// The range of a logarithmic axis over positive `values`: from their least to their
+/// largest, widened by a factor 1.5 each way.
+fn log_range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
+    let (lo, hi) = values.fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
+    (lo / 1.5)..(hi * 1.5)
+}
+
 /// Draws trade-off panels side by side (log-log: cost across, error up; every point as a
 /// dot, each series' Pareto front as a line) as an RGB image of `width x height` pixels.
 pub fn tradeoff_rgb(panels: &[TradeoffPanel], width: u32, height: u32) -> Result<Vec<u8>, String> {
@@ -224,13 +231,7 @@ pub fn tradeoff_rgb(panels: &[TradeoffPanel], width: u32, height: u32) -> Result
             if all.is_empty() {
                 continue;
             }
-            let range = |f: fn(&(f64, f64)) -> f64| {
-                let (lo, hi) = all
-                    .iter()
-                    .map(f)
-                    .fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
-                (lo / 1.5)..(hi * 1.5)
-            };
+            let range = |f: fn(&(f64, f64)) -> f64| log_range(all.iter().map(f));
             let mut chart = ChartBuilder::on(&area)
                 .caption(&panel.title, ("sans-serif", 18))
                 .margin(10)
@@ -320,13 +321,7 @@ pub fn scatter_rgb(panels: &[ScatterPanel], width: u32, height: u32) -> Result<V
             if points.is_empty() {
                 continue;
             }
-            let range = |f: fn(&(String, f64, f64)) -> f64| {
-                let (lo, hi) = points
-                    .iter()
-                    .map(|p| f(p))
-                    .fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
-                (lo / 1.4)..(hi * 1.4)
-            };
+            let range = |f: fn(&(String, f64, f64)) -> f64| log_range(points.iter().map(|p| f(p)));
             let mut chart = ChartBuilder::on(&area)
                 .caption(&panel.title, ("sans-serif", 16))
                 .margin(10)
