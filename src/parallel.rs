@@ -206,6 +206,31 @@ pub fn for_each_part_mut<T: Send>(
         .for_each(|(c, part)| f(c * chunk, part));
 }
 
+/// [`for_each_part_mut`] over two arrays of the same length, cut into the same parts:
+/// `f(start, &mut a[r], &mut b[r])` with `r = start..start + part length`.
+#[inline]
+pub fn for_each_part_mut2<A: Send, B: Send>(
+    a: &mut [A],
+    b: &mut [B],
+    chunk: usize,
+    f: impl Fn(usize, &mut [A], &mut [B]) + Sync + Send,
+) {
+    assert_eq!(a.len(), b.len(), "arrays of different lengths");
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        a.par_chunks_mut(chunk)
+            .zip(b.par_chunks_mut(chunk))
+            .enumerate()
+            .for_each(|(c, (pa, pb))| f(c * chunk, pa, pb));
+    }
+    #[cfg(not(feature = "parallel"))]
+    a.chunks_mut(chunk)
+        .zip(b.chunks_mut(chunk))
+        .enumerate()
+        .for_each(|(c, (pa, pb))| f(c * chunk, pa, pb));
+}
+
 struct SharedMut<T>(*mut T);
 // SAFETY: only used to hand out disjoint sub-slices to different threads.
 unsafe impl<T: Send> Sync for SharedMut<T> {}

@@ -485,6 +485,8 @@ fn build_control(
         energy_target: Vec::with_capacity(fluid_count),
         members: None,
         member_mask: Vec::with_capacity(fluid_count),
+        near_by_id: Vec::with_capacity(fluid_count),
+        near_now: Vec::with_capacity(fluid_count),
     };
     let target = state.begin(0, &source);
     Ok((

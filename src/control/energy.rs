@@ -26,7 +26,13 @@ pub struct ControlSet {
     scale: Vec<f32>,
     lo: Vec3,
     hi: Vec3,
+    /// The centroids of the set's points in cells of `FAR_CELLS` control radii, for the
+    /// spring's pull of splashed fluid ([`ControlSet::prepare_far`]; empty until then).
+    far: Vec<Vec3>,
 }
+
+/// The cells of [`ControlSet::prepare_far`], in control radii `H`.
+pub const FAR_CELLS: f32 = 2.0;
 
 impl ControlSet {
     /// An empty set over `grid` (its cells should be `H / SET_REACH`).
@@ -54,6 +60,7 @@ impl ControlSet {
             .extend(order.iter().map(|&i| velocity[i as usize]));
         self.scale.clear();
         self.scale.resize(position.len(), 1.0);
+        self.far.clear();
         (self.lo, self.hi) = position
             .iter()
             .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(a, b), p| {
@@ -78,6 +85,55 @@ impl ControlSet {
     /// No control particle.
     pub fn is_empty(&self) -> bool {
         self.position.is_empty()
+    }
+
+    /// Bins the set's points in cells of `FAR_CELLS * h` and keeps each cell's centroid
+    /// (in the order of the cells, each summed in the set's slot order): the targets of the
+    /// spring's pull on splashed fluid, which is farther than `2 H` from every control
+    /// particle, so a centroid within `sqrt(3) FAR_CELLS H` of the nearest particle gives
+    /// its direction to within a few degrees at a few `H` (an exact search from there cost
+    /// the Fig. 7 step 3x: thousands of splashed particles at the morph's start, each with
+    /// ball searches of tens of `H`).
+    pub fn prepare_far(&mut self, h: f32) {
+        let cell = FAR_CELLS * h;
+        let mut keyed: Vec<([i32; 3], Vec3)> = self
+            .position
+            .iter()
+            .map(|p| ((*p / cell).floor().as_ivec3().to_array(), *p))
+            .collect();
+        keyed.sort_by_key(|(k, _)| *k);
+        self.far.clear();
+        let mut k = 0;
+        while k < keyed.len() {
+            let key = keyed[k].0;
+            let (mut sum, mut n) = (Vec3::ZERO, 0u32);
+            while k < keyed.len() && keyed[k].0 == key {
+                sum += keyed[k].1;
+                n += 1;
+                k += 1;
+            }
+            self.far.push(sum / n as f32);
+        }
+    }
+
+    /// Whether [`ControlSet::prepare_far`] has run since the points were last set.
+    pub fn far_prepared(&self) -> bool {
+        !self.far.is_empty() || self.position.is_empty()
+    }
+
+    /// The nearest of the [`ControlSet::prepare_far`] centroids to `p`: (distance squared,
+    /// point); `(0, p)` (no pull) if they were not prepared.
+    fn nearest_far(&self, p: Vec3) -> (f32, Vec3) {
+        self.far
+            .iter()
+            .map(|c| (c.distance_squared(p), *c))
+            .fold((0.0, p), |best, c| {
+                if best.0 == 0.0 || c.0 < best.0 {
+                    c
+                } else {
+                    best
+                }
+            })
     }
 
     /// Whether `p` lies within `margin` of the set's bounding box.
@@ -205,9 +261,12 @@ pub fn filled_kernel_sum<K: SphKernel>(kernel: &K, spacing: f32) -> f32 {
 ///   it pulls towards `q_j` beyond the rest distance `d_0 = gamma / delta` (where `f = 1/2`),
 ///   up to `psi` far away, and pushes away inside it. (Eq. 12 as printed points away from
 ///   `q_j` at every distance.) A particle with no control particle within `2 H` feels
-///   nothing, unless `members` (per fluid particle; empty: none) marks it as the morph's
-///   own fluid: then its nearest control particle is searched at any distance, so water
-///   that splashed away is pulled back from wherever it went.
+///   nothing, unless `members` (per fluid particle; empty: none) marks it as splashed
+///   (the morph's own fluid that found no control particle of any set within `2 H` last
+///   step): then its nearest control particle is searched at any distance, so water that
+///   splashed away is pulled back from wherever it went. `near` (per fluid particle, or
+///   empty) is set where this set has a control particle within `2 H` (the spring's
+///   search), for the next step's `members`.
 /// - Velocity constraint (eq. 13-14): `eta (dv_j - v_j)` with
 ///   `dv_j = sum_i v_i W / sum_i W` over control particles within `H` (none: no term).
 /// - Gravity hold (not in the paper): `min(1, 2 sum_i W~ / S) a_hold`, so the fluid the
@@ -222,6 +281,7 @@ pub fn add_control<K: SphKernel>(
     terms: &Terms,
     out: &mut [Vec3],
     members: &[bool],
+    near: &mut [bool],
 ) {
     if set.is_empty() {
         return;
@@ -238,6 +298,15 @@ pub fn add_control<K: SphKernel>(
     // The hold reads the coarse loop's `sum W~`.
     let coarse = terms.w_a != 0.0 || terms.w_v != 0.0 || terms.hold.is_some();
     let members = if terms.spring.is_some() { members } else { &[] };
+    let mut none = Vec::new();
+    let near = if near.is_empty() {
+        // Not asked for: a scratch the terms write and nobody reads (tests).
+        none.resize(out.len(), false);
+        &mut none[..]
+    } else {
+        assert_eq!(near.len(), out.len(), "one flag per fluid particle");
+        near
+    };
     let args = (
         kernel,
         set,
@@ -246,6 +315,7 @@ pub fn add_control<K: SphKernel>(
         terms,
         out,
         members,
+        near,
     );
     match (coarse, terms.spring.is_some(), terms.eta.is_some()) {
         (false, false, false) => {}
@@ -267,13 +337,14 @@ type Args<'a, K> = (
     &'a Terms,
     &'a mut [Vec3],
     &'a [bool],
+    &'a mut [bool],
 );
 
 fn fused<K: SphKernel, const C: bool, const S: bool, const V: bool>(args: Args<K>) {
-    let (kernel, set, fluid_position, fluid_velocity, t, out, members) = args;
+    let (kernel, set, fluid_position, fluid_velocity, t, out, members, near) = args;
     let h = kernel.support();
     let reach = if S { 2.0 * h } else { h };
-    crate::parallel::for_each_part_mut(out, 512, |start, part| {
+    crate::parallel::for_each_part_mut2(out, near, 512, |start, part, near_part| {
         // The fluid comes in cell order, so consecutive particles lie close together:
         // those near the set go in tiles of up to `LANES`, one lane each, a tile closing
         // early where its bounding box would grow past `H` on an axis.
@@ -285,7 +356,16 @@ fn fused<K: SphKernel, const C: bool, const S: bool, const V: bool>(args: Args<K
             let (mut lo, mut hi) = (Vec3::INFINITY, Vec3::NEG_INFINITY);
             while k < part.len() && n < LANES {
                 let p = fluid_position[start + k];
-                if set.near(p, reach) || members.get(start + k) == Some(&true) {
+                if !set.near(p, reach) {
+                    // Farther than 2 H from the set's bounds: only a splashed particle's
+                    // spring acts, without a tile.
+                    if S && members.get(start + k) == Some(&true) {
+                        part[k] += spring_pull(t, set.nearest_far(p), p);
+                    }
+                    k += 1;
+                    continue;
+                }
+                {
                     let (l, u) = (lo.min(p), hi.max(p));
                     if n > 0 && (u - l).max_element() > h {
                         break;
@@ -312,8 +392,9 @@ fn fused<K: SphKernel, const C: bool, const S: bool, const V: bool>(args: Args<K
                 members,
             };
             let acc = tile_at::<K, C, S, V>(kernel, set, rows.as_slice(), &mut cluster, &tile, t);
-            for (&j, a) in tile.lanes.iter().zip(acc) {
+            for (&j, (a, close)) in tile.lanes.iter().zip(acc.0.into_iter().zip(acc.1)) {
                 part[j - start] += a;
+                near_part[j - start] |= close;
             }
         }
     });
@@ -364,20 +445,19 @@ struct Tile<'a> {
     members: &'a [bool],
 }
 
-/// The nearest control particle of `set` to `p` at any distance (distance squared, slot;
-/// the set must not be empty): ball searches from `from` outwards, the radius doubling
-/// until one holds a control particle (the farthest corner of the set's bounds bounds the
-/// search).
-fn nearest_anywhere(set: &ControlSet, p: Vec3, from: f32) -> (f32, u32) {
-    let farthest = (p - set.lo).abs().max((p - set.hi).abs()).length();
-    let mut r = from;
-    loop {
-        let near = nearest_in_ball(set, p, r);
-        // A candidate within `r` is the nearest of all (every cell within `r` was seen).
-        if near.0 <= r * r || r >= farthest {
-            return near;
-        }
-        r = (2.0 * r).min(farthest * (1.0 + 1e-5));
+/// The spring of eq. 11-12 at `p` towards `q` at distance squared `d2` (`(d2, q)`; none at
+/// `d2 = 0`), with the terms' `(psi, gamma, delta)`.
+#[inline(always)]
+fn spring_pull(t: &Terms, (d2, q): (f32, Vec3), p: Vec3) -> Vec3 {
+    let Some((psi, gamma, delta)) = t.spring else {
+        return Vec3::ZERO;
+    };
+    if d2 > 0.0 {
+        let d = d2.sqrt();
+        let f = 1.0 / (1.0 + (gamma - delta * d).exp());
+        (psi * (2.0 * f - 1.0) / d) * (q - p)
+    } else {
+        Vec3::ZERO
     }
 }
 
@@ -398,7 +478,7 @@ crate::wide_fn! {
         cluster: &mut Cluster,
         tile: &Tile,
         t: &Terms,
-    ) -> [Vec3; LANES] {
+    ) -> ([Vec3; LANES], [bool; LANES]) {
         let h = kernel.support();
         let h2 = h * h;
         let inv_w0 = 1.0 / kernel.w(0.0);
@@ -463,9 +543,9 @@ crate::wide_fn! {
             }
         }
         let pos = &set.position[..];
-        let (psi, gamma, delta) = t.spring.unwrap_or((0.0, 0.0, 1.0));
         let eta = t.eta.unwrap_or(0.0);
         let mut out = [Vec3::ZERO; LANES];
+        let mut close = [false; LANES];
         for (l, &j) in tile.lanes.iter().enumerate() {
             let (pj, vj) = (p[l], tile.velocity[j]);
             let mut acc = Vec3::ZERO;
@@ -483,14 +563,15 @@ crate::wide_fn! {
                     let r = near.0.min(4.0 * h2).sqrt() * (1.0 + 1e-5);
                     near = nearest_in_ball(set, pj, r);
                 }
-                if near.0 >= 4.0 * h2 && tile.members.get(j) == Some(&true) {
-                    near = nearest_anywhere(set, pj, 4.0 * h);
-                }
-                if (near.0 < 4.0 * h2 || tile.members.get(j) == Some(&true)) && near.0 > 0.0 {
-                    let d = near.0.sqrt();
-                    let f = 1.0 / (1.0 + (gamma - delta * d).exp());
-                    acc += (psi * (2.0 * f - 1.0) / d) * (pos[near.1 as usize] - pj);
-                }
+                close[l] = near.0 < 4.0 * h2;
+                let target = if close[l] {
+                    (near.0, pos[near.1 as usize])
+                } else if tile.members.get(j) == Some(&true) {
+                    set.nearest_far(pj)
+                } else {
+                    (0.0, pj)
+                };
+                acc += spring_pull(t, target, pj);
             }
             if V && sw[l] > 0.0 {
                 acc += eta * (wv / sw[l] - vj);
@@ -500,7 +581,7 @@ crate::wide_fn! {
             }
             out[l] = acc;
         }
-        out
+        (out, close)
     }
 }
 
@@ -626,7 +707,7 @@ mod tests {
             let (cp, cv, sc, fp, fv) = scene(n_cp, 2000);
             let set = &control_set(&cp, &cv, &sc, h);
             let mut out = vec![Vec3::ZERO; fp.len()];
-            add_control(&k, set, &fp, &fv, &ALL, &mut out, &[]);
+            add_control(&k, set, &fp, &fv, &ALL, &mut out, &[], &mut []);
             let mut springs = 0;
             for j in 0..fp.len() {
                 let want = reference(&k, &cp, &cv, &sc, fp[j], fv[j], &ALL);
@@ -658,16 +739,25 @@ mod tests {
         let (cp, cv, sc, fp, fv) = scene(300, 1500);
         let set = &control_set(&cp, &cv, &sc, h);
         let mut all = vec![Vec3::ZERO; fp.len()];
-        add_control(&k, set, &fp, &fv, &ALL, &mut all, &[]);
+        add_control(&k, set, &fp, &fv, &ALL, &mut all, &[], &mut []);
         let (rp, rv): (Vec<Vec3>, Vec<Vec3>) = (
             fp.iter().rev().copied().collect(),
             fv.iter().rev().copied().collect(),
         );
         let mut rev = vec![Vec3::ZERO; fp.len()];
-        add_control(&k, set, &rp, &rv, &ALL, &mut rev, &[]);
+        add_control(&k, set, &rp, &rv, &ALL, &mut rev, &[], &mut []);
         for j in 0..fp.len() {
             let mut one = [Vec3::ZERO];
-            add_control(&k, set, &fp[j..=j], &fv[j..=j], &ALL, &mut one, &[]);
+            add_control(
+                &k,
+                set,
+                &fp[j..=j],
+                &fv[j..=j],
+                &ALL,
+                &mut one,
+                &[],
+                &mut [],
+            );
             assert_eq!(
                 one[0].to_array().map(f32::to_bits),
                 all[j].to_array().map(f32::to_bits),
@@ -701,7 +791,7 @@ mod tests {
             zeta: 0.5,
             ..Default::default()
         };
-        add_control(&k, set, &fp, &fv, &coarse, &mut out, &[]);
+        add_control(&k, set, &fp, &fv, &coarse, &mut out, &[], &mut []);
         // zeta (w_a beta W~ (-x) + w_v W~ (v_i - v_j)) = 0.5 (10 3 0.25 (-1, 0, 0) + 4 0.25 (-1, 2, 0))
         let want = 0.5 * (Vec3::new(-7.5, 0.0, 0.0) + Vec3::new(-1.0, 2.0, 0.0));
         assert!((out[0] - want).length() < 1e-4, "{} against {want}", out[0]);
@@ -715,6 +805,7 @@ mod tests {
             &coarse,
             &mut far,
             &[],
+            &mut [],
         );
         assert_eq!(far[0], Vec3::ZERO);
     }
@@ -751,7 +842,16 @@ mod tests {
             spring: Some((psi, gamma, delta)),
             ..Default::default()
         };
-        add_control(&k, set, &fp, &[Vec3::ZERO; 3], &spring, &mut out, &[]);
+        add_control(
+            &k,
+            set,
+            &fp,
+            &[Vec3::ZERO; 3],
+            &spring,
+            &mut out,
+            &[],
+            &mut [],
+        );
         let f = |d: f32| 1.0 / (1.0 + (gamma - delta * d).exp());
         assert!(
             (out[0].x + psi * (2.0 * f(0.08) - 1.0)).abs() < 1e-5,
@@ -785,7 +885,16 @@ mod tests {
             ..Default::default()
         };
         let mut out = [Vec3::ZERO; 3];
-        add_control(&k, set, &fp, &[Vec3::ZERO; 3], &spring, &mut out, &[]);
+        add_control(
+            &k,
+            set,
+            &fp,
+            &[Vec3::ZERO; 3],
+            &spring,
+            &mut out,
+            &[],
+            &mut [],
+        );
         let f = 1.0 / (1.0 + (5.0f32 - 100.0 * 0.17).exp());
         let pull = 2.0 * (2.0 * f - 1.0);
         assert!(
@@ -801,14 +910,17 @@ mod tests {
         assert_eq!(out[2], Vec3::ZERO);
     }
 
-    /// The morph's own fluid is pulled back from any distance, towards its nearest control
-    /// particle; other fluid as far away feels nothing.
+    /// The morph's splashed fluid is pulled back from any distance, towards its nearest
+    /// control particle; other fluid as far away feels nothing.
     #[test]
     fn the_spring_pulls_the_morphs_own_fluid_back_from_any_distance() {
         let h = 0.1;
         let k = CubicSpline::new(h);
         let cp = [Vec3::ZERO, Vec3::new(0.5, 0.0, 0.0)];
-        let set = &control_set(&cp, &[Vec3::ZERO; 2], &[1.0; 2], h);
+        let mut set = control_set(&cp, &[Vec3::ZERO; 2], &[1.0; 2], h);
+        // Two control particles in two cells of 2 H: the centroids are the particles.
+        set.prepare_far(h);
+        let set = &set;
         // 4 H from the origin (4.6 H from the other), then 11 H away outside the set's
         // bounds, then within H (the ordinary spring).
         let fp = [
@@ -826,9 +938,19 @@ mod tests {
             2.0 * (2.0 * f - 1.0) / d * (q - p)
         };
         let mut strangers = [Vec3::ZERO; 3];
-        add_control(&k, set, &fp, &[Vec3::ZERO; 3], &spring, &mut strangers, &[]);
+        add_control(
+            &k,
+            set,
+            &fp,
+            &[Vec3::ZERO; 3],
+            &spring,
+            &mut strangers,
+            &[],
+            &mut [],
+        );
         let mut members = [Vec3::ZERO; 3];
         let marked = [true; 3];
+        let mut near = [false; 3];
         add_control(
             &k,
             set,
@@ -837,7 +959,10 @@ mod tests {
             &spring,
             &mut members,
             &marked,
+            &mut near,
         );
+        // Only the third has a control particle within 2 H (for the next step's marks).
+        assert_eq!(near, [false, false, true]);
         assert_eq!(strangers[..2], [Vec3::ZERO; 2]);
         for (i, want) in [pull(fp[0], cp[0]), pull(fp[1], cp[0]), pull(fp[2], cp[0])]
             .into_iter()
@@ -905,7 +1030,16 @@ mod tests {
             Vec3::new(edge + 1.01 * h, 0.0, 0.0),
         ];
         let mut out = [Vec3::ZERO; 5];
-        add_control(&k, set, &fluid, &[Vec3::ZERO; 5], &terms, &mut out, &[]);
+        add_control(
+            &k,
+            set,
+            &fluid,
+            &[Vec3::ZERO; 5],
+            &terms,
+            &mut out,
+            &[],
+            &mut [],
+        );
         for (p, o) in fluid.iter().zip(&out) {
             let want = (2.0 * lattice_sum(*p) / full).min(1.0) * a;
             assert!((*o - want).length() < 1e-4, "{p}: {o} against {want}");
@@ -940,6 +1074,7 @@ mod tests {
             &vc,
             &mut out,
             &[],
+            &mut [],
         );
         assert!((out[0].x - 6.0).abs() < 1e-4, "{}", out[0]);
         // All four at once add up to the four alone (one fused pass).
@@ -954,7 +1089,7 @@ mod tests {
         let p = [Vec3::new(0.01, 0.03, -0.02)];
         let v = [Vec3::new(0.5, -0.2, 0.1)];
         let mut together = [Vec3::ZERO];
-        add_control(&k, set, &p, &v, &all, &mut together, &[]);
+        add_control(&k, set, &p, &v, &all, &mut together, &[], &mut []);
         let mut apart = [Vec3::ZERO];
         for t in [
             Terms {
@@ -976,7 +1111,7 @@ mod tests {
                 ..Default::default()
             },
         ] {
-            add_control(&k, set, &p, &v, &t, &mut apart, &[]);
+            add_control(&k, set, &p, &v, &t, &mut apart, &[], &mut []);
         }
         assert!((together[0] - apart[0]).length() < 1e-4 * apart[0].length().max(1.0));
         // Density of two fluid particles at one control particle: m (W(0) + W(0.05)).

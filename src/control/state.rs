@@ -57,8 +57,15 @@ pub struct MorphState {
     /// morph's). The spring pulls these back from any distance; other fluid (a pool the
     /// shape rises from) feels it only within `2 H`.
     pub members: Option<(usize, Vec<bool>)>,
-    /// `members` in the fluid's current order (scratch of the control energy stage).
+    /// The morph's fluid that found no control particle of any set within `2 H` last step
+    /// (splashed), in the fluid's current order: the spring searches these at any
+    /// distance (scratch of the control energy stage).
     pub member_mask: Vec<bool>,
+    /// Whether each fluid particle, by id, had a control particle of an active set within
+    /// `2 H` last step (the spring's search).
+    pub near_by_id: Vec<bool>,
+    /// Per fluid particle in the current order, the same for this step (scratch).
+    pub near_now: Vec<bool>,
 }
 
 /// Matches `source` with `target` the way the parameters say.
@@ -117,8 +124,25 @@ impl MorphState {
             self.members = Some((self.current, by_id));
         }
         let by_id = &self.members.as_ref().expect("marked above").1;
+        // Near last step: not splashed. (The first step of a run counts nobody near, so
+        // the morph's fluid outside 2 H is searched for once.)
+        self.near_by_id.resize(fluid_id.len(), false);
+        let near = &self.near_by_id;
         self.member_mask.clear();
-        self.member_mask
-            .extend(fluid_id.iter().map(|&id| by_id[id as usize]));
+        self.member_mask.extend(
+            fluid_id
+                .iter()
+                .map(|&id| by_id[id as usize] && !near[id as usize]),
+        );
+        self.near_now.clear();
+        self.near_now.resize(fluid_id.len(), false);
+    }
+
+    /// Keeps this step's `near_now` by particle id for the next step's
+    /// [`MorphState::mark_members`].
+    pub fn keep_near(&mut self, fluid_id: &[u32]) {
+        for (&id, &n) in fluid_id.iter().zip(&self.near_now) {
+            self.near_by_id[id as usize] = n;
+        }
     }
 }

@@ -102,10 +102,12 @@ pub fn control_energy(
     debug_assert_eq!(nb.grid.points().len(), n);
     st.source_set
         .set_points(&source.0.position, &source.0.velocity);
-    if p.spring.is_some_and(|s| s.reach == SpringReach::MorphFluid) {
+    let far_reach = p.spring.is_some_and(|s| s.reach == SpringReach::MorphFluid);
+    if far_reach {
         st.mark_members(&source.0.position, &fluid.position, &fluid.id);
     } else {
         st.member_mask.clear();
+        st.near_now.clear();
     }
     with_kernel!(params.kernel, p.radius, |k| {
         let sets: [(bool, bool); 2] = [(omega > 0.0, true), (theta > 0.0, false)];
@@ -123,6 +125,7 @@ pub fn control_energy(
                 energy_source,
                 energy_target,
                 member_mask,
+                near_now,
                 ..
             } = st;
             let (pos, set, density, scale, out) = if is_source {
@@ -159,6 +162,9 @@ pub fn control_energy(
                 _ => scale.iter_mut().for_each(|s| *s = 1.0),
             }
             set.set_scale(scale);
+            if far_reach && !set.far_prepared() {
+                set.prepare_far(p.radius);
+            }
             let terms = Terms {
                 w_a: p.attraction.map_or(0.0, |a| a.weight),
                 w_v: p.velocity_correction.unwrap_or(0.0),
@@ -182,9 +188,13 @@ pub fn control_energy(
                 &terms,
                 out,
                 member_mask,
+                near_now,
             );
         }
     });
+    if far_reach {
+        st.keep_near(&fluid.id);
+    }
 }
 
 /// `(omega, theta)` of eq. 16 for the current morph state; both zero once the control

@@ -282,7 +282,18 @@ pub fn tradeoff_rgb(panels: &[TradeoffPanel], width: u32, height: u32) -> Result
 /// Writes [`tradeoff_rgb`] as a PNG at `path` (atomically), `400 px` wide per panel.
 pub fn write_tradeoff_png(path: &Path, panels: &[TradeoffPanel]) -> Result<(), PreviewError> {
     let (w, h) = (400 * panels.len().max(1) as u32, 380);
-    let rgb = tradeoff_rgb(panels, w, h).map_err(|message| PreviewError::Invalid {
+    write_drawn(path, w, h, tradeoff_rgb(panels, w, h))
+}
+
+/// Writes a drawn `w x h` RGB image as a PNG at `path` (atomically), or the drawing's
+/// error as one naming `path`.
+fn write_drawn(
+    path: &Path,
+    w: u32,
+    h: u32,
+    rgb: Result<Vec<u8>, String>,
+) -> Result<(), PreviewError> {
+    let rgb = rgb.map_err(|message| PreviewError::Invalid {
         path: path.to_path_buf(),
         message,
     })?;
@@ -356,11 +367,7 @@ pub fn scatter_rgb(panels: &[ScatterPanel], width: u32, height: u32) -> Result<V
 /// Writes [`scatter_rgb`] as a PNG at `path` (atomically), `420 px` wide per panel.
 pub fn write_scatter_png(path: &Path, panels: &[ScatterPanel]) -> Result<(), PreviewError> {
     let (w, h) = (420 * panels.len().max(1) as u32, 400);
-    let rgb = scatter_rgb(panels, w, h).map_err(|message| PreviewError::Invalid {
-        path: path.to_path_buf(),
-        message,
-    })?;
-    super::files::write_atomic(path, &super::files::rgb_png_bytes(w, h, &rgb))
+    write_drawn(path, w, h, scatter_rgb(panels, w, h))
 }
 
 #[cfg(test)]
