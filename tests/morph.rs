@@ -115,7 +115,7 @@ fn fig8_each_term_does_what_the_ablation_says() {
         no_spring.end.leaked
     );
     assert!(full.end.chamfer < 0.7 * no_spring.end.chamfer);
-    // Measured: the worst frame 25 against 43 leaked, the end the same (0, 0).
+    // Measured: the worst frame 42 against 62 leaked, the end the same (0, 0).
     assert_eq!(no_vc.end.leaked, 0);
     assert!(
         (full.leaked_worst as f64) <= 0.8 * no_vc.leaked_worst as f64,
@@ -124,7 +124,7 @@ fn fig8_each_term_does_what_the_ablation_says() {
         no_vc.leaked_worst
     );
     assert!((full.end.fill_ratio - no_vc.end.fill_ratio).abs() < 0.03);
-    // Measured: fill 0.905 against 0.722, Chamfer 4.4 against 9.4 mm.
+    // Measured: fill 0.908 against 0.689, Chamfer 4.4 against 9.4 mm.
     assert!(full.end.fill_ratio > thuerey_a.end.fill_ratio + 0.1);
     assert!(full.end.chamfer < 0.7 * thuerey_a.end.chamfer);
 }
@@ -164,7 +164,7 @@ fn holds_under_gravity(name: &str, t: f64) -> (MorphRun, usize) {
 #[test]
 fn fig8_holds_its_shape_under_gravity() {
     let (full, n) = holds_under_gravity("fig8_constraint_quick", 3.5);
-    // Measured at 3.5 s: without the hold the shape sags (fill 0.581 against 0.914);
+    // Measured at 3.5 s: without the hold the shape sags (fill 0.571 against 0.918);
     // with the spring only within 2 H, 554 particles stay on the floor.
     let fig8 = |v| ablated("fig8_constraint_quick", v, 9.81, 3.5);
     let no_hold = fig8(Variant::NoGravityHold);
@@ -197,8 +197,8 @@ fn fig7_holds_its_shape_under_gravity() {
 fn fig7_mover_correspondence_and_detail() {
     let fig7 = |v| ablated("fig7_transfer_quick", v, 0.0, 2.5);
     let full = fig7(Variant::Full);
-    // Measured: peak 3.09 against 2.31 m/s, worst leak 303 against 246, fill 0.977 /
-    // 0.978, Chamfer 4.8 / 4.8 mm.
+    // Measured: peak 3.03 against 2.47 m/s, worst leak 375 against 2, fill 0.977 /
+    // 0.983, Chamfer 4.8 / 4.8 mm.
     let constant = fig7(Variant::ConstantSpeedMover);
     assert!(full.peak_speed > 1.15 * constant.peak_speed);
     assert!(full.leaked_worst >= constant.leaked_worst);
@@ -208,7 +208,7 @@ fn fig7_mover_correspondence_and_detail() {
     let clusters = fig7(Variant::NoTransfer);
     let one_to_one = fig7(Variant::OneToOneNoTransfer);
     assert!((clusters.end.fill_ratio - one_to_one.end.fill_ratio).abs() < 0.05);
-    // Measured: fill 0.977 / 0.812 / 0.839, detail 9.6 / 0.68 / 3.0 mJ/kg.
+    // Measured: fill 0.977 / 0.812 / 0.839, detail 10.9 / 0.78 / 3.3 mJ/kg.
     let thuerey = fig7(Variant::Thuerey2009);
     let madill = fig7(Variant::MadillMould2013);
     assert!(full.end.fill_ratio > thuerey.end.fill_ratio + 0.1);

@@ -273,6 +273,9 @@ pub fn filled_kernel_sum<K: SphKernel>(kernel: &K, spacing: f32) -> f32 {
 ///   set covers, up to its surface, carries `a_hold` (the scene's `-k g`) in full and
 ///   fluid that has left it none. (With `min(1, sum W~ / S)` the shape's top layer sagged:
 ///   the Fig. 8 quick scene under gravity filled 0.898 of its target against 0.919.)
+// A pure slice function: the kernel, the set, the fluid's positions and velocities, the
+// terms, the output and the spring's two per-particle flag arrays.
+#[allow(clippy::too_many_arguments)]
 pub fn add_control<K: SphKernel>(
     kernel: &K,
     set: &ControlSet,
