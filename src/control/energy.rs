@@ -29,6 +29,8 @@ pub struct ControlSet {
     /// The centroids of the set's points in cells of `FAR_CELLS` control radii, for the
     /// spring's pull of splashed fluid ([`ControlSet::prepare_far`]; empty until then).
     far: Vec<Vec3>,
+    /// Scratch of [`ControlSet::prepare_far`]: each point with its cell.
+    far_keyed: Vec<([i32; 3], Vec3)>,
 }
 
 /// The cells of [`ControlSet::prepare_far`], in control radii `H`.
@@ -96,11 +98,13 @@ impl ControlSet {
     /// ball searches of tens of `H`).
     pub fn prepare_far(&mut self, h: f32) {
         let cell = FAR_CELLS * h;
-        let mut keyed: Vec<([i32; 3], Vec3)> = self
-            .position
-            .iter()
-            .map(|p| ((*p / cell).floor().as_ivec3().to_array(), *p))
-            .collect();
+        let keyed = &mut self.far_keyed;
+        keyed.clear();
+        keyed.extend(
+            self.position
+                .iter()
+                .map(|p| ((*p / cell).floor().as_ivec3().to_array(), *p)),
+        );
         keyed.sort_by_key(|(k, _)| *k);
         self.far.clear();
         let mut k = 0;

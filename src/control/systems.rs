@@ -107,7 +107,9 @@ pub fn control_energy(
         st.mark_members(&source.0.position, &fluid.position, &fluid.id);
     } else {
         st.member_mask.clear();
-        st.near_now.clear();
+        // The terms write the flags whether or not they are read: kept at the fluid's
+        // size, so no scratch is allocated in the step.
+        st.near_now.resize(n, false);
     }
     with_kernel!(params.kernel, p.radius, |k| {
         let sets: [(bool, bool); 2] = [(omega > 0.0, true), (theta > 0.0, false)];

@@ -212,9 +212,17 @@ fn log_range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
     (lo / 1.5)..(hi * 1.5)
 }
 
-/// Draws trade-off panels side by side (log-log: cost across, error up; every point as a
-/// dot, each series' Pareto front as a line) as an RGB image of `width x height` pixels.
-pub fn tradeoff_rgb(panels: &[TradeoffPanel], width: u32, height: u32) -> Result<Vec<u8>, String> {
+/// Draws `panels` side by side on a white `width x height` RGB image, one area each, with
+/// `draw(panel, area)`.
+fn draw_side_by_side<P>(
+    panels: &[P],
+    width: u32,
+    height: u32,
+    mut draw: impl FnMut(
+        &P,
+        &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    ) -> Result<(), String>,
+) -> Result<Vec<u8>, String> {
     register_font();
     let mut buf = vec![0u8; width as usize * height as usize * 3];
     {
@@ -222,61 +230,68 @@ pub fn tradeoff_rgb(panels: &[TradeoffPanel], width: u32, height: u32) -> Result
         root.fill(&WHITE).map_err(|e| e.to_string())?;
         let areas = root.split_evenly((1, panels.len().max(1)));
         for (panel, area) in panels.iter().zip(areas) {
-            let all: Vec<(f64, f64)> = panel
-                .series
-                .iter()
-                .flat_map(|s| s.points.iter().copied())
-                .filter(|(c, e)| c.is_finite() && e.is_finite() && *c > 0.0 && *e > 0.0)
-                .collect();
-            if all.is_empty() {
-                continue;
-            }
-            let range = |f: fn(&(f64, f64)) -> f64| log_range(all.iter().map(f));
-            let mut chart = ChartBuilder::on(&area)
-                .caption(&panel.title, ("sans-serif", 18))
-                .margin(10)
-                .x_label_area_size(40)
-                .y_label_area_size(60)
-                .build_cartesian_2d(range(|p| p.0).log_scale(), range(|p| p.1).log_scale())
-                .map_err(|e| e.to_string())?;
-            chart
-                .configure_mesh()
-                .x_desc(panel.cost_label.as_str())
-                .y_desc(panel.error_label.as_str())
-                .label_style(("sans-serif", 12))
-                .draw()
-                .map_err(|e| e.to_string())?;
-            for s in &panel.series {
-                let c = RGBColor(s.colour.0, s.colour.1, s.colour.2);
-                let front = pareto_front(&s.points);
-                chart
-                    .draw_series(LineSeries::new(front, c.stroke_width(2)))
-                    .map_err(|e| e.to_string())?
-                    .label(s.name.as_str())
-                    .legend(move |(x, y)| {
-                        PathElement::new([(x, y), (x + 16, y)], c.stroke_width(2))
-                    });
-                chart
-                    .draw_series(
-                        s.points
-                            .iter()
-                            .filter(|(x, y)| x.is_finite() && y.is_finite() && *x > 0.0 && *y > 0.0)
-                            .map(|p| Circle::new(*p, 4, c.filled())),
-                    )
-                    .map_err(|e| e.to_string())?;
-            }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .border_style(BLACK)
-                .background_style(WHITE.mix(0.8))
-                .label_font(("sans-serif", 13))
-                .draw()
-                .map_err(|e| e.to_string())?;
+            draw(panel, &area)?;
         }
         root.present().map_err(|e| e.to_string())?;
     }
     Ok(buf)
+}
+
+/// Draws trade-off panels side by side (log-log: cost across, error up; every point as a
+/// dot, each series' Pareto front as a line) as an RGB image of `width x height` pixels.
+pub fn tradeoff_rgb(panels: &[TradeoffPanel], width: u32, height: u32) -> Result<Vec<u8>, String> {
+    draw_side_by_side(panels, width, height, |panel, area| {
+        let all: Vec<(f64, f64)> = panel
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter().copied())
+            .filter(|(c, e)| c.is_finite() && e.is_finite() && *c > 0.0 && *e > 0.0)
+            .collect();
+        if all.is_empty() {
+            return Ok(());
+        }
+        let range = |f: fn(&(f64, f64)) -> f64| log_range(all.iter().map(f));
+        let mut chart = ChartBuilder::on(area)
+            .caption(&panel.title, ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(range(|p| p.0).log_scale(), range(|p| p.1).log_scale())
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc(panel.cost_label.as_str())
+            .y_desc(panel.error_label.as_str())
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(|e| e.to_string())?;
+        for s in &panel.series {
+            let c = RGBColor(s.colour.0, s.colour.1, s.colour.2);
+            let front = pareto_front(&s.points);
+            chart
+                .draw_series(LineSeries::new(front, c.stroke_width(2)))
+                .map_err(|e| e.to_string())?
+                .label(s.name.as_str())
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], c.stroke_width(2)));
+            chart
+                .draw_series(
+                    s.points
+                        .iter()
+                        .filter(|(x, y)| x.is_finite() && y.is_finite() && *x > 0.0 && *y > 0.0)
+                        .map(|p| Circle::new(*p, 4, c.filled())),
+                )
+                .map_err(|e| e.to_string())?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .border_style(BLACK)
+            .background_style(WHITE.mix(0.8))
+            .label_font(("sans-serif", 13))
+            .draw()
+            .map_err(|e| e.to_string())?;
+        Ok(())
+    })
 }
 
 /// Writes [`tradeoff_rgb`] as a PNG at `path` (atomically), `400 px` wide per panel.
@@ -317,51 +332,43 @@ pub struct ScatterPanel {
 /// Draws scatter panels side by side (log-log, each point a dot with its name beside it)
 /// as an RGB image of `width x height` pixels.
 pub fn scatter_rgb(panels: &[ScatterPanel], width: u32, height: u32) -> Result<Vec<u8>, String> {
-    register_font();
-    let mut buf = vec![0u8; width as usize * height as usize * 3];
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, (width, height)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let areas = root.split_evenly((1, panels.len().max(1)));
-        for (panel, area) in panels.iter().zip(areas) {
-            let points: Vec<&(String, f64, f64)> = panel
-                .points
-                .iter()
-                .filter(|(_, x, y)| x.is_finite() && y.is_finite() && *x > 0.0 && *y > 0.0)
-                .collect();
-            if points.is_empty() {
-                continue;
-            }
-            let range = |f: fn(&(String, f64, f64)) -> f64| log_range(points.iter().map(|p| f(p)));
-            let mut chart = ChartBuilder::on(&area)
-                .caption(&panel.title, ("sans-serif", 16))
-                .margin(10)
-                .x_label_area_size(40)
-                .y_label_area_size(60)
-                .build_cartesian_2d(range(|p| p.1).log_scale(), range(|p| p.2).log_scale())
-                .map_err(|e| e.to_string())?;
-            chart
-                .configure_mesh()
-                .x_labels(6)
-                .y_labels(6)
-                .light_line_style(WHITE)
-                .x_desc(panel.x_label.as_str())
-                .y_desc(panel.y_label.as_str())
-                .label_style(("sans-serif", 12))
-                .draw()
-                .map_err(|e| e.to_string())?;
-            let c = RGBColor(31, 119, 180);
-            chart
-                .draw_series(points.iter().map(|p| {
-                    EmptyElement::at((p.1, p.2))
-                        + Circle::new((0, 0), 4, c.filled())
-                        + Text::new(p.0.clone(), (6, -6), ("sans-serif", 11))
-                }))
-                .map_err(|e| e.to_string())?;
+    draw_side_by_side(panels, width, height, |panel, area| {
+        let points: Vec<&(String, f64, f64)> = panel
+            .points
+            .iter()
+            .filter(|(_, x, y)| x.is_finite() && y.is_finite() && *x > 0.0 && *y > 0.0)
+            .collect();
+        if points.is_empty() {
+            return Ok(());
         }
-        root.present().map_err(|e| e.to_string())?;
-    }
-    Ok(buf)
+        let range = |f: fn(&(String, f64, f64)) -> f64| log_range(points.iter().map(|p| f(p)));
+        let mut chart = ChartBuilder::on(area)
+            .caption(&panel.title, ("sans-serif", 16))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(range(|p| p.1).log_scale(), range(|p| p.2).log_scale())
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_labels(6)
+            .y_labels(6)
+            .light_line_style(WHITE)
+            .x_desc(panel.x_label.as_str())
+            .y_desc(panel.y_label.as_str())
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(|e| e.to_string())?;
+        let c = RGBColor(31, 119, 180);
+        chart
+            .draw_series(points.iter().map(|p| {
+                EmptyElement::at((p.1, p.2))
+                    + Circle::new((0, 0), 4, c.filled())
+                    + Text::new(p.0.clone(), (6, -6), ("sans-serif", 11))
+            }))
+            .map_err(|e| e.to_string())?;
+        Ok(())
+    })
 }
 
 /// Writes [`scatter_rgb`] as a PNG at `path` (atomically), `420 px` wide per panel.
