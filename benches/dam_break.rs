@@ -84,11 +84,9 @@ fn case(particles: usize, solver: &'static str, threads: usize) -> Row {
                 _ => "Vector",
             },
         );
-        let mut app = App::new();
-        app.add_plugins(FluidMorphPlugin::new());
         let sim = SimulationResources::from_scene(&s, &SimulationLimits::default()).unwrap();
         let n = sim.fluid.len();
-        sim.insert_into(app.world_mut());
+        let mut app = bevy_fluid_morph::headless_app(sim);
         let w = app.world_mut();
         while w.resource::<SimulationClock>().time < 0.05 {
             step::step(w);
@@ -180,10 +178,8 @@ fn density_pass_ms(
 /// collapse (the state the `lists` and `half` modes time their passes on).
 fn collapsed(particles: usize) -> App {
     let s = scene(particles, "Dfsph()", "Vector");
-    let mut app = App::new();
-    app.add_plugins(FluidMorphPlugin::new());
     let sim = SimulationResources::from_scene(&s, &SimulationLimits::default()).unwrap();
-    sim.insert_into(app.world_mut());
+    let mut app = bevy_fluid_morph::headless_app(sim);
     let w = app.world_mut();
     while w.resource::<SimulationClock>().time < 0.05 {
         step::step(w);

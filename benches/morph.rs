@@ -192,8 +192,8 @@ fn sys_stamp<const K: usize>(mut s: ResMut<SysStamps>) {
 /// solves: the repeated pressure solve started from corrected velocities and stopped at
 /// its minimum iterations).
 fn systems(only: &[String]) {
-    use bevy_fluid_morph::control::systems as cs;
     use bevy_fluid_morph::systems as fs;
+    use bevy_fluid_morph::systems::control as cs;
     println!("| scene | system | ms per step |");
     println!("|---|---|---|");
     for name in only {
@@ -303,7 +303,7 @@ fn correspondence() {
         while w.resource::<SimulationClock>().time < 2.5 {
             step::step(w);
         }
-        let m = bevy_fluid_morph::metrics::measure(w).unwrap();
+        let m = bevy_fluid_morph::run::measure(w).unwrap();
         println!(
             "| {label} | {mean:.4} | {max:.4} | {dmean:.4} | {dmax:.4} | {:.3} | {:.4} | {} |",
             m.fill_ratio, m.chamfer, m.leaked

@@ -297,7 +297,7 @@ fn morph(d: &Dials) -> (Cost, f32, usize, f32) {
     }
     let wall = t0.elapsed().as_secs_f64();
     let steps = w.resource::<SimulationClock>().steps;
-    let m = bevy_fluid_morph::metrics::measure(w).unwrap();
+    let m = bevy_fluid_morph::run::measure(w).unwrap();
     (
         Cost {
             particles: n,

@@ -9,7 +9,7 @@
 //! colliders. `MorphStarted` / `MorphFinished` are logged.
 
 use bevy::prelude::*;
-use bevy_fluid_morph::control::systems::{MorphFinished, MorphStarted, MorphTo};
+use bevy_fluid_morph::messages::{MorphFinished, MorphStarted, MorphTo};
 use bevy_fluid_morph::morph::shape::{ShapeKind, ShapeSpec};
 use bevy_fluid_morph::prelude::*;
 use bevy_fluid_morph::viewer::FluidViewerPlugin;

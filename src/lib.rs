@@ -16,12 +16,14 @@
 //! ([`scene`]); [`FluidMorphPlugin`] puts it all in an app.
 
 pub mod boundary;
+pub mod check;
 pub mod control;
 pub mod density;
 pub mod grid;
 pub mod integrate;
 pub mod io;
 pub mod kernel;
+pub mod messages;
 pub mod metrics;
 pub mod morph;
 pub mod parallel;
@@ -30,6 +32,8 @@ pub mod plugin;
 pub mod pressure;
 #[cfg(feature = "pictures")]
 pub mod preview;
+pub mod run;
+pub mod sampling;
 pub mod scene;
 pub mod schedule;
 pub mod setup;
@@ -40,21 +44,23 @@ pub mod validation;
 #[cfg(feature = "viewer")]
 pub mod viewer;
 
-pub use plugin::{
-    ActiveFluidScene, FluidMorphPlugin, FluidSceneApplied, FluidSceneFailed, FluidSimulationHalted,
-    FluidStepConfig, headless_app,
+pub use messages::{
+    FluidSceneApplied, FluidSceneFailed, FluidSimulationHalted, FluidStepWarning, MorphFinished,
+    MorphRejected, MorphStarted, MorphTo,
 };
+pub use plugin::{ActiveFluidScene, FluidMorphPlugin, FluidStepConfig, headless_app};
 pub use schedule::{FluidStep, FluidSystems};
 
 /// The types most users need.
 pub mod prelude {
+    pub use crate::messages::{
+        FluidSceneApplied, FluidSceneFailed, FluidSimulationHalted, FluidStepWarning,
+        MorphFinished, MorphRejected, MorphStarted, MorphTo,
+    };
     pub use crate::particles::{
         BoundaryParticles, FluidParticles, SourceControlParticles, TargetControlParticles,
     };
-    pub use crate::plugin::{
-        ActiveFluidScene, FluidMorphPlugin, FluidSceneApplied, FluidSceneFailed,
-        FluidSimulationHalted, FluidStepWarning,
-    };
+    pub use crate::plugin::{ActiveFluidScene, FluidMorphPlugin};
     pub use crate::scene::{FluidScene, Quality, SceneError, SimulationLimits};
     pub use crate::schedule::{FluidStep, FluidSystems};
     pub use crate::setup::{FluidParams, SimulationClock, SimulationResources, StepStats};

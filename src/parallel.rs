@@ -297,6 +297,26 @@ pub fn scatter_pairs<T: Send>(
     }
 }
 
+/// Pair lists taken once, as [`scatter_later_pairs`] walks them: each index `i` owns the
+/// contiguous range `later_range(i)` of a per-pair array of `later_pairs()` elements (the
+/// ranges in order, disjoint, the last ending at `later_pairs()`), and every pair of `i`
+/// has its other index below `i + scatter_chunk()`, rounded to the chunks.
+/// [`crate::grid::NeighbourLists`] is one.
+pub trait LaterPairs: Sync {
+    /// The number of indices.
+    fn len(&self) -> usize;
+    /// Whether there are no indices.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// The number of pairs taken once (the length of a per-pair array).
+    fn later_pairs(&self) -> usize;
+    /// The range of `i`'s pairs in a per-pair array.
+    fn later_range(&self, i: usize) -> std::ops::Range<usize>;
+    /// A chunk size for [`scatter_pairs`] that holds for every pair.
+    fn scatter_chunk(&self) -> usize;
+}
+
 /// [`scatter_pairs`] over the pairs of `lists` (a set listed against itself) taken once,
 /// with two per-pair arrays beside it: `f(i, window, &mut pairs[r], &mut extra[r])` with
 /// `r = lists.later_range(i)`, where `pairs` holds one element per pair taken once
@@ -307,7 +327,7 @@ pub fn scatter_later_pairs<T: Send, U: Send, V: Send>(
     out: &mut [T],
     pairs: &mut [U],
     extra: &mut [V],
-    lists: &crate::grid::NeighbourLists,
+    lists: &impl LaterPairs,
     f: impl Fn(usize, &mut Window<T>, &mut [U], &mut [V]) + Sync + Send,
 ) {
     assert_eq!(out.len(), lists.len(), "per-particle array does not match");

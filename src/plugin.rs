@@ -1,6 +1,7 @@
 //! [`FluidMorphPlugin`]: wires the stage sets, the step systems, the scene asset and its
 //! loader into a Bevy app.
 
+use crate::messages::*;
 use crate::pressure::dfsph::DfsphState;
 use crate::scene::{FluidScene, FluidSceneLoader, SimulationLimits};
 use crate::schedule::{FluidStep, FluidSystems};
@@ -65,51 +66,6 @@ pub struct FluidStepConfig {
 #[derive(Resource, Debug, Clone, PartialEq)]
 pub struct ActiveFluidScene(pub Handle<FluidScene>);
 
-/// Sent when a simulation was built from [`ActiveFluidScene`].
-#[derive(Message, Debug, Clone, PartialEq)]
-pub struct FluidSceneApplied {
-    /// The scene asset.
-    pub scene: AssetId<FluidScene>,
-    /// Fluid particles in the new simulation.
-    pub particles: usize,
-}
-
-/// Sent when [`ActiveFluidScene`] could not be turned into a simulation; the previous
-/// simulation, if any, keeps running.
-#[derive(Message, Debug, Clone, PartialEq)]
-pub struct FluidSceneFailed {
-    /// The scene asset.
-    pub scene: AssetId<FluidScene>,
-    /// Why, naming the file and field.
-    pub error: String,
-}
-
-/// Sent when the simulation stopped itself (see [`SimulationClock::halted`]): a step
-/// produced a non-finite value, or a system of the step panicked. The host app keeps
-/// running; the fluid stays as it was after the last good step until a scene is applied.
-#[derive(Message, Debug, Clone, PartialEq)]
-pub struct FluidSimulationHalted {
-    /// Steps completed before the halt.
-    pub step: u64,
-    /// Simulated time of the last good step (s).
-    pub time: f64,
-    /// What went wrong, with the step and the particle where known.
-    pub reason: String,
-}
-
-/// Sent once per simulation when a step is taken over its stability limit (the CFL
-/// condition or the control terms' own limit wanted less than `time.dt_min`, e.g. a fixed
-/// step that is too long). The run goes on; `StepStats::cfl_violations` counts the steps.
-#[derive(Message, Debug, Clone, PartialEq)]
-pub struct FluidStepWarning {
-    /// Steps completed before the first violating step.
-    pub step: u64,
-    /// Simulated time then (s).
-    pub time: f64,
-    /// What happened and what to change.
-    pub reason: String,
-}
-
 impl FluidMorphPlugin {
     /// Runs in [`FixedUpdate`], one step per tick, default [`SimulationLimits`].
     pub fn new() -> Self {
@@ -149,10 +105,10 @@ impl Plugin for FluidMorphPlugin {
             .add_message::<FluidSceneFailed>()
             .add_message::<FluidSimulationHalted>()
             .add_message::<FluidStepWarning>()
-            .add_message::<crate::control::systems::MorphStarted>()
-            .add_message::<crate::control::systems::MorphFinished>()
-            .add_message::<crate::control::systems::MorphTo>()
-            .add_message::<crate::control::systems::MorphRejected>();
+            .add_message::<crate::messages::MorphStarted>()
+            .add_message::<crate::messages::MorphFinished>()
+            .add_message::<crate::messages::MorphTo>()
+            .add_message::<crate::messages::MorphRejected>();
 
         let mut step = Schedule::new(FluidStep);
         // The stages are a chain; parallelism lives inside each system (rayon).
@@ -186,7 +142,7 @@ impl Plugin for FluidMorphPlugin {
                 .in_set(FluidSystems::Integrate),
         );
         {
-            use crate::control::systems::*;
+            use crate::systems::{control::*, morph::*};
             step.add_systems(
                 control_energy
                     .run_if(control_enabled)
@@ -328,7 +284,7 @@ fn apply_active_scene(
             });
         }
         Err(e) => {
-            let error = format!("scene `{}`: field `{}`: {}", scene.name, e.field, e.reason);
+            let error = format!("scene `{}`: {e}", scene.name);
             tracing::error!("{error}");
             world.write_message(FluidSceneFailed { scene: id, error });
         }

@@ -11,7 +11,7 @@ use crate::particles::{
     BoundaryParticles, FluidParticles, SourceControlParticles, TargetControlParticles,
 };
 use crate::pressure::dfsph::DfsphState;
-use crate::scene::validate_helpers::lattice_count;
+use crate::sampling::lattice_count;
 use crate::scene::{
     FieldError, FluidScene, ObstacleSpec, SceneCounts, SimulationLimits, SolverSpec, ViscositySpec,
 };
@@ -73,17 +73,17 @@ pub struct SimulationClock {
     /// Set when the simulation stopped itself: a step produced a non-finite value (the
     /// positions are then left at the last good step) or panicked. No stage runs while it
     /// is set; applying a scene again starts a fresh clock. The same text is sent as a
-    /// [`crate::plugin::FluidSimulationHalted`] message and logged as an error.
+    /// [`crate::messages::FluidSimulationHalted`] message and logged as an error.
     pub halted: Option<String>,
 }
 
 impl SimulationClock {
     /// Stops the simulation for `reason` (see [`SimulationClock::halted`]): logs it as an
     /// error and returns the message to send.
-    pub fn halt(&mut self, reason: String) -> crate::plugin::FluidSimulationHalted {
+    pub fn halt(&mut self, reason: String) -> crate::messages::FluidSimulationHalted {
         tracing::error!("simulation halted: {reason}");
         self.halted = Some(reason.clone());
-        crate::plugin::FluidSimulationHalted {
+        crate::messages::FluidSimulationHalted {
             step: self.steps,
             time: self.time,
             reason,
@@ -179,7 +179,7 @@ impl SimulationResources {
         let rho0 = scene.fluid.rest_density;
         let kernel = scene.fluid.kernel;
         let mass = with_kernel!(kernel, h, |k| lattice_mass(&k, d, rho0));
-        let solids: Vec<Solid> = scene.obstacles.iter().map(Solid::from).collect();
+        let solids: Vec<Solid> = scene.obstacles.clone();
         let (cmin, cmax) = (scene.container.min, scene.container.max);
 
         // Fluid lattice, centred in each block, minus sites inside obstacles.
@@ -405,9 +405,9 @@ impl SimulationResources {
                 world.insert_resource(source);
                 world.insert_resource(target);
                 if let Some(mut m) =
-                    world.get_resource_mut::<Messages<crate::control::systems::MorphStarted>>()
+                    world.get_resource_mut::<Messages<crate::messages::MorphStarted>>()
                 {
-                    m.write(crate::control::systems::MorphStarted { target: 0, counts });
+                    m.write(crate::messages::MorphStarted { target: 0, counts });
                 }
             }
             None => {

@@ -452,7 +452,7 @@ fn an_empty_target_shape_is_refused_naming_it() {
         Ok(s) => {
             let e = SimulationResources::from_scene(&s, &SimulationLimits::default())
                 .expect_err("an empty target must be refused");
-            format!("{}: {}", e.field, e.reason)
+            e.to_string()
         }
     };
     assert!(err.contains("control.targets[0]"), "{err}");
@@ -603,7 +603,7 @@ fn mesh_fluid(name: &str, obj: &str, size: &str) -> Result<FluidScene, String> {
     let s = FluidScene::from_ron_str_in(&text, &file, &dir, &limits).map_err(|e| e.to_string())?;
     SimulationResources::from_scene(&s, &limits)
         .map(|_| s)
-        .map_err(|e| format!("{}: {}", e.field, e.reason))
+        .map_err(|e| e.to_string())
 }
 
 const CUBE: &str = "v -0.05 -0.05 -0.05\nv 0.05 -0.05 -0.05\nv 0.05 0.05 -0.05\nv -0.05 0.05 -0.05

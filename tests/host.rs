@@ -4,7 +4,7 @@
 
 mod common;
 use bevy::prelude::*;
-use bevy_fluid_morph::control::systems::{MorphRejected, MorphTo};
+use bevy_fluid_morph::messages::{MorphRejected, MorphTo};
 use bevy_fluid_morph::morph::shape::{ShapeKind, ShapeSpec};
 use bevy_fluid_morph::prelude::*;
 use common::*;

@@ -5,10 +5,11 @@
 
 mod common;
 use bevy::prelude::*;
-use bevy_fluid_morph::control::systems::{MorphFinished, MorphStarted, MorphTo};
-use bevy_fluid_morph::metrics::{MorphMetrics, measure};
+use bevy_fluid_morph::messages::{MorphFinished, MorphStarted, MorphTo};
+use bevy_fluid_morph::metrics::MorphMetrics;
 use bevy_fluid_morph::morph::shape::{ShapeKind, ShapeSpec};
 use bevy_fluid_morph::prelude::*;
+use bevy_fluid_morph::run::measure;
 use bevy_fluid_morph::validation::ablation::{MorphRun, Variant, run_morph, with_gravity};
 use common::*;
 

@@ -143,7 +143,7 @@ fn obstacle_keeps_fluid_out() {
     );
     let mut app = app_with(&s);
     let n = app.world().resource::<FluidParticles>().len();
-    let solid = bevy_fluid_morph::boundary::Solid::from(&s.obstacles[0]);
+    let solid = s.obstacles[0];
     let mut inside = 0usize;
     run_until(&mut app, 0.4, |w| {
         inside += w

@@ -3,15 +3,11 @@
 //! a simulated time would spin for ever.
 
 use bevy::prelude::*;
-use bevy_fluid_morph::prelude::*;
 
-/// Runs one [`FluidStep`].
+/// Runs one fluid step through the library's run driver (`run::step`).
 ///
 /// # Panics
 /// If the simulation has halted (the reason, e.g. a non-finite state, is in the message).
 pub fn step(w: &mut World) {
-    w.run_schedule(FluidStep);
-    if let Some(why) = &w.resource::<SimulationClock>().halted {
-        panic!("the simulation halted: {why}");
-    }
+    bevy_fluid_morph::run::step(w).unwrap_or_else(|h| panic!("{h}"));
 }

@@ -14,9 +14,9 @@
 //! ```
 
 use bevy::prelude::*;
-use bevy_fluid_morph::io::{metrics_csv, ply};
+use bevy_fluid_morph::io::ply;
 use bevy_fluid_morph::prelude::*;
-use std::io::Write;
+use bevy_fluid_morph::run::{Halted, OutputError, Run, RunEvent, RunFiles};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -192,7 +192,7 @@ fn check(args: &RunArgs) -> Result<(), String> {
     let (path, limits) = (args.scene.as_path(), args.limits);
     let scene = FluidScene::load_in(path, &args.asset_root, &limits).map_err(|e| e.to_string())?;
     let sim = SimulationResources::from_scene(&scene, &limits)
-        .map_err(|e| format!("{}: field `{}`: {}", path.display(), e.field, e.reason))?;
+        .map_err(|e| format!("{}: {e}", path.display()))?;
     println!(
         "{}: ok: {} fluid particles, {} boundary particles ({} of them on obstacles), {} grid cells, about {:.1} MiB of heap (estimate; budget {:.0} MiB)",
         path.display(),
@@ -261,7 +261,7 @@ fn voxelize(mut args: impl Iterator<Item = String>) -> Result<(), String> {
         scale: 1.0,
     };
     spec.check()
-        .map_err(|(field, why)| format!("{input}: {field}: {why}"))?;
+        .map_err(|e| format!("{input}: {}: {}", e.field, e.reason))?;
     let start = Instant::now();
     let prepared = spec.prepare(Path::new("")).map_err(|e| e.to_string())?;
     let limits = SimulationLimits::default();
@@ -303,7 +303,7 @@ fn validate(mut args: impl Iterator<Item = String>) -> Result<(), String> {
                 let v: String = parse_value("--solver", args.next())?;
                 setup.solver = match v.as_str() {
                     "dfsph" => SolverSpec::default(),
-                    "wcsph" => ron::from_str("Wcsph()").map_err(|e| e.to_string())?,
+                    "wcsph" => SolverSpec::wcsph(),
                     _ => return Err(format!("--solver: `{v}` is not dfsph or wcsph")),
                 };
             }
@@ -387,113 +387,62 @@ fn run(args: RunArgs) -> Result<(), String> {
         Some(f) => f,
         None => (scene.time.duration as f64 * fps).round().max(1.0) as u32,
     };
-    let sim = SimulationResources::from_scene(&scene, &args.limits).map_err(|e| {
-        format!(
-            "{}: field `{}`: {}",
-            args.scene.display(),
-            e.field,
-            e.reason
-        )
-    })?;
-
-    let frames_dir = out.join("frames");
-    std::fs::create_dir_all(&frames_dir).map_err(|e| format!("{}: {e}", frames_dir.display()))?;
-    write_run_info(&out, &scene, &args.scene)?;
-    let metrics_path = out.join("metrics.csv");
-    let mut metrics = std::io::BufWriter::new(
-        std::fs::File::create(&metrics_path)
-            .map_err(|e| format!("{}: {e}", metrics_path.display()))?,
-    );
-    let morph = scene.control.is_some();
-    metrics_csv::write_header(&mut metrics, morph).map_err(|e| e.to_string())?;
-
-    let mut app = App::new();
-    app.add_plugins(FluidMorphPlugin::new());
-    app.finish();
-    app.cleanup();
-    let n = sim.fluid.len();
-    let boundary = sim.boundary.position.len();
-    sim.insert_into(app.world_mut());
-
-    let mut writer = FrameWriter::default();
-    writer.write(app.world(), &frames_dir, 0)?;
-    let control_dir = out.join("control");
-    if morph {
-        std::fs::create_dir_all(&control_dir)
-            .map_err(|e| format!("{}: {e}", control_dir.display()))?;
-        write_control_frame(app.world(), &control_dir, 0)?;
-    }
-    let mut last_morph = None;
+    let sim = SimulationResources::from_scene(&scene, &args.limits)
+        .map_err(|e| format!("{}: {e}", args.scene.display()))?;
+    let mut run = Run::new(sim);
+    let mut files =
+        RunFiles::create(&out, run.world(), &scene, &args.scene).map_err(|e| e.to_string())?;
     let start = Instant::now();
     let mut last_draw = Instant::now();
-    let mut err_sum = 0.0f64;
-    let mut err_max = 0.0f32;
-    let mut steps = 0u64;
-    for f in 1..=frames {
-        let stop = f as f64 / fps;
-        app.world_mut().resource_mut::<SimulationClock>().stop_at = Some(stop);
-        while app.world().resource::<SimulationClock>().time < stop - 1e-9 {
-            app.world_mut().run_schedule(FluidStep);
-            if let Some(reason) = &app.world().resource::<SimulationClock>().halted {
-                metrics.flush().map_err(|e| e.to_string())?;
-                return Err(format!(
-                    "{}: the simulation halted: {reason} (frames 0..={} and metrics.csv up to \
-                     the halt are in {})",
-                    args.scene.display(),
-                    f - 1,
-                    out.display()
-                ));
-            }
-            steps += 1;
-            let w = app.world();
+    let result = run.frames(frames, fps, |w, event| -> Result<(), RunStop> {
+        files.record(w, event)?;
+        if let RunEvent::Step { frame, .. } = event
+            && !args.quiet
+            && last_draw.elapsed().as_secs_f32() > 0.2
+        {
+            last_draw = Instant::now();
             let clock = w.resource::<SimulationClock>();
-            let stats = w.resource::<StepStats>();
-            err_sum += stats.density_error_avg as f64;
-            err_max = err_max.max(stats.density_error_max);
-            let frame_end = clock.time >= stop - 1e-9;
-            metrics_csv::write_row(&mut metrics, clock, stats, n, morph)
-                .map_err(|e| e.to_string())?;
-            if morph {
-                let m = if frame_end {
-                    bevy_fluid_morph::metrics::measure(w)
-                } else {
-                    None
-                };
-                metrics_csv::write_morph_cells(&mut metrics, m.as_ref().map(|m| (f, m)))
-                    .map_err(|e| e.to_string())?;
-                if m.is_some() {
-                    last_morph = m;
-                }
-            }
-            if !args.quiet && last_draw.elapsed().as_secs_f32() > 0.2 {
-                last_draw = Instant::now();
-                progress(
-                    f - 1,
-                    frames,
-                    clock.time,
-                    steps,
-                    start.elapsed().as_secs_f64(),
-                );
-            }
+            progress(
+                frame - 1,
+                frames,
+                clock.time,
+                clock.steps,
+                start.elapsed().as_secs_f64(),
+            );
         }
-        writer.write(app.world(), &frames_dir, f)?;
-        if morph {
-            write_control_frame(app.world(), &control_dir, f)?;
+        Ok(())
+    });
+    files.flush().map_err(|e| e.to_string())?;
+    match result {
+        Ok(()) => {}
+        Err(RunStop::Halted(h)) => {
+            return Err(format!(
+                "{}: the simulation halted: {} (frames 0..={} and metrics.csv up to the halt \
+                 are in {})",
+                args.scene.display(),
+                h.reason,
+                run.frames_done(),
+                out.display()
+            ));
         }
+        Err(RunStop::Output(e)) => return Err(e.to_string()),
     }
-    metrics.flush().map_err(|e| e.to_string())?;
+    let steps = run.steps();
+    let (n, boundary) = (run.fluid_count(), run.boundary_count());
     let wall = start.elapsed().as_secs_f64();
     if !args.quiet {
         progress(
             frames,
             frames,
-            app.world().resource::<SimulationClock>().time,
+            run.world().resource::<SimulationClock>().time,
             steps,
             wall,
         );
         eprintln!();
     }
-    let w = app.world();
+    let (err_mean, err_max) = run.density_error();
+    let last_morph = files.last_morph();
+    let w = run.world();
     let clock = w.resource::<SimulationClock>();
     let stats = w.resource::<StepStats>();
     println!("scene          {}", args.scene.display());
@@ -503,15 +452,7 @@ fn run(args: RunArgs) -> Result<(), String> {
     println!("wall time      {wall:.2} s");
     println!("steps/s        {:.1}", steps as f64 / wall.max(1e-9));
     println!("sim s / wall s {:.4}", clock.time / wall.max(1e-9));
-    println!(
-        "density error  {:.3} % average over steps, {:.3} % max",
-        if steps > 0 {
-            err_sum / steps as f64
-        } else {
-            0.0
-        },
-        err_max
-    );
+    println!("density error  {err_mean:.3} % average over steps, {err_max:.3} % max");
     println!(
         "guard          {} CFL violations, {} boundary corrections, {} coincident particles separated",
         stats.cfl_violations, stats.boundary_corrections, stats.coincident_separated
@@ -551,25 +492,6 @@ fn render(_: impl Iterator<Item = String>) -> Result<(), String> {
 #[cfg(not(feature = "pictures"))]
 fn plot(_: &Path) -> Result<(), String> {
     Err(NO_PICTURES.into())
-}
-
-#[cfg(not(feature = "pictures"))]
-fn write_run_info(_: &Path, _: &FluidScene, _: &Path) -> Result<(), String> {
-    Ok(())
-}
-
-#[cfg(feature = "pictures")]
-fn write_run_info(out: &Path, scene: &FluidScene, path: &Path) -> Result<(), String> {
-    bevy_fluid_morph::preview::files::write_run_info(
-        out,
-        &bevy_fluid_morph::preview::RunInfo {
-            scene: path.display().to_string(),
-            spacing: scene.fluid.spacing,
-            container: (scene.container.min, scene.container.max),
-            frame_rate: scene.time.frame_rate,
-        },
-    )
-    .map_err(|e| e.to_string())
 }
 
 #[cfg(feature = "pictures")]
@@ -620,18 +542,6 @@ fn plot(dir: &Path) -> Result<(), String> {
 }
 
 /// Writes the source control particles of a control scene as `DIR/frame_NNNNN.ply`.
-fn write_control_frame(world: &World, dir: &Path, frame: u32) -> Result<(), String> {
-    let cp = &world.resource::<SourceControlParticles>().0;
-    let path = dir.join(format!("frame_{frame:05}.ply"));
-    ply::write_points_file(
-        &path,
-        &cp.position,
-        &cp.velocity,
-        &format!("bevy_fluid_morph source control particles, frame {frame}"),
-    )
-    .map_err(|e| format!("{}: {e}", path.display()))
-}
-
 #[cfg(feature = "parallel")]
 fn rayon_threads(t: usize) -> Result<(), String> {
     rayon::ThreadPoolBuilder::new()
@@ -662,31 +572,20 @@ fn progress(done: u32, total: u32, t: f64, steps: u64, wall: f64) {
     );
 }
 
-/// Writes frames in particle-id order, reusing its buffers.
-#[derive(Default)]
-struct FrameWriter {
-    pos: Vec<Vec3>,
-    vel: Vec<Vec3>,
+/// Why `fluid-morph run` stopped before its last frame.
+enum RunStop {
+    Halted(Halted),
+    Output(OutputError),
 }
 
-impl FrameWriter {
-    fn write(&mut self, world: &World, dir: &Path, frame: u32) -> Result<(), String> {
-        let fluid = world.resource::<FluidParticles>();
-        let t = world.resource::<SimulationClock>().time;
-        self.pos.resize(fluid.len(), Vec3::ZERO);
-        self.vel.resize(fluid.len(), Vec3::ZERO);
-        for k in 0..fluid.len() {
-            let id = fluid.id[k] as usize;
-            self.pos[id] = fluid.position[k];
-            self.vel[id] = fluid.velocity[k];
-        }
-        let path = dir.join(format!("frame_{frame:05}.ply"));
-        ply::write_points_file(
-            &path,
-            &self.pos,
-            &self.vel,
-            &format!("bevy_fluid_morph frame {frame} time {t:.6}"),
-        )
-        .map_err(|e| format!("{}: {e}", path.display()))
+impl From<Halted> for RunStop {
+    fn from(h: Halted) -> Self {
+        RunStop::Halted(h)
+    }
+}
+
+impl From<OutputError> for RunStop {
+    fn from(e: OutputError) -> Self {
+        RunStop::Output(e)
     }
 }

@@ -4,8 +4,7 @@
 
 use crate::grid::NeighbourGrid;
 use crate::kernel::SphKernel;
-use crate::scene::ObstacleSpec;
-use crate::scene::validate_helpers::{box_surface_count, surface_intervals};
+use crate::sampling::{box_surface_count, surface_intervals};
 use glam::Vec3;
 
 /// Points on the surface of the box `[min, max]`, on a lattice of at most `d` spacing
@@ -33,7 +32,7 @@ pub fn sample_box_surface(min: Vec3, max: Vec3, d: f32, out: &mut Vec<Vec3>) {
 
 /// Points on a sphere by the Fibonacci lattice, about `d` apart.
 pub fn sample_sphere_surface(center: Vec3, radius: f32, d: f32, out: &mut Vec<Vec3>) {
-    let n = crate::scene::validate_helpers::sphere_surface_count(radius, d) as usize;
+    let n = crate::sampling::sphere_surface_count(radius, d) as usize;
     let golden = std::f32::consts::PI * (3.0 - 5.0f32.sqrt());
     for i in 0..n {
         let y = 1.0 - 2.0 * (i as f32 + 0.5) / n as f32;
@@ -136,8 +135,10 @@ pub fn offset_box_surface(points: &mut [Vec3], min: Vec3, max: Vec3, by: f32) {
 /// that put the Martin & Moyce front 6 % (DFSPH) to 40 % (WCSPH) further ahead.
 pub const WALL_VOLUME_SCALE: f32 = 1.2;
 
-/// A solid the fluid must stay out of.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// A solid the fluid must stay out of: a scene's static obstacle
+/// ([`crate::scene::ObstacleSpec`]), sampled with boundary particles on its surface.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub enum Solid {
     /// Axis-aligned box.
     Box {
@@ -153,21 +154,6 @@ pub enum Solid {
         /// Radius (m).
         radius: f32,
     },
-}
-
-impl From<&ObstacleSpec> for Solid {
-    fn from(o: &ObstacleSpec) -> Self {
-        match *o {
-            ObstacleSpec::Box {
-                center,
-                half_extents,
-            } => Solid::Box {
-                center,
-                half_extents,
-            },
-            ObstacleSpec::Sphere { center, radius } => Solid::Sphere { center, radius },
-        }
-    }
 }
 
 impl Solid {

@@ -2,6 +2,7 @@
 //! the transfer, with presets for the methods the paper compares. A preset is only named
 //! defaults: every field given in the scene overrides it.
 
+use crate::check::FieldError;
 use crate::control::transfer::TransferSpec;
 use crate::morph::correspond::{CorrespondenceSpec, SortOrder};
 use crate::morph::mover::MoverSpec;
@@ -291,13 +292,13 @@ impl ControlSpec {
     }
 
     /// Checks every number, naming the sub-field (relative to `control`).
-    pub fn check(&self) -> Result<(), (String, String)> {
+    pub fn check(&self) -> Result<(), FieldError> {
         let pos = |f: &str, v: f32| {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err((
-                    f.to_string(),
+                Err(FieldError::new(
+                    f,
                     format!("must be a positive finite number, got {v}"),
                 ))
             }
@@ -306,7 +307,7 @@ impl ControlSpec {
             if v.is_finite() {
                 Ok(())
             } else {
-                Err((f.to_string(), format!("must be finite, got {v}")))
+                Err(FieldError::new(f, format!("must be finite, got {v}")))
             }
         };
         pos("spacing", self.spacing)?;
@@ -316,15 +317,15 @@ impl ControlSpec {
         if let Some(r) = self.radius {
             pos("radius", r)?;
         }
-        self.source
-            .check()
-            .map_err(|(f, w)| (format!("source.{f}"), w))?;
+        self.source.check().map_err(|e| e.within("source"))?;
         if self.targets.is_empty() {
-            return Err(("targets".into(), "needs at least one target shape".into()));
+            return Err(FieldError::new(
+                "targets",
+                "needs at least one target shape",
+            ));
         }
         for (i, t) in self.targets.iter().enumerate() {
-            t.check()
-                .map_err(|(f, w)| (format!("targets[{i}].{f}"), w))?;
+            t.check().map_err(|e| e.within(&format!("targets[{i}]")))?;
         }
         if let Some(MoverSpec::Geometric {
             time_constant,
@@ -335,8 +336,8 @@ impl ControlSpec {
             // Zero is allowed: the paper's `eps = 0`, the particles never stop (they close
             // the remaining distance geometrically).
             if !(match_distance.is_finite() && match_distance >= 0.0) {
-                return Err((
-                    "mover.match_distance".to_string(),
+                return Err(FieldError::new(
+                    "mover.match_distance",
                     format!("must be a finite number >= 0, got {match_distance}"),
                 ));
             }
@@ -349,8 +350,8 @@ impl ControlSpec {
             if let AttractionScaling::FillDensity { mu } = a.scaling
                 && !(mu.is_finite() && mu != 0.0)
             {
-                return Err((
-                    "attraction.scaling.mu".into(),
+                return Err(FieldError::new(
+                    "attraction.scaling.mu",
                     format!("must be finite and not zero (eq. 8), got {mu}"),
                 ));
             }
@@ -372,8 +373,8 @@ impl ControlSpec {
         if let Some(Term::On(k)) = self.gravity_hold
             && !(k.is_finite() && k >= 0.0)
         {
-            return Err((
-                "gravity_hold".into(),
+            return Err(FieldError::new(
+                "gravity_hold",
                 format!("must be a finite number >= 0 (1 carries all of gravity), got {k}"),
             ));
         }
@@ -385,16 +386,16 @@ impl ControlSpec {
         if let Some(r) = self.release_after
             && !(r.is_finite() && r >= 0.0)
         {
-            return Err((
-                "release_after".into(),
+            return Err(FieldError::new(
+                "release_after",
                 format!("must be a finite number of seconds >= 0, got {r}"),
             ));
         }
         if let Some(p) = self.finish_progress
             && !(p > 0.0 && p <= 1.0)
         {
-            return Err((
-                "finish_progress".into(),
+            return Err(FieldError::new(
+                "finish_progress",
                 format!("must be in (0, 1], got {p}"),
             ));
         }

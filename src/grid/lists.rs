@@ -557,6 +557,22 @@ fn search_body<const WIDE: bool>(
     closest.into_iter().fold(f32::INFINITY, f32::min)
 }
 
+impl crate::parallel::LaterPairs for NeighbourLists {
+    fn len(&self) -> usize {
+        NeighbourLists::len(self)
+    }
+    fn later_pairs(&self) -> usize {
+        NeighbourLists::later_pairs(self)
+    }
+    #[inline(always)]
+    fn later_range(&self, i: usize) -> std::ops::Range<usize> {
+        NeighbourLists::later_range(self, i)
+    }
+    fn scatter_chunk(&self) -> usize {
+        NeighbourLists::scatter_chunk(self)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -43,12 +43,7 @@ pub fn write_points_file(
     velocity: &[Vec3],
     comment: &str,
 ) -> io::Result<()> {
-    let tmp = path.with_extension("ply.tmp");
-    {
-        let f = std::fs::File::create(&tmp)?;
-        write_points(io::BufWriter::new(f), position, velocity, comment)?;
-    }
-    std::fs::rename(&tmp, path)
+    super::write_atomic(path, |w| write_points(w, position, velocity, comment))
 }
 
 /// Reads back a file written by [`write_points`]: positions and velocities.

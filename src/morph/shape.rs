@@ -1,6 +1,7 @@
 //! Shapes a scene can fill with fluid or control particles: analytic solids and triangle
 //! meshes, each placed by translation, rotation and uniform scale.
 
+use crate::check::FieldError;
 use crate::io::mesh::{MeshError, TriMesh};
 use crate::morph::winding::WindingNumber;
 use glam::{EulerRot, Quat, Vec3};
@@ -104,8 +105,8 @@ impl ShapeSpec {
     }
 
     /// Checks the numbers (positive sizes, finite placement), naming the sub-field.
-    pub fn check(&self) -> Result<(), (String, String)> {
-        let bad = |f: &str, why: String| Err((f.to_string(), why));
+    pub fn check(&self) -> Result<(), FieldError> {
+        let bad = |f: &str, why: String| Err(FieldError::new(f, why));
         let pos = |f: &str, v: f32| {
             if v.is_finite() && v > 0.0 {
                 Ok(())

@@ -122,12 +122,9 @@ pub fn write_run_info(dir: &Path, info: &RunInfo) -> Result<(), PreviewError> {
     write_atomic(&dir.join("run.ron"), text.as_bytes())
 }
 
-/// Writes `bytes` to `path` through a `.partial` file and a rename, so a failed write
-/// leaves nothing half-written.
+/// Writes `bytes` to `path` through [`crate::io::write_atomic`].
 pub(super) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PreviewError> {
-    let tmp = path.with_extension("partial");
-    std::fs::write(&tmp, bytes).map_err(io(&tmp))?;
-    std::fs::rename(&tmp, path).map_err(io(path))
+    crate::io::write_atomic(path, |w| std::io::Write::write_all(w, bytes)).map_err(io(path))
 }
 
 /// Encodes `img` as an 8-bit RGB PNG.

@@ -1,23 +1,6 @@
 //! Scene errors. Every message names the file and, where one is at fault, the field.
 
-/// An error in one field of a scene, before the file name is attached.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FieldError {
-    /// Dotted path of the field, e.g. `fluid.blocks[0].max`.
-    pub field: String,
-    /// What is wrong, with the offending value.
-    pub reason: String,
-}
-
-impl FieldError {
-    /// An error for `field`.
-    pub fn new(field: impl Into<String>, reason: impl Into<String>) -> Self {
-        Self {
-            field: field.into(),
-            reason: reason.into(),
-        }
-    }
-}
+use crate::check::FieldError;
 
 /// Why a scene could not be loaded.
 #[derive(Debug, thiserror::Error)]
@@ -73,6 +56,15 @@ impl SceneError {
             line: e.span.start.line,
             column: e.span.start.col,
             message: e.code.to_string(),
+        }
+    }
+
+    /// `e` in the scene file `file`.
+    pub fn invalid(file: impl Into<String>, e: FieldError) -> Self {
+        SceneError::Invalid {
+            file: file.into(),
+            field: e.field,
+            reason: e.reason,
         }
     }
 

@@ -22,14 +22,9 @@
 mod error;
 mod loader;
 mod validate;
-pub(crate) mod validate_helpers {
-    //! Counting helpers shared by validation and sampling.
-    pub(crate) use super::validate::{
-        box_surface_count, lattice_count, sphere_surface_count, surface_intervals,
-    };
-}
 
-pub use error::{FieldError, SceneError};
+pub use crate::check::FieldError;
+pub use error::SceneError;
 pub use loader::FluidSceneLoader;
 pub use validate::{SceneCounts, SimulationLimits};
 
@@ -105,6 +100,27 @@ pub struct FluidScene {
     pub meshes: MeshLibrary,
 }
 
+impl FluidScene {
+    /// A scene in code: `fluid` in `container`, every other field at its default (as a
+    /// file with only those two fields). Check it with [`FluidScene::check`] before use.
+    pub fn new(fluid: FluidSpec, container: ContainerSpec) -> Self {
+        Self {
+            name: String::new(),
+            fluid,
+            container,
+            obstacles: Vec::new(),
+            quality: None,
+            solver: SolverSpec::default(),
+            viscosity: ViscositySpec::default(),
+            gravity: default_gravity(),
+            time: TimeSpec::default(),
+            performance: PerformanceSpec::default(),
+            control: None,
+            meshes: MeshLibrary::default(),
+        }
+    }
+}
+
 /// Meshes by the path a scene names them with.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct MeshLibrary(pub std::collections::BTreeMap<String, std::sync::Arc<TriMesh>>);
@@ -149,6 +165,21 @@ pub struct FluidSpec {
     pub shapes: Vec<FluidShape>,
 }
 
+impl FluidSpec {
+    /// Fluid at spacing `spacing` with every other field at its default and no blocks or
+    /// shapes yet, as `(spacing: d)` in a file.
+    pub fn new(spacing: f32) -> Self {
+        Self {
+            spacing,
+            rest_density: default_rest_density(),
+            kernel: KernelKind::default(),
+            support_factor: default_support_factor(),
+            blocks: Vec::new(),
+            shapes: Vec::new(),
+        }
+    }
+}
+
 /// A shape filled with fluid on the lattice at the fluid spacing.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -191,25 +222,9 @@ pub struct ContainerSpec {
     pub max: Vec3,
 }
 
-/// A static obstacle, sampled with boundary particles on its surface.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub enum ObstacleSpec {
-    /// An axis-aligned solid box.
-    Box {
-        /// Centre (m).
-        center: Vec3,
-        /// Half the edge lengths (m).
-        half_extents: Vec3,
-    },
-    /// A solid sphere.
-    Sphere {
-        /// Centre (m).
-        center: Vec3,
-        /// Radius (m).
-        radius: f32,
-    },
-}
+/// A static obstacle, sampled with boundary particles on its surface (the boundary
+/// stage's own type: `Box { center, half_extents }` or `Sphere { center, radius }`).
+pub type ObstacleSpec = crate::boundary::Solid;
 
 /// The pressure solver.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -247,6 +262,16 @@ pub enum SolverSpec {
         #[serde(default = "default_true")]
         divergence_solve: bool,
     },
+}
+
+impl SolverSpec {
+    /// WCSPH with its defaults (`gamma` 7, the default sound speed), as `Wcsph()` in a file.
+    pub fn wcsph() -> Self {
+        SolverSpec::Wcsph {
+            stiffness_exponent: default_tait_exponent(),
+            speed_of_sound: None,
+        }
+    }
 }
 
 impl Default for SolverSpec {
@@ -571,11 +596,8 @@ impl FluidScene {
 
     /// Validates against `limits`, attaching `file` to the error.
     pub fn check(&self, file: &str, limits: &SimulationLimits) -> Result<SceneCounts, SceneError> {
-        self.validate(limits).map_err(|e| SceneError::Invalid {
-            file: file.to_string(),
-            field: e.field,
-            reason: e.reason,
-        })
+        self.validate(limits)
+            .map_err(|e| SceneError::invalid(file, e))
     }
 
     /// The mesh files the scene names, each once, with the field that first names it.

@@ -1,8 +1,9 @@
 //! Scene validation: every value checked, every count estimated before allocation.
 
 use super::*;
+use crate::check::FieldError;
 use crate::grid::NeighbourGrid;
-use crate::scene::error::FieldError;
+use crate::sampling::{box_surface_count, lattice_count, sphere_surface_count, surface_intervals};
 
 /// Budgets a scene must fit in. A scene over budget is refused before anything is
 /// allocated. Hosts set them with [`crate::FluidMorphPlugin::with_limits`], the CLI with
@@ -95,41 +96,6 @@ pub fn estimate_bytes(
         + boundary as f64 * 32.0
         + grid_cells as f64 * 8.0;
     total.min(u64::MAX as f64 / 2.0) as u64
-}
-
-/// Lattice sites per axis for an extent at spacing `d`: `floor(extent / d)`, tolerant to
-/// rounding (an extent of exactly `n d` gives `n`).
-pub(crate) fn lattice_count(extent: f32, d: f32) -> u64 {
-    let n = (extent as f64 / d as f64 + 1e-4).floor();
-    if n.is_finite() && n > 0.0 {
-        n.min(u64::MAX as f64 / 4.0) as u64
-    } else {
-        0
-    }
-}
-
-/// Intervals per axis of a surface sampling at spacing at most `d`.
-pub(crate) fn surface_intervals(extent: f32, d: f32) -> u64 {
-    let n = (extent as f64 / d as f64 - 1e-4).ceil();
-    if n.is_finite() && n >= 1.0 {
-        n.min(1e12) as u64
-    } else {
-        1
-    }
-}
-
-/// Number of lattice points on the surface of a box with `n` intervals per axis.
-pub(crate) fn box_surface_count(n: [u64; 3]) -> u64 {
-    let all = (n[0] as f64 + 1.0) * (n[1] as f64 + 1.0) * (n[2] as f64 + 1.0);
-    let inner =
-        (n[0] as f64 - 1.0).max(0.0) * (n[1] as f64 - 1.0).max(0.0) * (n[2] as f64 - 1.0).max(0.0);
-    (all - inner).min(u64::MAX as f64 / 4.0) as u64
-}
-
-/// Points of the Fibonacci sampling of a sphere of radius `r` at spacing `d`.
-pub(crate) fn sphere_surface_count(r: f32, d: f32) -> u64 {
-    let n = (4.0 * std::f64::consts::PI * (r as f64 / d as f64).powi(2)).ceil();
-    n.clamp(1.0, u64::MAX as f64 / 4.0) as u64
 }
 
 fn finite(field: &str, v: f32) -> Result<(), FieldError> {
@@ -267,7 +233,7 @@ impl FluidScene {
             finite3(&format!("{field}.velocity"), fs.velocity)?;
             fs.shape
                 .check()
-                .map_err(|(sub, why)| FieldError::new(format!("{field}.shape.{sub}"), why))?;
+                .map_err(|e| e.within(&format!("{field}.shape")))?;
             let (lo, hi) = shape_bounds(
                 &format!("{field}.shape"),
                 &fs.shape,
@@ -300,8 +266,7 @@ impl FluidScene {
         }
         let mut control = 0u64;
         if let Some(c) = &self.control {
-            c.check()
-                .map_err(|(sub, why)| FieldError::new(format!("control.{sub}"), why))?;
+            c.check().map_err(|e| e.within("control"))?;
             let named = std::iter::once(("control.source".to_string(), &c.source)).chain(
                 c.targets
                     .iter()

@@ -7,9 +7,10 @@
 use crate::control::spec::{
     Attraction, AttractionScaling, ControlSpec, Preset, Spring, SpringReach, Term,
 };
-use crate::metrics::{MorphMetrics, measure};
+use crate::metrics::MorphMetrics;
 use crate::morph::correspond::CorrespondenceSpec;
 use crate::morph::mover::MoverSpec;
+use crate::run::measure;
 use crate::scene::FluidScene;
 use crate::setup::{SimulationClock, StepStats};
 use glam::Vec3;

@@ -7,8 +7,11 @@
 //! `rho_0 g H`), the kinetic energy left and the wall corrections counted.
 
 use crate::particles::FluidParticles;
-use crate::scene::{FluidScene, SimulationLimits, SolverSpec};
+use crate::scene::{
+    ContainerSpec, FluidBlock, FluidScene, FluidSpec, SimulationLimits, SolverSpec, ViscositySpec,
+};
 use crate::setup::{FluidParams, SimulationClock, StepStats};
+use glam::Vec3;
 
 /// The tank: `0.25 x 0.3 x 0.25` m of fluid in a `0.25 x 0.45 x 0.25` m box.
 #[derive(Debug, Clone, PartialEq)]
@@ -42,20 +45,26 @@ const FILL: f32 = 0.3;
 impl TankSetup {
     /// The scene (XSPH 0.05, CFL 0.4, `dt_max` 4 ms).
     pub fn scene(&self) -> FluidScene {
-        let solver = ron::to_string(&self.solver).expect("solver serializes");
-        let text = format!(
-            "(
-                name: \"hydrostatic tank\",
-                fluid: (spacing: {d}, blocks: [(min: (0, 0, 0), max: ({WIDTH}, {FILL}, {WIDTH}))]),
-                container: (min: (0, 0, 0), max: ({WIDTH}, 0.45, {WIDTH})),
-                solver: {solver},
-                viscosity: Xsph(strength: 0.05),
-                time: (cfl: 0.4, dt_max: 0.004),
-            )",
-            d = self.spacing
-        );
-        FluidScene::from_ron_str(&text, "hydrostatic", &SimulationLimits::default())
-            .expect("the validation scene is valid")
+        let mut fluid = FluidSpec::new(self.spacing);
+        fluid.blocks.push(FluidBlock {
+            min: Vec3::ZERO,
+            max: Vec3::new(WIDTH, FILL, WIDTH),
+            velocity: Vec3::ZERO,
+        });
+        let container = ContainerSpec {
+            min: Vec3::ZERO,
+            max: Vec3::new(WIDTH, 0.45, WIDTH),
+        };
+        let mut scene = FluidScene::new(fluid, container);
+        scene.name = "hydrostatic tank".into();
+        scene.solver = self.solver.clone();
+        scene.viscosity = ViscositySpec::Xsph { strength: 0.05 };
+        scene.time.cfl = 0.4;
+        scene.time.dt_max = 0.004;
+        scene
+            .check("hydrostatic", &SimulationLimits::default())
+            .expect("the validation scene is valid");
+        scene
     }
 }
 

@@ -12,8 +12,11 @@
 //! curve's shape and speed are judged.
 
 use crate::particles::FluidParticles;
-use crate::scene::{FluidScene, SimulationLimits, SolverSpec};
+use crate::scene::{
+    ContainerSpec, FluidBlock, FluidScene, FluidSpec, SimulationLimits, SolverSpec, ViscositySpec,
+};
 use crate::setup::{FluidParams, SimulationClock};
+use glam::Vec3;
 
 const CSV: &str = include_str!("../../assets/validation/martin_moyce_1952_surge_front.csv");
 
@@ -58,23 +61,27 @@ impl ColumnSetup {
         let a = self.width;
         let d = a / self.resolution as f32;
         let depth = self.depth_layers as f32 * d;
-        let solver = ron::to_string(&self.solver).expect("solver serializes");
-        let text = format!(
-            "(
-                name: \"Martin & Moyce column\",
-                fluid: (spacing: {d}, blocks: [(min: (0, 0, 0), max: ({a}, {h}, {depth}))]),
-                container: (min: (0, 0, 0), max: ({len}, {top}, {depth})),
-                solver: {solver},
-                viscosity: Xsph(strength: 0.01),
-                time: (cfl: 0.4, dt_max: 0.002, duration: {dur}),
-            )",
-            h = 2.0 * a,
-            len = 6.0 * a,
-            top = 2.5 * a,
-            dur = self.duration(),
-        );
-        FluidScene::from_ron_str(&text, "martin_moyce", &SimulationLimits::default())
-            .expect("the validation scene is valid")
+        let mut fluid = FluidSpec::new(d);
+        fluid.blocks.push(FluidBlock {
+            min: Vec3::ZERO,
+            max: Vec3::new(a, 2.0 * a, depth),
+            velocity: Vec3::ZERO,
+        });
+        let container = ContainerSpec {
+            min: Vec3::ZERO,
+            max: Vec3::new(6.0 * a, 2.5 * a, depth),
+        };
+        let mut scene = FluidScene::new(fluid, container);
+        scene.name = "Martin & Moyce column".into();
+        scene.solver = self.solver.clone();
+        scene.viscosity = ViscositySpec::Xsph { strength: 0.01 };
+        scene.time.cfl = 0.4;
+        scene.time.dt_max = 0.002;
+        scene.time.duration = self.duration() as f32;
+        scene
+            .check("martin_moyce", &SimulationLimits::default())
+            .expect("the validation scene is valid");
+        scene
     }
 
     /// `T = t sqrt(2 g / a)` per second.

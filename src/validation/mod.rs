@@ -7,9 +7,9 @@ pub mod hydrostatic;
 pub mod martin_moyce;
 
 use crate::plugin::headless_app;
+use crate::run::Halted;
 use crate::scene::{FluidScene, SimulationLimits};
-use crate::schedule::FluidStep;
-use crate::setup::{SimulationClock, SimulationResources};
+use crate::setup::SimulationResources;
 use bevy::prelude::{App, World};
 
 /// A headless app running `scene`, and its fluid particle count. The validation scenes
@@ -25,12 +25,8 @@ fn app_for(scene: &FluidScene) -> (App, usize) {
 /// on it), calling `each` after every step. Stops early if the simulation halts (the
 /// reason is logged; the measurement then covers the good steps only).
 fn run_until(app: &mut App, t: f64, mut each: impl FnMut(&World)) {
-    app.world_mut().resource_mut::<SimulationClock>().stop_at = Some(t);
-    while app.world().resource::<SimulationClock>().time < t - 1e-9 {
-        app.world_mut().run_schedule(FluidStep);
-        if app.world().resource::<SimulationClock>().halted.is_some() {
-            return;
-        }
-        each(app.world());
-    }
+    let _halted = crate::run::run_until(app.world_mut(), t, |w| -> Result<(), Halted> {
+        each(w);
+        Ok(())
+    });
 }

@@ -3,10 +3,10 @@
 //! and plots of the last steps.
 
 use super::{ColourBy, PointerOverPanel, ViewerSettings};
-use crate::control::spec::{Preset, Term};
+use crate::control::spec::{Preset, SpringReach, Term};
 use crate::control::state::MorphState;
-use crate::control::systems::MorphTo;
 use crate::control::transfer::TransferSpec;
+use crate::messages::MorphTo;
 use crate::morph::mover::MoverSpec;
 use crate::scene::{FluidScene, Quality, SimulationLimits, SolverSpec, ViscositySpec};
 use crate::setup::{FluidParams, SimulationClock, SimulationResources, StepStats};
@@ -106,7 +106,7 @@ fn record_history(world: &mut World) {
     // Fill ratio, leaks and Chamfer cost a pass over fluid and targets: at most 4 per s.
     let due = now - world.resource::<ViewerHistory>().last_measured >= 0.25;
     let morph = if due && world.contains_resource::<MorphState>() && steps > 0 {
-        crate::metrics::measure(world)
+        crate::run::measure(world)
     } else {
         None
     };
@@ -422,7 +422,17 @@ fn panel(
                                 slider(ui, &mut s.strength, 0.01..=1000.0, "psi spring (m/s^2)");
                             let b = slider(ui, &mut s.gamma, 0.1..=50.0, "gamma");
                             let c = slider(ui, &mut s.delta, 1.0..=1e5, "delta (1/m)");
-                            if a || b || c {
+                            let mut reach = s.reach;
+                            egui::ComboBox::from_label("spring reach")
+                                .selected_text(format!("{reach:?}"))
+                                .show_ui(ui, |ui| {
+                                    for x in [SpringReach::MorphFluid, SpringReach::Local] {
+                                        ui.selectable_value(&mut reach, x, format!("{x:?}"));
+                                    }
+                                });
+                            let d = reach != s.reach;
+                            s.reach = reach;
+                            if a || b || c || d {
                                 spec.spring = Some(Term::On(s));
                                 changed = true;
                             }
@@ -431,6 +441,32 @@ fn panel(
                             && slider(ui, &mut eta, 0.01..=100.0, "eta velocity constraint (1/s)")
                         {
                             spec.velocity_constraint = Some(Term::On(eta));
+                            changed = true;
+                        }
+                        let mut hold = r.gravity_hold.is_some();
+                        let mut k = r.gravity_hold.unwrap_or(1.0);
+                        let a = ui
+                            .checkbox(&mut hold, "gravity hold (not in the paper)")
+                            .changed();
+                        let b = hold
+                            && ui
+                                .add(egui::Slider::new(&mut k, 0.0..=2.0).text("hold k (share of g)"))
+                                .changed();
+                        if a || b {
+                            spec.gravity_hold = Some(if hold { Term::On(k) } else { Term::Off });
+                            changed = true;
+                        }
+                        let mut release = r.release_after.is_some();
+                        let mut after = r.release_after.unwrap_or(1.0);
+                        let a = ui
+                            .checkbox(&mut release, "let go after the last target")
+                            .changed();
+                        let b = release
+                            && ui
+                                .add(egui::Slider::new(&mut after, 0.0..=10.0).text("release after (s)"))
+                                .changed();
+                        if a || b {
+                            spec.release_after = release.then_some(after);
                             changed = true;
                         }
                         match r.mover {
@@ -525,7 +561,7 @@ fn panel(
                 commands.queue(move |w: &mut World| res.insert_into(w));
                 ui_state.status = format!("reset: {}", scene.name);
             }
-            Err(e) => ui_state.status = format!("field `{}`: {}", e.field, e.reason),
+            Err(e) => ui_state.status = e.to_string(),
         }
     }
     Ok(())

@@ -5,6 +5,7 @@
 use bevy::prelude::*;
 use bevy::time::TimeUpdateStrategy;
 use bevy_fluid_morph::prelude::*;
+use bevy_fluid_morph::run::Halted;
 use std::time::Duration;
 
 /// MinimalPlugins + AssetPlugin rooted at `dir` + `plugin`, nothing else.
@@ -50,15 +51,13 @@ pub fn app_with(scene: &FluidScene) -> App {
 }
 
 /// Runs fluid steps until the simulated time reaches `t`, calling `each` after every step.
+/// Panics if the simulation halts (the library's run driver, `run::run_until`).
 pub fn run_until(app: &mut App, t: f64, mut each: impl FnMut(&World)) {
-    app.world_mut().resource_mut::<SimulationClock>().stop_at = Some(t);
-    while app.world().resource::<SimulationClock>().time < t - 1e-9 {
-        app.world_mut().run_schedule(FluidStep);
-        if let Some(reason) = &app.world().resource::<SimulationClock>().halted {
-            panic!("the simulation halted: {reason}");
-        }
-        each(app.world());
-    }
+    bevy_fluid_morph::run::run_until(app.world_mut(), t, |w| -> Result<(), Halted> {
+        each(w);
+        Ok(())
+    })
+    .unwrap_or_else(|h| panic!("{h}"));
 }
 
 /// Particle count conserved, every value finite, every particle inside the container.

@@ -1,5 +1,10 @@
 //! The thin systems of each stage: they fetch resources and call the pure functions of
-//! `grid`, `density`, `pressure` and `integrate`.
+//! the stage modules. The fluid stages' systems (over `grid`, `density`, `pressure` and
+//! `integrate`) are here, the control stages' in [`control`], the morph mover's in
+//! [`morph`].
+
+pub mod control;
+pub mod morph;
 
 use crate::density::{compute_density, density_error_percent};
 use crate::grid::{
@@ -156,7 +161,7 @@ pub fn choose_time_step(
     mut clock: ResMut<SimulationClock>,
     mut stats: ResMut<StepStats>,
     morph: Option<Res<crate::control::state::MorphState>>,
-    mut warn: MessageWriter<crate::plugin::FluidStepWarning>,
+    mut warn: MessageWriter<crate::messages::FluidStepWarning>,
 ) {
     let t = &params.scene.time;
     let s = CflSettings {
@@ -187,7 +192,7 @@ pub fn choose_time_step(
                 clock.steps, clock.time, t.dt_min
             );
             tracing::warn!("{reason}");
-            warn.write(crate::plugin::FluidStepWarning {
+            warn.write(crate::messages::FluidStepWarning {
                 step: clock.steps,
                 time: clock.time,
                 reason,
@@ -389,7 +394,7 @@ pub fn advance_positions(
     mut clock: ResMut<SimulationClock>,
     mut fluid: ResMut<FluidParticles>,
     mut stats: ResMut<StepStats>,
-    mut halted: MessageWriter<crate::plugin::FluidSimulationHalted>,
+    mut halted: MessageWriter<crate::messages::FluidSimulationHalted>,
 ) {
     let FluidParticles {
         position,
