@@ -63,7 +63,10 @@ pub mod prelude {
     pub use crate::plugin::{ActiveFluidScene, FluidMorphPlugin};
     pub use crate::scene::{FluidScene, Quality, SceneError, SimulationLimits};
     pub use crate::schedule::{FluidStep, FluidSystems};
-    pub use crate::setup::{FluidParams, SimulationClock, SimulationResources, StepStats};
+    pub use crate::setup::{
+        FluidParams, FluidSettings, SimulationClock, SimulationResources, SimulationScene,
+        StepStats,
+    };
 }
 
 /// The README's code blocks, compiled as doctests.

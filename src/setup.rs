@@ -13,17 +13,17 @@ use crate::particles::{
 use crate::pressure::dfsph::DfsphState;
 use crate::sampling::lattice_count;
 use crate::scene::{
-    FieldError, FluidScene, ObstacleSpec, SceneCounts, SimulationLimits, SolverSpec, ViscositySpec,
+    FieldError, FluidScene, ObstacleSpec, PerformanceSpec, SceneCounts, SimulationLimits,
+    SolverSpec, TimeSpec, ViscositySpec,
 };
 
 use crate::with_kernel;
 use bevy::prelude::*;
 
-/// Everything the step needs to know about the scene, derived once at setup.
+/// The constants of a simulation, derived once from its scene when it is built (what
+/// changes at run time is in [`FluidSettings`]).
 #[derive(Resource, Debug, Clone, PartialEq)]
 pub struct FluidParams {
-    /// The scene this was built from.
-    pub scene: FluidScene,
     /// Particle spacing `d` (m).
     pub spacing: f32,
     /// Support radius `h` (m).
@@ -34,8 +34,6 @@ pub struct FluidParams {
     pub particle_mass: f32,
     /// Kernel.
     pub kernel: KernelKind,
-    /// Gravity (m/s^2).
-    pub gravity: Vec3,
     /// Container corners (m).
     pub container: (Vec3, Vec3),
     /// Obstacles as solids, for the position guard.
@@ -45,7 +43,54 @@ pub struct FluidParams {
     /// Neighbour count below which DFSPH's divergence solve leaves a particle alone
     /// (60 % of a full neighbourhood).
     pub min_neighbours_divergence: usize,
+    /// The scene's performance knobs (reordering, pair cache, solver iteration).
+    pub performance: PerformanceSpec,
 }
+
+/// The settings a user may change while the simulation runs, in one place: the step's
+/// systems read them every step, and the viewer panel, a host app or a test write them
+/// (`ResMut<FluidSettings>`). Built from the scene's values; the morph control's live
+/// settings are [`crate::control::state::MorphState::params`].
+///
+/// The solver's kind (DFSPH or WCSPH) and WCSPH's stiffness are fixed when the simulation
+/// is built (they size its state); its tolerances and iteration cap act on the next step.
+#[derive(Resource, Debug, Clone, PartialEq)]
+pub struct FluidSettings {
+    /// Pressure solver.
+    pub solver: SolverSpec,
+    /// Viscosity model.
+    pub viscosity: ViscositySpec,
+    /// Gravity (m/s^2).
+    pub gravity: Vec3,
+    /// Time stepping (CFL factor, `dt_min`, `dt_max`; a CLI run's duration and frame rate).
+    pub time: TimeSpec,
+}
+
+impl FluidSettings {
+    /// The run-time settings of `scene`.
+    pub fn of(scene: &FluidScene) -> Self {
+        Self {
+            solver: scene.solver.clone(),
+            viscosity: scene.viscosity.clone(),
+            gravity: scene.gravity,
+            time: scene.time.clone(),
+        }
+    }
+
+    /// Writes these settings back into `scene` (to save or rebuild what was edited live).
+    pub fn write_into(&self, scene: &mut FluidScene) {
+        scene.solver = self.solver.clone();
+        scene.viscosity = self.viscosity.clone();
+        scene.gravity = self.gravity;
+        scene.time = self.time.clone();
+    }
+}
+
+/// The scene the running simulation was built from, as it was built (for a viewer's Reset
+/// and Save, or a host that wants its name). No system reads it: the live values are
+/// [`FluidSettings`], [`FluidParams`] and the control's `MorphState`.
+#[derive(Resource, Debug, Clone, PartialEq)]
+pub struct SimulationScene(pub FluidScene);
 
 /// WCSPH constants (present only in WCSPH scenes).
 #[derive(Resource, Debug, Clone, Copy, PartialEq)]
@@ -150,6 +195,10 @@ impl FluidNeighbours {
 pub struct SimulationResources {
     /// Scene-derived constants.
     pub params: FluidParams,
+    /// The run-time settings.
+    pub settings: FluidSettings,
+    /// The scene it was built from.
+    pub scene: FluidScene,
     /// Fluid particles.
     pub fluid: FluidParticles,
     /// Boundary particles.
@@ -348,17 +397,16 @@ impl SimulationResources {
         };
         let full = 4.0 / 3.0 * std::f32::consts::PI * scene.fluid.support_factor.powi(3);
         let params = FluidParams {
-            scene: scene.clone(),
             spacing: d,
             support_radius: h,
             rest_density: rho0,
             particle_mass: mass,
             kernel,
-            gravity: scene.gravity,
             container: (cmin, cmax),
             solids,
             sound_speed,
             min_neighbours_divergence: (0.6 * full) as usize,
+            performance: scene.performance.clone(),
         };
         let control = match &scene.control {
             Some(c) => Some(build_control(scene, c, limits, h, fluid.len())?),
@@ -366,6 +414,8 @@ impl SimulationResources {
         };
         Ok(Self {
             params,
+            settings: FluidSettings::of(scene),
+            scene: scene.clone(),
             fluid,
             boundary,
             neighbours,
@@ -379,8 +429,10 @@ impl SimulationResources {
     /// Inserts the resources into `world`, replacing any previous simulation (and removing
     /// solver state the new scene does not use).
     pub fn insert_into(self, world: &mut World) {
-        let dt = self.params.scene.time.dt_max;
+        let dt = self.settings.time.dt_max;
         world.insert_resource(self.params);
+        world.insert_resource(self.settings);
+        world.insert_resource(SimulationScene(self.scene));
         world.insert_resource(self.fluid);
         world.insert_resource(self.boundary);
         world.insert_resource(self.neighbours);
@@ -502,9 +554,9 @@ fn build_control(
     ))
 }
 
-/// Whether the scene's viscosity model computes anything.
-pub(crate) fn has_viscosity(params: &FluidParams) -> bool {
-    match params.scene.viscosity {
+/// Whether the viscosity model computes anything.
+pub(crate) fn has_viscosity(settings: &FluidSettings) -> bool {
+    match settings.viscosity {
         ViscositySpec::None => false,
         ViscositySpec::Xsph { strength } => strength > 0.0,
         ViscositySpec::Laminar {

@@ -53,7 +53,7 @@ fn scene_loads_through_the_asset_server_and_builds_the_simulation() {
     let f = w.resource::<FluidParticles>();
     // 20 x 24 x 20 lattice of the bundled tank.
     assert_eq!(f.len(), 9600);
-    assert_eq!(w.resource::<FluidParams>().scene.name, "hydrostatic tank");
+    assert_eq!(w.resource::<SimulationScene>().0.name, "hydrostatic tank");
     // The fixed loop then steps it.
     app.update();
     app.update();

@@ -124,7 +124,7 @@ fn main() -> AppExit {
             .with_substeps(args.substeps),
         FluidViewerPlugin,
     ))
-    .insert_resource(bevy_fluid_morph::viewer::panel::PanelState {
+    .insert_resource(bevy_fluid_morph::viewer::requests::PanelState {
         path: args.scene.display().to_string(),
         status: String::new(),
         asset_root: Some(root.clone()),

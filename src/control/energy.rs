@@ -9,6 +9,7 @@
 //!   (1/s) are plain accelerations and rates, independent of `H`.
 //! - Every term is an acceleration added to the fluid particle.
 
+use crate::control::spec::Spring;
 use crate::grid::NeighbourGrid;
 use crate::kernel::SphKernel;
 use crate::simd::{Cluster, LANES, lane_weights};
@@ -224,16 +225,25 @@ pub struct Terms {
     pub w_v: f32,
     /// `zeta` of eq. 10.
     pub zeta: f32,
-    /// Eq. 11-12 `(psi, gamma, delta)`, if on.
-    pub spring: Option<(f32, f32, f32)>,
+    /// Eq. 11-12 spring (`psi`, `gamma`, `delta`; its reach is the system's business),
+    /// if on.
+    pub spring: Option<Spring>,
     /// Eq. 13-14 `eta` (1/s), if on.
     pub eta: Option<f32>,
-    /// The gravity hold, if on: the acceleration `a_hold` (m/s^2, `-k g`) carried in full
-    /// by fluid that the set covers, and the normalised kernel sum `S` of a particle inside
-    /// a filled set ([`filled_kernel_sum`]): the term is `min(1, 2 sum W~ / S) a_hold`, in
-    /// full up to the set's surface (where half the neighbourhood is filled), fading to
-    /// nothing at `H` outside it.
-    pub hold: Option<(Vec3, f32)>,
+    /// The gravity hold, if on.
+    pub hold: Option<Hold>,
+}
+
+/// The gravity hold of one control set: the term is `min(1, 2 sum W~ / S) a_hold`, in
+/// full up to the set's surface (where half the neighbourhood is filled), fading to
+/// nothing at `H` outside it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hold {
+    /// `a_hold` (m/s^2, `-k g`): carried in full by the fluid the set covers.
+    pub acceleration: Vec3,
+    /// `S`: the normalised kernel sum of a particle inside a filled set
+    /// ([`filled_kernel_sum`]).
+    pub filled_sum: f32,
 }
 
 /// The sum of the normalised kernel `W~ = W / W(0)` over the control particles around a
@@ -453,10 +463,16 @@ struct Tile<'a> {
 }
 
 /// The spring of eq. 11-12 at `p` towards `q` at distance squared `d2` (`(d2, q)`; none at
-/// `d2 = 0`), with the terms' `(psi, gamma, delta)`.
+/// `d2 = 0`), with the terms' spring.
 #[inline(always)]
 fn spring_pull(t: &Terms, (d2, q): (f32, Vec3), p: Vec3) -> Vec3 {
-    let Some((psi, gamma, delta)) = t.spring else {
+    let Some(Spring {
+        strength: psi,
+        gamma,
+        delta,
+        ..
+    }) = t.spring
+    else {
         return Vec3::ZERO;
     };
     if d2 > 0.0 {
@@ -583,7 +599,11 @@ crate::wide_fn! {
             if V && sw[l] > 0.0 {
                 acc += eta * (wv / sw[l] - vj);
             }
-            if C && let Some((a, full)) = t.hold {
+            if C && let Some(Hold {
+                acceleration: a,
+                filled_sum: full,
+            }) = t.hold
+            {
                 acc += (2.0 * sw[l] / full).min(1.0) * a;
             }
             out[l] = acc;
@@ -596,6 +616,15 @@ crate::wide_fn! {
 mod tests {
     use super::*;
     use crate::kernel::CubicSpline;
+
+    const fn spring(strength: f32, gamma: f32, delta: f32) -> Spring {
+        Spring {
+            strength,
+            gamma,
+            delta,
+            reach: crate::control::spec::SpringReach::MorphFluid,
+        }
+    }
 
     fn grid(points: &[Vec3], h: f32) -> NeighbourGrid {
         let mut g = NeighbourGrid::new(Vec3::splat(-1.0), Vec3::splat(1.0), h);
@@ -660,7 +689,12 @@ mod tests {
         }
         let mut acc = glam::DVec3::ZERO;
         acc += t.zeta as f64 * (t.w_a as f64 * fa + t.w_v as f64 * fv);
-        if let Some((psi, gamma, delta)) = t.spring
+        if let Some(Spring {
+            strength: psi,
+            gamma,
+            delta,
+            ..
+        }) = t.spring
             && near.0 < 2.0 * h
             && near.0 > 0.0
         {
@@ -679,7 +713,7 @@ mod tests {
         w_a: 3.0,
         w_v: 2.0,
         zeta: 1.5,
-        spring: Some((2.0, 5.0, 100.0)),
+        spring: Some(spring(2.0, 5.0, 100.0)),
         eta: Some(4.0),
         hold: None,
     };
@@ -846,7 +880,7 @@ mod tests {
             Vec3::new(0.05, 0.0, 0.0),
         ];
         let spring = Terms {
-            spring: Some((psi, gamma, delta)),
+            spring: Some(spring(psi, gamma, delta)),
             ..Default::default()
         };
         add_control(
@@ -888,7 +922,7 @@ mod tests {
             Vec3::new(0.25, 0.21, 0.0),
         ];
         let spring = Terms {
-            spring: Some((2.0, 5.0, 100.0)),
+            spring: Some(spring(2.0, 5.0, 100.0)),
             ..Default::default()
         };
         let mut out = [Vec3::ZERO; 3];
@@ -936,7 +970,7 @@ mod tests {
             Vec3::new(0.05, 0.0, 0.0),
         ];
         let spring = Terms {
-            spring: Some((2.0, 5.0, 100.0)),
+            spring: Some(spring(2.0, 5.0, 100.0)),
             ..Default::default()
         };
         let pull = |p: Vec3, q: Vec3| {
@@ -1025,7 +1059,10 @@ mod tests {
         let set = &control_set(&cp, &vec![Vec3::ZERO; cp.len()], &vec![1.0; cp.len()], h);
         let a = Vec3::new(0.0, 9.81, 0.0);
         let terms = Terms {
-            hold: Some((a, full)),
+            hold: Some(Hold {
+                acceleration: a,
+                filled_sum: full,
+            }),
             ..Default::default()
         };
         let edge = 4.0 * s;
@@ -1089,9 +1126,12 @@ mod tests {
             w_a: 3.0,
             w_v: 2.0,
             zeta: 1.5,
-            spring: Some((2.0, 5.0, 100.0)),
+            spring: Some(spring(2.0, 5.0, 100.0)),
             eta: Some(4.0),
-            hold: Some((Vec3::new(0.0, 9.81, 0.0), 3.0)),
+            hold: Some(Hold {
+                acceleration: Vec3::new(0.0, 9.81, 0.0),
+                filled_sum: 3.0,
+            }),
         };
         let p = [Vec3::new(0.01, 0.03, -0.02)];
         let v = [Vec3::new(0.5, -0.2, 0.1)];

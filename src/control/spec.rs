@@ -154,6 +154,8 @@ pub struct ControlSpec {
 /// The control parameters in force: preset defaults with the scene's overrides.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ControlParams {
+    /// The preset whose defaults the values not set by the scene come from.
+    pub preset: Preset,
     /// Control spacing of the targets (m).
     pub spacing: f32,
     /// Control spacing of the source (m).
@@ -274,6 +276,7 @@ impl ControlSpec {
             ),
         };
         ControlParams {
+            preset: self.preset,
             spacing: s,
             source_spacing: self.source_spacing.unwrap_or(s),
             radius: self.radius.unwrap_or(2.0 * s),
@@ -289,6 +292,64 @@ impl ControlSpec {
             finish_progress: self.finish_progress.unwrap_or(0.98),
             release_after: self.release_after,
         }
+    }
+
+    /// This spec with the parameters `p` in force (edited live, e.g. in the viewer), for
+    /// saving: `p`'s preset, and an override for each value that differs from that
+    /// preset's default, none where it does not (so `with_params(p).resolve() == p`). The
+    /// shapes and the spacings are kept: they are fixed once the control particles exist.
+    pub fn with_params(&self, p: &ControlParams) -> ControlSpec {
+        let mut s = ControlSpec {
+            preset: p.preset,
+            correspondence: None,
+            mover: None,
+            attraction: None,
+            velocity_correction: None,
+            coarse_scale: None,
+            spring: None,
+            velocity_constraint: None,
+            gravity_hold: None,
+            transfer: None,
+            finish_progress: None,
+            release_after: None,
+            ..self.clone()
+        };
+        let base = s.resolve();
+        fn set<T: Copy + PartialEq>(out: &mut Option<Term<T>>, want: Option<T>, base: Option<T>) {
+            if want != base {
+                *out = Some(want.map_or(Term::Off, Term::On));
+            }
+        }
+        if p.matching != base.matching {
+            s.correspondence = Some(p.matching);
+        }
+        if p.mover != base.mover {
+            s.mover = Some(p.mover);
+        }
+        set(&mut s.attraction, p.attraction, base.attraction);
+        set(
+            &mut s.velocity_correction,
+            p.velocity_correction,
+            base.velocity_correction,
+        );
+        if p.coarse_scale != base.coarse_scale {
+            s.coarse_scale = Some(p.coarse_scale);
+        }
+        set(&mut s.spring, p.spring, base.spring);
+        set(
+            &mut s.velocity_constraint,
+            p.velocity_constraint,
+            base.velocity_constraint,
+        );
+        set(&mut s.gravity_hold, p.gravity_hold, base.gravity_hold);
+        if p.transfer != base.transfer {
+            s.transfer = Some(p.transfer);
+        }
+        if p.finish_progress != base.finish_progress {
+            s.finish_progress = Some(p.finish_progress);
+        }
+        s.release_after = p.release_after;
+        s
     }
 
     /// Checks every number, naming the sub-field (relative to `control`).
@@ -400,5 +461,45 @@ impl ControlSpec {
             ));
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(preset: &str) -> ControlSpec {
+        ron::from_str(&format!(
+            "(preset: {preset}, spacing: 0.02, source: (kind: Sphere(radius: 0.05)), targets: [(kind: Sphere(radius: 0.05))])"
+        ))
+        .unwrap()
+    }
+
+    /// Saving live edits gives a spec that resolves to exactly the edited parameters, and
+    /// an unedited spec saves with no override at all.
+    #[test]
+    fn with_params_round_trips_live_edits() {
+        for preset in ["FengLiu2018", "Thuerey2009", "MadillMould2013"] {
+            let s = spec(preset);
+            assert_eq!(
+                s.with_params(&s.resolve()),
+                s,
+                "{preset}: no edit, no override"
+            );
+            let mut p = s.resolve();
+            p.preset = Preset::FengLiu2018;
+            p.velocity_correction = None;
+            p.coarse_scale = 0.5;
+            p.gravity_hold = Some(0.3);
+            p.release_after = Some(1.5);
+            p.mover = MoverSpec::ConstantSpeed { duration: 2.0 };
+            if let Some(sp) = p.spring.as_mut() {
+                sp.reach = SpringReach::Local;
+            }
+            let saved = s.with_params(&p);
+            assert_eq!(saved.resolve(), p, "{preset}");
+            assert_eq!(saved.velocity_correction, Some(Term::Off));
+            assert_eq!(saved.preset, Preset::FengLiu2018);
+        }
     }
 }

@@ -267,6 +267,9 @@ impl FluidScene {
         let mut control = 0u64;
         if let Some(c) = &self.control {
             c.check().map_err(|e| e.within("control"))?;
+            // The spacings and radius in force (the preset's defaults where the file is
+            // silent): `ControlSpec::resolve` is their one source.
+            let p = c.resolve();
             let named = std::iter::once(("control.source".to_string(), &c.source)).chain(
                 c.targets
                     .iter()
@@ -275,11 +278,11 @@ impl FluidScene {
             );
             for (field, shape) in named {
                 let (lo, hi) = shape_bounds(&field, shape, &self.meshes, (cmin, cmax))?;
-                let e = (hi - lo) / c.spacing.min(c.source_spacing.unwrap_or(c.spacing));
+                let e = (hi - lo) / p.spacing.min(p.source_spacing);
                 let sites = (e.x as f64 + 2.0) * (e.y as f64 + 2.0) * (e.z as f64 + 2.0);
                 control = control.saturating_add(sites.min(u64::MAX as f64 / 4.0) as u64);
             }
-            let radius = c.radius.unwrap_or(2.0 * c.spacing);
+            let radius = p.radius;
             let pad = Vec3::splat(radius.max(h));
             let cells = NeighbourGrid::cell_count(
                 cmin - pad,

@@ -4,12 +4,13 @@
 //! present).
 
 use crate::control::energy::{
-    Terms, add_control, control_density, fill_density_scaling, filled_kernel_sum, thuerey_scaling,
+    Hold, Terms, add_control, control_density, fill_density_scaling, filled_kernel_sum,
+    thuerey_scaling,
 };
 use crate::control::spec::{AttractionScaling, SpringReach};
 use crate::control::state::MorphState;
 use crate::particles::{FluidParticles, SourceControlParticles, TargetControlParticles};
-use crate::setup::{FluidNeighbours, FluidParams};
+use crate::setup::{FluidNeighbours, FluidParams, FluidSettings};
 use crate::with_kernel;
 use bevy::prelude::*;
 use glam::Vec3;
@@ -23,6 +24,7 @@ pub fn control_enabled(state: Option<Res<MorphState>>) -> bool {
 /// control energy of each set that acts this step.
 pub fn control_energy(
     params: Res<FluidParams>,
+    settings: Res<FluidSettings>,
     fluid: Res<FluidParticles>,
     nb: Res<FluidNeighbours>,
     source: Res<SourceControlParticles>,
@@ -111,7 +113,7 @@ pub fn control_energy(
                 w_a: p.attraction.map_or(0.0, |a| a.weight),
                 w_v: p.velocity_correction.unwrap_or(0.0),
                 zeta: p.coarse_scale,
-                spring: p.spring.map(|s| (s.strength, s.gamma, s.delta)),
+                spring: p.spring,
                 eta: p.velocity_constraint,
                 hold: p.gravity_hold.map(|fraction| {
                     let spacing = if is_source {
@@ -119,7 +121,10 @@ pub fn control_energy(
                     } else {
                         p.spacing
                     };
-                    (-fraction * params.gravity, filled_kernel_sum(&k, spacing))
+                    Hold {
+                        acceleration: -fraction * settings.gravity,
+                        filled_sum: filled_kernel_sum(&k, spacing),
+                    }
                 }),
             };
             add_control(

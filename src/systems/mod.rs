@@ -16,7 +16,9 @@ use crate::integrate::{
 use crate::particles::{BoundaryParticles, FluidParticles};
 use crate::pressure::{dfsph, wcsph};
 use crate::scene::{SolverSpec, ViscositySpec};
-use crate::setup::{FluidNeighbours, FluidParams, SimulationClock, StepStats, WcsphParams};
+use crate::setup::{
+    FluidNeighbours, FluidParams, FluidSettings, SimulationClock, StepStats, WcsphParams,
+};
 use crate::sph::SphContext;
 use crate::with_kernel;
 use bevy::prelude::*;
@@ -51,7 +53,7 @@ pub fn update_neighbours(
     let fluid = &mut *fluid;
     let h = params.support_radius;
     nb.grid.build(&fluid.position);
-    let every = params.scene.performance.reorder_interval as u64;
+    let every = params.performance.reorder_interval as u64;
     if every > 0 && clock.steps.is_multiple_of(every) {
         // density, pressure and acceleration are recomputed every step before use, so
         // they serve as the permutation's scratch (no buffers of their own).
@@ -109,6 +111,7 @@ pub fn update_neighbours(
 /// the factors and the pair cache, from the same sweep over the pairs.
 pub fn compute_densities(
     params: Res<FluidParams>,
+    settings: Res<FluidSettings>,
     mut fluid: ResMut<FluidParticles>,
     nb: Res<FluidNeighbours>,
     boundary: Res<BoundaryParticles>,
@@ -120,9 +123,9 @@ pub fn compute_densities(
         acceleration,
         ..
     } = &mut *fluid;
-    let cache = params.scene.performance.pair_cache;
+    let cache = params.performance.pair_cache;
     // The step's XSPH reads the kernel values of this sweep instead of evaluating them again.
-    let keep_kernel = matches!(params.scene.viscosity, ViscositySpec::Xsph { .. });
+    let keep_kernel = matches!(settings.viscosity, ViscositySpec::Xsph { .. });
     with_kernel!(params.kernel, params.support_radius, |k| {
         let ctx = ctx!(k, params, position, nb, boundary);
         match dfsph_state {
@@ -134,7 +137,7 @@ pub fn compute_densities(
             None => compute_density(&ctx, density),
         }
     });
-    let g = params.gravity;
+    let g = settings.gravity;
     acceleration.iter_mut().for_each(|a| *a = g);
 }
 
@@ -150,20 +153,21 @@ pub fn compute_dfsph_factors(
     state.resize(fluid.len());
     with_kernel!(params.kernel, params.support_radius, |k| {
         let ctx = ctx!(k, params, &fluid.position, nb, boundary);
-        dfsph::compute_factor(&ctx, &mut state, params.scene.performance.pair_cache);
+        dfsph::compute_factor(&ctx, &mut state, params.performance.pair_cache);
     });
 }
 
 /// Integrate: the CFL-adaptive step, shortened to land on `stop_at`.
 pub fn choose_time_step(
     params: Res<FluidParams>,
+    settings: Res<FluidSettings>,
     fluid: Res<FluidParticles>,
     mut clock: ResMut<SimulationClock>,
     mut stats: ResMut<StepStats>,
     morph: Option<Res<crate::control::state::MorphState>>,
     mut warn: MessageWriter<crate::messages::FluidStepWarning>,
 ) {
-    let t = &params.scene.time;
+    let t = &settings.time;
     let s = CflSettings {
         cfl: t.cfl,
         dt_min: t.dt_min,
@@ -215,7 +219,7 @@ pub fn choose_time_step(
 
 /// Integrate: DFSPH divergence-free solve on the start-of-step velocities.
 pub fn dfsph_divergence(
-    params: Res<FluidParams>,
+    (params, settings): (Res<FluidParams>, Res<FluidSettings>),
     clock: Res<SimulationClock>,
     mut fluid: ResMut<FluidParticles>,
     nb: Res<FluidNeighbours>,
@@ -227,7 +231,7 @@ pub fn dfsph_divergence(
         max_divergence_error,
         max_iterations,
         ..
-    } = params.scene.solver
+    } = settings.solver
     else {
         return;
     };
@@ -246,7 +250,7 @@ pub fn dfsph_divergence(
                 // As in SPlisHSPlasH: at least one iteration after the warm start.
                 min_iterations: 1,
                 max_iterations,
-                iteration: params.scene.performance.solver_iteration,
+                iteration: params.performance.solver_iteration,
             },
             params.min_neighbours_divergence,
         )
@@ -258,6 +262,7 @@ pub fn dfsph_divergence(
 /// Integrate: viscosity (scenes with a viscosity model only).
 pub fn apply_viscosity(
     params: Res<FluidParams>,
+    settings: Res<FluidSettings>,
     clock: Res<SimulationClock>,
     mut fluid: ResMut<FluidParticles>,
     nb: Res<FluidNeighbours>,
@@ -278,7 +283,7 @@ pub fn apply_viscosity(
         .and_then(|st| st.pair_kernel_for(&nb.fluid));
     with_kernel!(params.kernel, params.support_radius, |k| {
         let ctx = ctx!(k, params, position, nb, boundary);
-        match params.scene.viscosity {
+        match settings.viscosity {
             ViscositySpec::None => {}
             ViscositySpec::Xsph { strength } => add_xsph(
                 &ctx,
@@ -336,7 +341,7 @@ pub fn advance_velocities(clock: Res<SimulationClock>, mut fluid: ResMut<FluidPa
 
 /// Integrate: DFSPH constant-density solve on the predicted velocities.
 pub fn dfsph_pressure(
-    params: Res<FluidParams>,
+    (params, settings): (Res<FluidParams>, Res<FluidSettings>),
     clock: Res<SimulationClock>,
     mut fluid: ResMut<FluidParticles>,
     nb: Res<FluidNeighbours>,
@@ -349,7 +354,7 @@ pub fn dfsph_pressure(
         min_iterations,
         max_iterations,
         ..
-    } = params.scene.solver
+    } = settings.solver
     else {
         return;
     };
@@ -372,7 +377,7 @@ pub fn dfsph_pressure(
                 tolerance_percent: max_density_error,
                 min_iterations,
                 max_iterations,
-                iteration: params.scene.performance.solver_iteration,
+                iteration: params.performance.solver_iteration,
             },
         )
     });
@@ -447,10 +452,10 @@ pub fn not_halted(clock: Option<Res<SimulationClock>>) -> bool {
 }
 
 /// Run condition: the scene uses DFSPH with the divergence solve on.
-pub fn divergence_enabled(params: Option<Res<FluidParams>>) -> bool {
-    params.is_some_and(|p| {
+pub fn divergence_enabled(settings: Option<Res<FluidSettings>>) -> bool {
+    settings.is_some_and(|p| {
         matches!(
-            p.scene.solver,
+            p.solver,
             SolverSpec::Dfsph {
                 divergence_solve: true,
                 ..
@@ -460,6 +465,6 @@ pub fn divergence_enabled(params: Option<Res<FluidParams>>) -> bool {
 }
 
 /// Run condition: the scene's viscosity computes anything.
-pub fn viscosity_enabled(params: Option<Res<FluidParams>>) -> bool {
-    params.is_some_and(|p| crate::setup::has_viscosity(&p))
+pub fn viscosity_enabled(settings: Option<Res<FluidSettings>>) -> bool {
+    settings.is_some_and(|s| crate::setup::has_viscosity(&s))
 }

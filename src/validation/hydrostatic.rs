@@ -10,7 +10,7 @@ use crate::particles::FluidParticles;
 use crate::scene::{
     ContainerSpec, FluidBlock, FluidScene, FluidSpec, SimulationLimits, SolverSpec, ViscositySpec,
 };
-use crate::setup::{FluidParams, SimulationClock, StepStats};
+use crate::setup::{FluidParams, FluidSettings, SimulationClock, StepStats};
 use glam::Vec3;
 
 /// The tank: `0.25 x 0.3 x 0.25` m of fluid in a `0.25 x 0.45 x 0.25` m box.
@@ -128,7 +128,7 @@ pub fn settle(
         .map(|s| (s.0 / s.2 as f32, s.1 / s.2 as f32))
         .filter(|(depth, _)| *depth > 2.0 * h && *depth < height - h)
         .collect();
-    let rho_g = p.rest_density * p.gravity.length();
+    let rho_g = p.rest_density * w.resource::<FluidSettings>().gravity.length();
     let (slope, rms) = if bulk.len() >= 2 {
         // Least-squares slope of p against depth, through the data's centroid.
         let m = bulk.len() as f32;

@@ -1,9 +1,10 @@
 //! The interactive viewer (feature `viewer`): particles drawn as instanced low-poly spheres
 //! coloured by speed, density or owning control particle, the container, the control
 //! particles, an orbit camera, and a bevy_egui side panel that edits the running scene
-//! live ([`panel`]). Used by `fluid-morph-viewer` and `examples/embed_in_game.rs`.
+//! live ([`panel`], through [`requests`]). Used by `fluid-morph-viewer` and `examples/embed_in_game.rs`.
 
 pub mod panel;
+pub mod requests;
 
 use crate::grid::NeighbourGrid;
 use crate::particles::{FluidParticles, SourceControlParticles, TargetControlParticles};
@@ -122,6 +123,7 @@ impl Plugin for FluidViewerPlugin {
             .init_resource::<PointerOverPanel>()
             .init_resource::<PanelWidth>()
             .init_resource::<panel::ViewerHistory>()
+            .add_plugins(requests::ViewerRequestsPlugin)
             .add_systems(Startup, setup)
             .add_systems(
                 Update,
@@ -324,6 +326,7 @@ fn sync_dots(
     fluid: Option<Res<FluidParticles>>,
     source: Option<Res<SourceControlParticles>>,
     target: Option<Res<TargetControlParticles>>,
+    morph: Option<Res<crate::control::state::MorphState>>,
     mut dots: Query<(
         Entity,
         &Dot,
@@ -337,11 +340,7 @@ fn sync_dots(
         return;
     };
     let spacing = params.spacing;
-    let cp = params
-        .scene
-        .control
-        .as_ref()
-        .map_or(spacing, |c| c.source_spacing.unwrap_or(c.spacing));
+    let cp = morph.map_or(spacing, |m| m.params.source_spacing);
     fluid_bins(&settings, &fluid, &params, source.as_deref(), &mut bins);
     let empty: Vec<Vec3> = Vec::new();
     let src = source.as_ref().map_or(&empty, |s| &s.0.position);

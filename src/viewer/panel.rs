@@ -2,14 +2,16 @@
 //! scene's parameters grouped like the scene file with the paper's symbols, edited live,
 //! and plots of the last steps.
 
+use super::requests::{PanelState, ViewerRequest};
 use super::{ColourBy, PointerOverPanel, ViewerSettings};
-use crate::control::spec::{Preset, SpringReach, Term};
+use crate::control::spec::{ControlParams, ControlSpec, Preset, SpringReach};
 use crate::control::state::MorphState;
 use crate::control::transfer::TransferSpec;
 use crate::messages::MorphTo;
 use crate::morph::mover::MoverSpec;
-use crate::scene::{FluidScene, Quality, SimulationLimits, SolverSpec, ViscositySpec};
-use crate::setup::{FluidParams, SimulationClock, SimulationResources, StepStats};
+use crate::scene::{Quality, SolverSpec, ViscositySpec};
+use crate::setup::{FluidSettings, SimulationClock, SimulationScene, StepStats};
+use bevy::ecs::system::SystemParam;
 use bevy::prelude::*;
 use bevy_egui::{EguiContexts, EguiPrimaryContextPass, egui};
 use std::collections::VecDeque;
@@ -27,8 +29,7 @@ impl Plugin for PanelPlugin {
         {
             g.auto_create_primary_context = false;
         }
-        app.init_resource::<PanelState>()
-            .add_systems(Startup, spawn_ui_camera)
+        app.add_systems(Startup, spawn_ui_camera)
             .add_systems(Update, record_history)
             .add_systems(EguiPrimaryContextPass, panel);
     }
@@ -77,19 +78,6 @@ fn push(q: &mut VecDeque<f32>, v: f32) {
         q.pop_front();
     }
     q.push_back(v);
-}
-
-/// Text fields of the panel.
-#[derive(Resource, Debug, Default, Clone)]
-pub struct PanelState {
-    /// Scene file path for Load / Save.
-    pub path: String,
-    /// Outcome of the last Load / Save / Reset.
-    pub status: String,
-    /// The asset root: a scene loaded from under it becomes the watched
-    /// [`crate::ActiveFluidScene`] (hot reload follows it); one from elsewhere is built
-    /// directly and not watched.
-    pub asset_root: Option<std::path::PathBuf>,
 }
 
 fn record_history(world: &mut World) {
@@ -168,29 +156,34 @@ fn slider(
         .changed()
 }
 
-#[allow(clippy::too_many_arguments)]
+/// The panel's own resources.
+#[derive(SystemParam)]
+struct PanelUi<'w> {
+    view: ResMut<'w, ViewerSettings>,
+    over: ResMut<'w, PointerOverPanel>,
+    width: ResMut<'w, super::PanelWidth>,
+    state: ResMut<'w, PanelState>,
+    history: Res<'w, ViewerHistory>,
+}
+
+/// What the panel shows of the simulation (read only: changes go out as requests).
+#[derive(SystemParam)]
+struct SimView<'w> {
+    clock: Option<Res<'w, SimulationClock>>,
+    settings: Option<Res<'w, FluidSettings>>,
+    scene: Option<Res<'w, SimulationScene>>,
+    morph: Option<Res<'w, MorphState>>,
+}
+
 fn panel(
     mut contexts: EguiContexts,
-    mut commands: Commands,
-    mut settings: ResMut<ViewerSettings>,
-    mut over: ResMut<PointerOverPanel>,
-    mut width: ResMut<super::PanelWidth>,
-    mut ui_state: ResMut<PanelState>,
-    history: Res<ViewerHistory>,
-    params: Option<ResMut<FluidParams>>,
-    clock: Option<ResMut<SimulationClock>>,
-    state: Option<ResMut<MorphState>>,
-    limits: Option<Res<SimulationLimits>>,
+    mut ui_res: PanelUi,
+    sim: SimView,
+    mut requests: MessageWriter<ViewerRequest>,
     mut morph_to: MessageWriter<MorphTo>,
 ) -> Result {
     let ctx = contexts.ctx_mut()?;
-    let mut reset: Option<FluidScene> = None;
-    let mut step_once = false;
-    let mut watch: Option<String> = None;
-    let mut unwatch = false;
-    let mut params = params;
-    let mut clock = clock;
-    let mut state = state;
+    let mut out = Vec::new();
     let mut root = egui::Ui::new(
         ctx.clone(),
         "fluid_morph_viewport".into(),
@@ -198,371 +191,288 @@ fn panel(
             .layer_id(egui::LayerId::background())
             .max_rect(ctx.viewport_rect()),
     );
+    let PanelUi {
+        view,
+        over,
+        width,
+        state,
+        history,
+    } = &mut ui_res;
     let shown = egui::Panel::left("fluid_morph")
         .default_size(300.0)
         .show(&mut root, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
                 ui.heading("bevy_fluid_morph");
-                // Run controls.
-                ui.horizontal(|ui| {
-                    if let Some(c) = clock.as_deref_mut() {
-                        if ui.button(if c.paused { "Play" } else { "Pause" }).clicked() {
-                            c.paused = !c.paused;
-                        }
-                        if ui.button("Step").clicked() {
-                            step_once = true;
-                        }
-                    }
-                    if let Some(p) = params.as_deref()
-                        && ui.button("Reset").clicked()
-                    {
-                        reset = Some(p.scene.clone());
-                    }
-                    if let (Some(p), Some(st)) = (params.as_deref(), state.as_deref())
-                        && ui.button("Morph to next").clicked()
-                    {
-                        // The next target of the scene's list, wrapping around.
-                        if let Some(c) = &p.scene.control {
-                            let next = (st.current + 1) % c.targets.len();
-                            let shape = c.targets[next].clone();
-                            let mesh = p.scene.meshes.of(&shape).cloned().map(std::sync::Arc::new);
-                            morph_to.write(MorphTo { shape, mesh });
-                        }
-                    }
-                });
-                if let Some(c) = clock.as_deref() {
-                    ui.label(format!(
-                        "t = {:.3} s, {} steps, dt = {:.2e} s",
-                        c.time, c.steps, c.dt
-                    ));
-                }
-                if let Some(st) = state.as_deref() {
-                    ui.label(format!(
-                        "morph to target {}: progress {:.3}, omega {:.2} / theta {:.2}",
-                        st.current, st.progress, st.weights.0, st.weights.1
-                    ));
-                }
+                run_controls(ui, &sim, &mut out, &mut morph_to);
                 ui.separator();
-                ui.collapsing("Scene file", |ui| {
-                    ui.text_edit_singleline(&mut ui_state.path);
-                    ui.horizontal(|ui| {
-                        if ui.button("Load").clicked() {
-                            let lim = limits.as_deref().copied().unwrap_or_default();
-                            // Checked first, so a bad file gives its error here.
-                            match FluidScene::load(&ui_state.path, &lim) {
-                                Ok(s) => {
-                                    let inside = ui_state.asset_root.as_ref().and_then(|root| {
-                                        let abs = std::fs::canonicalize(&ui_state.path).ok()?;
-                                        let rel = abs.strip_prefix(root).ok()?;
-                                        Some(rel.to_string_lossy().replace('\\', "/"))
-                                    });
-                                    match inside {
-                                        Some(rel) => {
-                                            watch = Some(rel);
-                                            ui_state.status =
-                                                format!("loaded {} (watched)", ui_state.path);
-                                        }
-                                        None => {
-                                            unwatch = true;
-                                            reset = Some(s);
-                                            ui_state.status = format!(
-                                                "loaded {} (outside the asset root: not watched)",
-                                                ui_state.path
-                                            );
-                                        }
-                                    }
-                                }
-                                Err(e) => ui_state.status = e.to_string(),
-                            }
-                        }
-                        if let Some(p) = params.as_deref()
-                            && ui.button("Save").clicked()
-                        {
-                            ui_state.status = match ron::ser::to_string_pretty(
-                                &p.scene,
-                                ron::ser::PrettyConfig::default(),
-                            ) {
-                                Ok(text) => match std::fs::write(&ui_state.path, text) {
-                                    Ok(()) => format!("saved {}", ui_state.path),
-                                    Err(e) => format!("{}: {e}", ui_state.path),
-                                },
-                                Err(e) => e.to_string(),
-                            };
-                        }
-                    });
-                    if !ui_state.status.is_empty() {
-                        ui.label(&ui_state.status);
-                    }
-                });
-                ui.collapsing("View", |ui| {
-                    egui::ComboBox::from_label("colour by")
-                        .selected_text(format!("{:?}", settings.colour_by))
-                        .show_ui(ui, |ui| {
-                            for c in [ColourBy::Speed, ColourBy::Density, ColourBy::Owner] {
-                                ui.selectable_value(&mut settings.colour_by, c, format!("{c:?}"));
-                            }
-                        });
-                    ui.checkbox(&mut settings.show_fluid, "fluid particles");
-                    ui.checkbox(&mut settings.show_source, "source control particles");
-                    ui.checkbox(&mut settings.show_target, "target control particles");
-                });
-                if let Some(p) = params.as_deref_mut() {
+                ui.collapsing("Scene file", |ui| scene_file(ui, state, &sim, &mut out));
+                ui.collapsing("View", |ui| view_options(ui, view));
+                if let Some(s) = sim.settings.as_deref() {
+                    let mut edited = s.clone();
                     ui.collapsing("Solver, viscosity, gravity, time (live)", |ui| {
-                        let mut quality = None;
-                        match &mut p.scene.solver {
-                            SolverSpec::Dfsph {
-                                max_density_error,
-                                max_divergence_error,
-                                max_iterations,
-                                ..
-                            } => {
-                                ui.horizontal(|ui| {
-                                    ui.label("DFSPH, quality:")
-                                        .on_hover_text("the measured settings of the trade-off study: solver tolerances and CFL factor");
-                                    for q in Quality::ALL {
-                                        if ui.button(format!("{q:?}")).clicked() {
-                                            quality = Some(q);
-                                        }
-                                    }
-                                });
-                                slider(ui, max_density_error, 0.001..=5.0, "max density error (%)");
-                                slider(
-                                    ui,
-                                    max_divergence_error,
-                                    0.001..=50.0,
-                                    "max divergence error (%/s)",
-                                );
-                                ui.add(
-                                    egui::Slider::new(max_iterations, 1..=1000)
-                                        .text("max iterations"),
-                                );
-                            }
-                            SolverSpec::Wcsph { .. } => {
-                                ui.label("WCSPH (stiffness: Reset to apply)");
-                            }
-                        }
-                        if let Some(q) = quality {
-                            p.scene.apply_quality(q);
-                        }
-                        // Viscosity and gravity are read every step too.
-                        match &mut p.scene.viscosity {
-                            ViscositySpec::Xsph { strength } => {
-                                ui.add(
-                                    egui::Slider::new(strength, 0.0..=1.0).text("XSPH strength"),
-                                );
-                            }
-                            ViscositySpec::Laminar {
-                                kinematic_viscosity,
-                            } => {
-                                slider(
-                                    ui,
-                                    kinematic_viscosity,
-                                    1e-7..=1.0,
-                                    "nu kinematic viscosity (m^2/s)",
-                                );
-                            }
-                            ViscositySpec::None => {
-                                ui.label("no viscosity");
-                            }
-                        }
-                        let mut g = p.gravity.y;
-                        if ui
-                            .add(egui::Slider::new(&mut g, -20.0..=20.0).text("gravity y (m/s^2)"))
-                            .changed()
-                        {
-                            p.gravity.y = g;
-                            p.scene.gravity.y = g;
-                        }
-                        let t = &mut p.scene.time;
-                        ui.add(egui::Slider::new(&mut t.cfl, 0.05..=1.0).text("CFL factor"));
-                        slider(ui, &mut t.dt_min, 1e-7..=1e-2, "dt_min (s)");
-                        slider(ui, &mut t.dt_max, 1e-5..=0.1, "dt_max (s)");
+                        fluid_settings(ui, &mut edited);
                     });
+                    if edited != *s {
+                        out.push(ViewerRequest::Fluid(edited));
+                    }
                 }
-                if let (Some(p), Some(st)) = (params.as_deref_mut(), state.as_deref_mut())
-                    && let Some(spec) = p.scene.control.as_mut()
+                if let (Some(scene), Some(st)) = (sim.scene.as_deref(), sim.morph.as_deref())
+                    && let Some(spec) = &scene.0.control
                 {
+                    let mut edited = st.params.clone();
                     ui.collapsing("Control (live; symbols of Feng & Liu 2018)", |ui| {
-                        let mut changed = false;
-                        let before = spec.preset;
-                        egui::ComboBox::from_label("preset")
-                            .selected_text(format!("{:?}", spec.preset))
-                            .show_ui(ui, |ui| {
-                                for p in [
-                                    Preset::FengLiu2018,
-                                    Preset::Thuerey2009,
-                                    Preset::MadillMould2013,
-                                ] {
-                                    ui.selectable_value(&mut spec.preset, p, format!("{p:?}"));
-                                }
-                            });
-                        if spec.preset != before {
-                            changed = true;
-                        }
-                        let r = spec.resolve();
-                        if let Some(mut a) = r.attraction
-                            && slider(ui, &mut a.weight, 0.01..=1000.0, "w_a attraction (m/s^2)")
-                        {
-                            spec.attraction = Some(Term::On(a));
-                            changed = true;
-                        }
-                        if let Some(mut wv) = r.velocity_correction
-                            && slider(ui, &mut wv, 0.01..=100.0, "w_v velocity correction (1/s)")
-                        {
-                            spec.velocity_correction = Some(Term::On(wv));
-                            changed = true;
-                        }
-                        let mut zeta = r.coarse_scale;
-                        if slider(ui, &mut zeta, 0.01..=10.0, "zeta coarse scale") {
-                            spec.coarse_scale = Some(zeta);
-                            changed = true;
-                        }
-                        if let Some(mut s) = r.spring {
-                            let a =
-                                slider(ui, &mut s.strength, 0.01..=1000.0, "psi spring (m/s^2)");
-                            let b = slider(ui, &mut s.gamma, 0.1..=50.0, "gamma");
-                            let c = slider(ui, &mut s.delta, 1.0..=1e5, "delta (1/m)");
-                            let mut reach = s.reach;
-                            egui::ComboBox::from_label("spring reach")
-                                .selected_text(format!("{reach:?}"))
-                                .show_ui(ui, |ui| {
-                                    for x in [SpringReach::MorphFluid, SpringReach::Local] {
-                                        ui.selectable_value(&mut reach, x, format!("{x:?}"));
-                                    }
-                                });
-                            let d = reach != s.reach;
-                            s.reach = reach;
-                            if a || b || c || d {
-                                spec.spring = Some(Term::On(s));
-                                changed = true;
-                            }
-                        }
-                        if let Some(mut eta) = r.velocity_constraint
-                            && slider(ui, &mut eta, 0.01..=100.0, "eta velocity constraint (1/s)")
-                        {
-                            spec.velocity_constraint = Some(Term::On(eta));
-                            changed = true;
-                        }
-                        let mut hold = r.gravity_hold.is_some();
-                        let mut k = r.gravity_hold.unwrap_or(1.0);
-                        let a = ui
-                            .checkbox(&mut hold, "gravity hold (not in the paper)")
-                            .changed();
-                        let b = hold
-                            && ui
-                                .add(egui::Slider::new(&mut k, 0.0..=2.0).text("hold k (share of g)"))
-                                .changed();
-                        if a || b {
-                            spec.gravity_hold = Some(if hold { Term::On(k) } else { Term::Off });
-                            changed = true;
-                        }
-                        let mut release = r.release_after.is_some();
-                        let mut after = r.release_after.unwrap_or(1.0);
-                        let a = ui
-                            .checkbox(&mut release, "let go after the last target")
-                            .changed();
-                        let b = release
-                            && ui
-                                .add(egui::Slider::new(&mut after, 0.0..=10.0).text("release after (s)"))
-                                .changed();
-                        if a || b {
-                            spec.release_after = release.then_some(after);
-                            changed = true;
-                        }
-                        match r.mover {
-                            MoverSpec::Geometric {
-                                mut time_constant,
-                                mut match_distance,
-                            } => {
-                                let a = slider(
-                                    ui,
-                                    &mut time_constant,
-                                    0.01..=20.0,
-                                    "TS as time constant tau (s)",
-                                );
-                                let b = slider(
-                                    ui,
-                                    &mut match_distance,
-                                    1e-5..=0.1,
-                                    "eps match distance (m)",
-                                );
-                                if a || b {
-                                    spec.mover = Some(MoverSpec::Geometric {
-                                        time_constant,
-                                        match_distance,
-                                    });
-                                    changed = true;
-                                }
-                            }
-                            MoverSpec::ConstantSpeed { mut duration } => {
-                                if slider(
-                                    ui,
-                                    &mut duration,
-                                    0.01..=60.0,
-                                    "constant-speed duration (s)",
-                                ) {
-                                    spec.mover = Some(MoverSpec::ConstantSpeed { duration });
-                                    changed = true;
-                                }
-                            }
-                        }
-                        let mut tr = r.transfer;
-                        egui::ComboBox::from_label("omega / theta transfer")
-                            .selected_text(format!("{tr:?}"))
-                            .show_ui(ui, |ui| {
-                                for t in [
-                                    TransferSpec::Progress,
-                                    TransferSpec::Linear { duration: 2.0 },
-                                    TransferSpec::Smoothstep { duration: 2.0 },
-                                    TransferSpec::Off,
-                                ] {
-                                    ui.selectable_value(&mut tr, t, format!("{t:?}"));
-                                }
-                            });
-                        if tr != r.transfer {
-                            spec.transfer = Some(tr);
-                            changed = true;
-                        }
-                        if changed {
-                            // Matching is kept: only per-step parameters change.
-                            let matching = st.params.matching;
-                            st.params = spec.resolve();
-                            st.params.matching = matching;
-                        }
+                        control_settings(ui, spec, &mut edited);
                     });
+                    if edited != st.params {
+                        out.push(ViewerRequest::Control(Box::new(edited)));
+                    }
                 }
                 ui.separator();
-                sparkline(ui, "steps/s", &history.steps_per_second);
-                sparkline(ui, "density error (%)", &history.density_error);
-                if !history.fill_ratio.is_empty() {
-                    sparkline(ui, "fill ratio", &history.fill_ratio);
-                    sparkline(ui, "leaked particles", &history.leaked);
-                }
+                plots(ui, history);
             });
         });
     width.0 = shown.response.rect.width();
     over.0 = ctx.is_pointer_over_egui() || ctx.egui_wants_pointer_input();
-    if let Some(rel) = watch {
-        commands.queue(move |w: &mut World| {
-            let handle = w.resource::<AssetServer>().load(rel);
-            w.insert_resource(crate::ActiveFluidScene(handle));
-        });
-    }
-    if unwatch {
-        commands.remove_resource::<crate::ActiveFluidScene>();
-    }
-    if step_once {
-        commands.queue(|w: &mut World| w.run_schedule(crate::FluidStep));
-    }
-    if let Some(scene) = reset {
-        let lim = limits.as_deref().copied().unwrap_or_default();
-        match SimulationResources::from_scene(&scene, &lim) {
-            Ok(res) => {
-                commands.queue(move |w: &mut World| res.insert_into(w));
-                ui_state.status = format!("reset: {}", scene.name);
+    requests.write_batch(out);
+    Ok(())
+}
+
+/// Play / Pause, Step, Reset, Morph to next, and the clock and morph progress.
+fn run_controls(
+    ui: &mut egui::Ui,
+    sim: &SimView,
+    out: &mut Vec<ViewerRequest>,
+    morph_to: &mut MessageWriter<MorphTo>,
+) {
+    ui.horizontal(|ui| {
+        if let Some(c) = sim.clock.as_deref() {
+            if ui.button(if c.paused { "Play" } else { "Pause" }).clicked() {
+                out.push(ViewerRequest::TogglePause);
             }
-            Err(e) => ui_state.status = e.to_string(),
+            if ui.button("Step").clicked() {
+                out.push(ViewerRequest::Step);
+            }
+        }
+        if sim.scene.is_some() && ui.button("Reset").clicked() {
+            out.push(ViewerRequest::Reset);
+        }
+        if let (Some(scene), Some(st)) = (sim.scene.as_deref(), sim.morph.as_deref())
+            && let Some(c) = &scene.0.control
+            && ui.button("Morph to next").clicked()
+        {
+            // The next target of the scene's list, wrapping around.
+            let next = (st.current + 1) % c.targets.len();
+            let shape = c.targets[next].clone();
+            let mesh = scene.0.meshes.of(&shape).cloned().map(std::sync::Arc::new);
+            morph_to.write(MorphTo { shape, mesh });
+        }
+    });
+    if let Some(c) = sim.clock.as_deref() {
+        ui.label(format!(
+            "t = {:.3} s, {} steps, dt = {:.2e} s",
+            c.time, c.steps, c.dt
+        ));
+    }
+    if let Some(st) = sim.morph.as_deref() {
+        ui.label(format!(
+            "morph to target {}: progress {:.3}, omega {:.2} / theta {:.2}",
+            st.current, st.progress, st.weights.0, st.weights.1
+        ));
+    }
+}
+
+/// The scene path with Load and Save, and the last outcome.
+fn scene_file(
+    ui: &mut egui::Ui,
+    state: &mut PanelState,
+    sim: &SimView,
+    out: &mut Vec<ViewerRequest>,
+) {
+    ui.text_edit_singleline(&mut state.path);
+    ui.horizontal(|ui| {
+        if ui.button("Load").clicked() {
+            out.push(ViewerRequest::Load(state.path.clone()));
+        }
+        if sim.scene.is_some() && ui.button("Save").clicked() {
+            out.push(ViewerRequest::Save(state.path.clone()));
+        }
+    });
+    if !state.status.is_empty() {
+        ui.label(&state.status);
+    }
+}
+
+/// Colouring and what is drawn.
+fn view_options(ui: &mut egui::Ui, view: &mut ViewerSettings) {
+    egui::ComboBox::from_label("colour by")
+        .selected_text(format!("{:?}", view.colour_by))
+        .show_ui(ui, |ui| {
+            for c in [ColourBy::Speed, ColourBy::Density, ColourBy::Owner] {
+                ui.selectable_value(&mut view.colour_by, c, format!("{c:?}"));
+            }
+        });
+    ui.checkbox(&mut view.show_fluid, "fluid particles");
+    ui.checkbox(&mut view.show_source, "source control particles");
+    ui.checkbox(&mut view.show_target, "target control particles");
+}
+
+/// The solver's tolerances (or the quality presets), viscosity, gravity and time step.
+fn fluid_settings(ui: &mut egui::Ui, s: &mut FluidSettings) {
+    let mut quality = None;
+    match &mut s.solver {
+        SolverSpec::Dfsph {
+            max_density_error,
+            max_divergence_error,
+            max_iterations,
+            ..
+        } => {
+            ui.horizontal(|ui| {
+                ui.label("DFSPH, quality:").on_hover_text(
+                    "the measured settings of the trade-off study: solver tolerances and CFL factor",
+                );
+                for q in Quality::ALL {
+                    if ui.button(format!("{q:?}")).clicked() {
+                        quality = Some(q);
+                    }
+                }
+            });
+            slider(ui, max_density_error, 0.001..=5.0, "max density error (%)");
+            slider(
+                ui,
+                max_divergence_error,
+                0.001..=50.0,
+                "max divergence error (%/s)",
+            );
+            ui.add(egui::Slider::new(max_iterations, 1..=1000).text("max iterations"));
+        }
+        SolverSpec::Wcsph { .. } => {
+            ui.label("WCSPH (stiffness: Reset to apply)");
         }
     }
-    Ok(())
+    if let Some(q) = quality {
+        s.solver = q.solver();
+        s.time.cfl = q.cfl();
+    }
+    match &mut s.viscosity {
+        ViscositySpec::Xsph { strength } => {
+            ui.add(egui::Slider::new(strength, 0.0..=1.0).text("XSPH strength"));
+        }
+        ViscositySpec::Laminar {
+            kinematic_viscosity,
+        } => {
+            slider(
+                ui,
+                kinematic_viscosity,
+                1e-7..=1.0,
+                "nu kinematic viscosity (m^2/s)",
+            );
+        }
+        ViscositySpec::None => {
+            ui.label("no viscosity");
+        }
+    }
+    ui.add(egui::Slider::new(&mut s.gravity.y, -20.0..=20.0).text("gravity y (m/s^2)"));
+    let t = &mut s.time;
+    ui.add(egui::Slider::new(&mut t.cfl, 0.05..=1.0).text("CFL factor"));
+    slider(ui, &mut t.dt_min, 1e-7..=1e-2, "dt_min (s)");
+    slider(ui, &mut t.dt_max, 1e-5..=0.1, "dt_max (s)");
+}
+
+/// The control parameters in force, with the paper's symbols; a preset change starts
+/// from the preset's defaults for this scene's control.
+fn control_settings(ui: &mut egui::Ui, spec: &ControlSpec, p: &mut ControlParams) {
+    let mut preset = p.preset;
+    egui::ComboBox::from_label("preset")
+        .selected_text(format!("{preset:?}"))
+        .show_ui(ui, |ui| {
+            for x in [
+                Preset::FengLiu2018,
+                Preset::Thuerey2009,
+                Preset::MadillMould2013,
+            ] {
+                ui.selectable_value(&mut preset, x, format!("{x:?}"));
+            }
+        });
+    if preset != p.preset {
+        *p = ControlSpec {
+            preset,
+            ..spec.clone()
+        }
+        .resolve();
+    }
+    if let Some(a) = p.attraction.as_mut() {
+        slider(ui, &mut a.weight, 0.01..=1000.0, "w_a attraction (m/s^2)");
+    }
+    if let Some(wv) = p.velocity_correction.as_mut() {
+        slider(ui, wv, 0.01..=100.0, "w_v velocity correction (1/s)");
+    }
+    slider(ui, &mut p.coarse_scale, 0.01..=10.0, "zeta coarse scale");
+    if let Some(s) = p.spring.as_mut() {
+        slider(ui, &mut s.strength, 0.01..=1000.0, "psi spring (m/s^2)");
+        slider(ui, &mut s.gamma, 0.1..=50.0, "gamma");
+        slider(ui, &mut s.delta, 1.0..=1e5, "delta (1/m)");
+        egui::ComboBox::from_label("spring reach")
+            .selected_text(format!("{:?}", s.reach))
+            .show_ui(ui, |ui| {
+                for x in [SpringReach::MorphFluid, SpringReach::Local] {
+                    ui.selectable_value(&mut s.reach, x, format!("{x:?}"));
+                }
+            });
+    }
+    if let Some(eta) = p.velocity_constraint.as_mut() {
+        slider(ui, eta, 0.01..=100.0, "eta velocity constraint (1/s)");
+    }
+    let mut hold = p.gravity_hold.is_some();
+    let mut k = p.gravity_hold.unwrap_or(1.0);
+    ui.checkbox(&mut hold, "gravity hold (not in the paper)");
+    if hold {
+        ui.add(egui::Slider::new(&mut k, 0.0..=2.0).text("hold k (share of g)"));
+    }
+    p.gravity_hold = hold.then_some(k);
+    let mut release = p.release_after.is_some();
+    let mut after = p.release_after.unwrap_or(1.0);
+    ui.checkbox(&mut release, "let go after the last target");
+    if release {
+        ui.add(egui::Slider::new(&mut after, 0.0..=10.0).text("release after (s)"));
+    }
+    p.release_after = release.then_some(after);
+    match &mut p.mover {
+        MoverSpec::Geometric {
+            time_constant,
+            match_distance,
+        } => {
+            slider(
+                ui,
+                time_constant,
+                0.01..=20.0,
+                "TS as time constant tau (s)",
+            );
+            slider(ui, match_distance, 1e-5..=0.1, "eps match distance (m)");
+        }
+        MoverSpec::ConstantSpeed { duration } => {
+            slider(ui, duration, 0.01..=60.0, "constant-speed duration (s)");
+        }
+    }
+    egui::ComboBox::from_label("omega / theta transfer")
+        .selected_text(format!("{:?}", p.transfer))
+        .show_ui(ui, |ui| {
+            for t in [
+                TransferSpec::Progress,
+                TransferSpec::Linear { duration: 2.0 },
+                TransferSpec::Smoothstep { duration: 2.0 },
+                TransferSpec::Off,
+            ] {
+                ui.selectable_value(&mut p.transfer, t, format!("{t:?}"));
+            }
+        });
+}
+
+/// Plots of the last frames.
+fn plots(ui: &mut egui::Ui, history: &ViewerHistory) {
+    sparkline(ui, "steps/s", &history.steps_per_second);
+    sparkline(ui, "density error (%)", &history.density_error);
+    if !history.fill_ratio.is_empty() {
+        sparkline(ui, "fill ratio", &history.fill_ratio);
+        sparkline(ui, "leaked particles", &history.leaked);
+    }
 }
