@@ -47,7 +47,9 @@ fn scene(particles: usize, solver: &str, cache: &str) -> FluidScene {
             performance: (pair_cache: {cache}),
         )"
     );
-    FluidScene::from_ron_str(&text, "bench.fluid.ron", &SimulationLimits::default()).unwrap()
+    FluidScene::from_ron_str(&text, "bench.fluid.ron", &SimulationLimits::default())
+        .unwrap()
+        .into_scene()
 }
 
 struct Row {

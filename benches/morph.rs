@@ -64,7 +64,9 @@ fn scene(name: &str) -> FluidScene {
         "{}/scenes/paper/{name}.fluid.ron",
         env!("CARGO_MANIFEST_DIR")
     );
-    FluidScene::load(&path, &SimulationLimits::default()).unwrap()
+    FluidScene::load(&path, &SimulationLimits::default())
+        .unwrap()
+        .into_scene()
 }
 
 fn app(s: &FluidScene) -> App {
@@ -432,7 +434,8 @@ fn iterations() {
     println!("|---|---|---|---|---|---|---|");
     for path in scenes {
         let base = FluidScene::load(format!("{dir}/{path}"), &SimulationLimits::default())
-            .unwrap_or_else(|e| panic!("{path}: {e}"));
+            .unwrap_or_else(|e| panic!("{path}: {e}"))
+            .into_scene();
         for &setting in &settings {
             let mut s = base.clone();
             s.performance.solver_iteration = setting;

@@ -107,8 +107,8 @@ impl Dials {
     }
 
     fn apply(&self, s: &mut FluidScene) {
-        s.solver = self.solver_spec();
-        s.time.cfl = self.cfl;
+        s.solver = Some(self.solver_spec());
+        s.time.cfl = Some(self.cfl);
         if let Some(n) = self.substeps {
             let dt = 1.0 / (60.0 * n as f32);
             s.time.dt_min = dt;
@@ -283,7 +283,9 @@ fn morph(d: &Dials) -> (Cost, f32, usize, f32) {
         "spacing: 0.01,",
         &format!("spacing: {},", 0.24 / d.resolution as f32),
     );
-    let mut s = FluidScene::from_ron_str(&text, &path, &SimulationLimits::default()).unwrap();
+    let mut s = FluidScene::from_ron_str(&text, &path, &SimulationLimits::default())
+        .unwrap()
+        .into_scene();
     d.apply(&mut s);
     let sim = SimulationResources::from_scene(&s, &SimulationLimits::default()).unwrap();
     let n = sim.fluid.len();

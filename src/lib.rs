@@ -61,7 +61,7 @@ pub mod prelude {
         BoundaryParticles, FluidParticles, SourceControlParticles, TargetControlParticles,
     };
     pub use crate::plugin::{ActiveFluidScene, FluidMorphPlugin};
-    pub use crate::scene::{FluidScene, Quality, SceneError, SimulationLimits};
+    pub use crate::scene::{FluidScene, Quality, SceneError, SimulationLimits, ValidatedScene};
     pub use crate::schedule::{FluidStep, FluidSystems};
     pub use crate::setup::{
         FluidParams, FluidSettings, SimulationClock, SimulationResources, SimulationScene,

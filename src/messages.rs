@@ -2,14 +2,14 @@
 //! applied or refused, a halt, a step warning, a morph started or finished) and writes
 //! requests ([`MorphTo`]).
 
-use crate::scene::FluidScene;
+use crate::scene::ValidatedScene;
 use bevy::prelude::*;
 
 /// Sent when a simulation was built from [`crate::ActiveFluidScene`].
 #[derive(Message, Debug, Clone, PartialEq)]
 pub struct FluidSceneApplied {
     /// The scene asset.
-    pub scene: AssetId<FluidScene>,
+    pub scene: AssetId<ValidatedScene>,
     /// Fluid particles in the new simulation.
     pub particles: usize,
 }
@@ -19,7 +19,7 @@ pub struct FluidSceneApplied {
 #[derive(Message, Debug, Clone, PartialEq)]
 pub struct FluidSceneFailed {
     /// The scene asset.
-    pub scene: AssetId<FluidScene>,
+    pub scene: AssetId<ValidatedScene>,
     /// Why, naming the file and field.
     pub error: String,
 }

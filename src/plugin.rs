@@ -3,7 +3,7 @@
 
 use crate::messages::*;
 use crate::pressure::dfsph::DfsphState;
-use crate::scene::{FluidScene, FluidSceneLoader, SimulationLimits};
+use crate::scene::{FluidSceneLoader, SimulationLimits, ValidatedScene};
 use crate::schedule::{FluidStep, FluidSystems};
 use crate::setup::{FluidParams, SimulationClock, SimulationResources, WcsphParams};
 use crate::systems::*;
@@ -64,7 +64,7 @@ pub struct FluidStepConfig {
 /// simulation once the asset has loaded; editing the file on disk rebuilds it too when
 /// asset hot reloading is enabled.
 #[derive(Resource, Debug, Clone, PartialEq)]
-pub struct ActiveFluidScene(pub Handle<FluidScene>);
+pub struct ActiveFluidScene(pub Handle<ValidatedScene>);
 
 impl FluidMorphPlugin {
     /// Runs in [`FixedUpdate`], one step per tick, default [`SimulationLimits`].
@@ -164,7 +164,7 @@ impl Plugin for FluidMorphPlugin {
         app.add_systems(self.schedule, run_fluid_steps);
 
         if app.is_plugin_added::<bevy::asset::AssetPlugin>() {
-            app.init_asset::<FluidScene>()
+            app.init_asset::<ValidatedScene>()
                 .register_asset_loader(FluidSceneLoader {
                     limits: self.limits,
                 })
@@ -235,15 +235,15 @@ fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
 /// own cursors, so the host's readers still see them.
 fn apply_active_scene(
     world: &mut World,
-    mut events: Local<MessageCursor<AssetEvent<FluidScene>>>,
-    mut failed: Local<MessageCursor<bevy::asset::AssetLoadFailedEvent<FluidScene>>>,
+    mut events: Local<MessageCursor<AssetEvent<ValidatedScene>>>,
+    mut failed: Local<MessageCursor<bevy::asset::AssetLoadFailedEvent<ValidatedScene>>>,
 ) {
     let Some(active) = world.get_resource_ref::<ActiveFluidScene>() else {
         return;
     };
     let id = active.0.id();
     let mut rebuild = active.is_changed();
-    if let Some(m) = world.get_resource::<Messages<AssetEvent<FluidScene>>>() {
+    if let Some(m) = world.get_resource::<Messages<AssetEvent<ValidatedScene>>>() {
         for e in events.read(m) {
             if e.is_loaded_with_dependencies(id) || e.is_modified(id) {
                 rebuild = true;
@@ -251,7 +251,7 @@ fn apply_active_scene(
         }
     }
     let failures: Vec<String> = world
-        .get_resource::<Messages<bevy::asset::AssetLoadFailedEvent<FluidScene>>>()
+        .get_resource::<Messages<bevy::asset::AssetLoadFailedEvent<ValidatedScene>>>()
         .map(|m| {
             failed
                 .read(m)
@@ -269,11 +269,17 @@ fn apply_active_scene(
     if !rebuild {
         return;
     }
-    let Some(scene) = world.resource::<Assets<FluidScene>>().get(id).cloned() else {
+    let Some(scene) = world.resource::<Assets<ValidatedScene>>().get(id).cloned() else {
         return; // not loaded yet: the load event will trigger the build
     };
     let limits = *world.resource::<SimulationLimits>();
-    match SimulationResources::from_scene(&scene, &limits) {
+    // Validated when loaded; again only if the budget changed since.
+    let built = if *scene.limits() == limits {
+        SimulationResources::build(&scene)
+    } else {
+        SimulationResources::from_scene(&scene, &limits)
+    };
+    match built {
         Ok(res) => {
             let particles = res.fluid.len();
             res.insert_into(world);

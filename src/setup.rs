@@ -14,7 +14,7 @@ use crate::pressure::dfsph::DfsphState;
 use crate::sampling::lattice_count;
 use crate::scene::{
     FieldError, FluidScene, ObstacleSpec, PerformanceSpec, SceneCounts, SimulationLimits,
-    SolverSpec, TimeSpec, ViscositySpec,
+    SolverSpec, ValidatedScene, ViscositySpec,
 };
 
 use crate::with_kernel;
@@ -62,27 +62,35 @@ pub struct FluidSettings {
     pub viscosity: ViscositySpec,
     /// Gravity (m/s^2).
     pub gravity: Vec3,
-    /// Time stepping (CFL factor, `dt_min`, `dt_max`; a CLI run's duration and frame rate).
-    pub time: TimeSpec,
+    /// CFL factor `lambda` (see [`crate::scene::TimeSpec::cfl`]).
+    pub cfl: f32,
+    /// Smallest time step (s).
+    pub dt_min: f32,
+    /// Largest time step (s).
+    pub dt_max: f32,
 }
 
 impl FluidSettings {
     /// The run-time settings of `scene`.
     pub fn of(scene: &FluidScene) -> Self {
         Self {
-            solver: scene.solver.clone(),
+            solver: scene.solver_in_force(),
             viscosity: scene.viscosity.clone(),
             gravity: scene.gravity,
-            time: scene.time.clone(),
+            cfl: scene.cfl_in_force(),
+            dt_min: scene.time.dt_min,
+            dt_max: scene.time.dt_max,
         }
     }
 
     /// Writes these settings back into `scene` (to save or rebuild what was edited live).
     pub fn write_into(&self, scene: &mut FluidScene) {
-        scene.solver = self.solver.clone();
+        scene.solver = Some(self.solver.clone());
         scene.viscosity = self.viscosity.clone();
         scene.gravity = self.gravity;
-        scene.time = self.time.clone();
+        scene.time.cfl = Some(self.cfl);
+        scene.time.dt_min = self.dt_min;
+        scene.time.dt_max = self.dt_max;
     }
 }
 
@@ -220,9 +228,19 @@ pub struct SimulationResources {
 }
 
 impl SimulationResources {
-    /// Validates `scene` against `limits` and builds its resources.
+    /// Validates `scene` against `limits` and builds its resources (for a scene built or
+    /// changed in code; a loaded scene is already validated: [`SimulationResources::build`]).
     pub fn from_scene(scene: &FluidScene, limits: &SimulationLimits) -> Result<Self, FieldError> {
-        let counts = scene.validate(limits)?;
+        Self::build(&ValidatedScene::new(scene.clone(), limits)?)
+    }
+
+    /// Builds the resources of a validated scene. What validation cannot know fails here
+    /// with the field named (a mesh shape whose mesh is not loaded, a shape that holds no
+    /// control particle at the control spacing).
+    pub fn build(validated: &ValidatedScene) -> Result<Self, FieldError> {
+        let scene: &FluidScene = validated;
+        let limits = validated.limits();
+        let counts = *validated.counts();
         let d = scene.fluid.spacing;
         let h = scene.support_radius();
         let rho0 = scene.fluid.rest_density;
@@ -358,7 +376,7 @@ impl SimulationResources {
             ..default()
         };
         let g = scene.gravity.length();
-        let (dfsph, wcsph, sound_speed) = match &scene.solver {
+        let (dfsph, wcsph, sound_speed) = match &scene.solver_in_force() {
             SolverSpec::Dfsph { .. } => {
                 let mut s = DfsphState::default();
                 s.resize(fluid.len());
@@ -429,7 +447,7 @@ impl SimulationResources {
     /// Inserts the resources into `world`, replacing any previous simulation (and removing
     /// solver state the new scene does not use).
     pub fn insert_into(self, world: &mut World) {
-        let dt = self.settings.time.dt_max;
+        let dt = self.settings.dt_max;
         world.insert_resource(self.params);
         world.insert_resource(self.settings);
         world.insert_resource(SimulationScene(self.scene));

@@ -601,8 +601,8 @@ fn mesh_fluid(name: &str, obj: &str, size: &str) -> Result<FluidScene, String> {
     let file = dir.join("m.fluid.ron");
     let limits = SimulationLimits::default();
     let s = FluidScene::from_ron_str_in(&text, &file, &dir, &limits).map_err(|e| e.to_string())?;
-    SimulationResources::from_scene(&s, &limits)
-        .map(|_| s)
+    SimulationResources::build(&s)
+        .map(|_| s.into_scene())
         .map_err(|e| e.to_string())
 }
 

@@ -175,7 +175,7 @@ fn a_bad_scene_swapped_in_at_runtime_leaves_the_running_simulation_alone() {
     )
     .unwrap();
     let mut app = app_in(&dir);
-    let good: Handle<FluidScene> = app.world().resource::<AssetServer>().load("good.fluid.ron");
+    let good: Handle<ValidatedScene> = app.world().resource::<AssetServer>().load("good.fluid.ron");
     app.insert_resource(ActiveFluidScene(good));
     update_until(&mut app, |a| !heard::<FluidSceneApplied>(a).is_empty());
     let n = app.world().resource::<FluidParticles>().len();
@@ -185,7 +185,7 @@ fn a_bad_scene_swapped_in_at_runtime_leaves_the_running_simulation_alone() {
         ("no_mesh.fluid.ron", "meshes/missing.obj"),
     ] {
         let steps = app.world().resource::<SimulationClock>().steps;
-        let bad: Handle<FluidScene> = app.world().resource::<AssetServer>().load(file);
+        let bad: Handle<ValidatedScene> = app.world().resource::<AssetServer>().load(file);
         app.insert_resource(ActiveFluidScene(bad));
         update_until(&mut app, |a| {
             heard::<FluidSceneFailed>(a)

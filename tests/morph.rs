@@ -16,7 +16,9 @@ use common::*;
 const QUICK: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/morph_quick.fluid.ron");
 
 fn quick() -> FluidScene {
-    FluidScene::load(QUICK, &SimulationLimits::default()).unwrap()
+    FluidScene::load(QUICK, &SimulationLimits::default())
+        .unwrap()
+        .into_scene()
 }
 
 /// Runs `scene` for `t` seconds; returns the final metrics and the app.
@@ -56,7 +58,9 @@ fn paper(name: &str) -> FluidScene {
         "{}/scenes/paper/{name}.fluid.ron",
         env!("CARGO_MANIFEST_DIR")
     );
-    FluidScene::load(&path, &SimulationLimits::default()).unwrap()
+    FluidScene::load(&path, &SimulationLimits::default())
+        .unwrap()
+        .into_scene()
 }
 
 /// Fig. 7 (quick variant): a ball of water becomes a bunny of the same volume with 1.75

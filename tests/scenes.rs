@@ -64,7 +64,8 @@ fn scene_loads_through_the_asset_server_and_builds_the_simulation() {
 /// load fails (panics if it does not within 1 s); the app and the error text.
 fn load_failure(dir: &std::path::Path, file: &str) -> (App, String) {
     let mut app = asset_app(dir, FluidMorphPlugin::new());
-    let handle: Handle<FluidScene> = app.world().resource::<AssetServer>().load(file.to_string());
+    let handle: Handle<ValidatedScene> =
+        app.world().resource::<AssetServer>().load(file.to_string());
     for _ in 0..500 {
         app.update();
         if let LoadState::Failed(e) = app.world().resource::<AssetServer>().load_state(&handle) {
@@ -236,7 +237,7 @@ fn scenes_round_trip_through_ron() {
         &SimulationLimits::default(),
     )
     .unwrap();
-    assert_eq!(s, again);
+    assert_eq!(s, *again);
 }
 
 /// `quality` fills the solver and the CFL factor; fields written beside it win; a
@@ -255,8 +256,8 @@ fn quality_shorthand_sets_solver_and_cfl_unless_written() {
     let plain = with("");
     for q in Quality::ALL {
         let s = with(&format!("quality: {q:?},"));
-        assert_eq!(s.solver, q.solver(), "{q:?}");
-        assert_eq!(s.time.cfl, q.cfl(), "{q:?}");
+        assert_eq!(s.solver_in_force(), q.solver(), "{q:?}");
+        assert_eq!(s.cfl_in_force(), q.cfl(), "{q:?}");
         let mut code = plain.clone();
         code.apply_quality(q);
         assert_eq!(code, s, "in code and in a file, {q:?} is the same scene");
@@ -268,14 +269,14 @@ fn quality_shorthand_sets_solver_and_cfl_unless_written() {
     );
     // Written fields win over the shorthand.
     let s = with("quality: Accurate, time: (cfl: 0.5), solver: Wcsph(),");
-    assert_eq!(s.time.cfl, 0.5);
+    assert_eq!(s.cfl_in_force(), 0.5);
     assert!(matches!(
-        s.solver,
+        s.solver_in_force(),
         bevy_fluid_morph::scene::SolverSpec::Wcsph { .. }
     ));
     let s = with("quality: Preview, time: (duration: 1.0),");
     assert_eq!(
-        s.time.cfl,
+        s.cfl_in_force(),
         Quality::Preview.cfl(),
         "a time block without cfl"
     );
@@ -389,7 +390,9 @@ fn held_bytes(app: &App) -> u64 {
 #[test]
 fn the_memory_estimate_bounds_what_is_held_and_the_budget_refuses_before_allocation() {
     use bevy_fluid_morph::scene::{PairCache, SolverSpec};
-    let dam = FluidScene::load("scenes/dam_break.fluid.ron", &SimulationLimits::default()).unwrap();
+    let dam = FluidScene::load("scenes/dam_break.fluid.ron", &SimulationLimits::default())
+        .unwrap()
+        .into_scene();
     for label in [
         "DFSPH, Vector cache",
         "DFSPH, Radial cache",
@@ -401,10 +404,10 @@ fn the_memory_estimate_bounds_what_is_held_and_the_budget_refuses_before_allocat
             "DFSPH, Radial cache" => s.performance.pair_cache = PairCache::Radial,
             "DFSPH, no cache" => s.performance.pair_cache = PairCache::Off,
             "WCSPH" => {
-                s.solver = SolverSpec::Wcsph {
+                s.solver = Some(SolverSpec::Wcsph {
                     stiffness_exponent: 7.0,
                     speed_of_sound: None,
-                }
+                })
             }
             _ => {}
         }

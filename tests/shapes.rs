@@ -74,7 +74,7 @@ fn water_bunny_loads_through_the_asset_server() {
     assert_eq!(app.world().resource::<FluidParticles>().len(), expected);
 }
 
-fn with_shape(shape: &str) -> Result<FluidScene, SceneError> {
+fn with_shape(shape: &str) -> Result<ValidatedScene, SceneError> {
     FluidScene::from_ron_str(
         &format!(
             "(

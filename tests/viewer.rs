@@ -149,7 +149,8 @@ fn editing_the_scene_file_hot_reloads_it() {
         },
         FluidMorphPlugin::new().in_schedule(Update),
     ));
-    let handle: Handle<FluidScene> = app.world().resource::<AssetServer>().load("tank.fluid.ron");
+    let handle: Handle<ValidatedScene> =
+        app.world().resource::<AssetServer>().load("tank.fluid.ron");
     app.insert_resource(ActiveFluidScene(handle));
     let count = |app: &App| {
         app.world()

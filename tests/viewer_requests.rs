@@ -38,7 +38,7 @@ fn live_settings_step_and_save() {
     let mut app = app_with("scenes/dam_break.fluid.ron");
     let mut s = app.world().resource::<FluidSettings>().clone();
     s.gravity = Vec3::new(0.0, -3.0, 0.0);
-    s.time.cfl = 0.3;
+    s.cfl = 0.3;
     send(&mut app, ViewerRequest::Fluid(s.clone()));
     assert_eq!(*app.world().resource::<FluidSettings>(), s);
     assert_eq!(app.world().resource::<SimulationClock>().steps, 0, "paused");
@@ -62,7 +62,7 @@ fn live_settings_step_and_save() {
     assert!(status.starts_with("saved"), "{status}");
     let back = FluidScene::load(&path, &SimulationLimits::default()).unwrap();
     assert_eq!(back.gravity, Vec3::new(0.0, -3.0, 0.0));
-    assert_eq!(back.time.cfl, 0.3);
+    assert_eq!(back.cfl_in_force(), 0.3);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

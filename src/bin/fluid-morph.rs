@@ -191,8 +191,7 @@ fn main() -> ExitCode {
 fn check(args: &RunArgs) -> Result<(), String> {
     let (path, limits) = (args.scene.as_path(), args.limits);
     let scene = FluidScene::load_in(path, &args.asset_root, &limits).map_err(|e| e.to_string())?;
-    let sim = SimulationResources::from_scene(&scene, &limits)
-        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let sim = SimulationResources::build(&scene).map_err(|e| format!("{}: {e}", path.display()))?;
     println!(
         "{}: ok: {} fluid particles, {} boundary particles ({} of them on obstacles), {} grid cells, about {:.1} MiB of heap (estimate; budget {:.0} MiB)",
         path.display(),
@@ -364,7 +363,11 @@ fn run(args: RunArgs) -> Result<(), String> {
     let mut scene = FluidScene::load_in(&args.scene, &args.asset_root, &args.limits)
         .map_err(|e| e.to_string())?;
     if let Some(q) = args.quality {
-        scene.apply_quality(q);
+        let mut s = scene.into_scene();
+        s.apply_quality(q);
+        scene = s
+            .validated(&args.scene.display().to_string(), &args.limits)
+            .map_err(|e| e.to_string())?;
     }
     if let Some(t) = args.threads {
         rayon_threads(t)?;
@@ -387,8 +390,8 @@ fn run(args: RunArgs) -> Result<(), String> {
         Some(f) => f,
         None => (scene.time.duration as f64 * fps).round().max(1.0) as u32,
     };
-    let sim = SimulationResources::from_scene(&scene, &args.limits)
-        .map_err(|e| format!("{}: {e}", args.scene.display()))?;
+    let sim =
+        SimulationResources::build(&scene).map_err(|e| format!("{}: {e}", args.scene.display()))?;
     let mut run = Run::new(sim);
     let mut files =
         RunFiles::create(&out, run.world(), &scene, &args.scene).map_err(|e| e.to_string())?;

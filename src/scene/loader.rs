@@ -1,11 +1,12 @@
 //! The Bevy asset loader for `*.fluid.ron` scenes.
 
-use super::{FluidScene, SceneError, SimulationLimits};
+use super::{FluidScene, SceneError, SimulationLimits, ValidatedScene};
 use bevy::asset::{AssetLoader, LoadContext, io::Reader};
 use bevy::reflect::TypePath;
 
-/// Loads [`FluidScene`] assets from `*.fluid.ron` files, validating them against the
-/// plugin's [`SimulationLimits`]. A load error names the file and field; Bevy logs it and
+/// Loads [`ValidatedScene`] assets from `*.fluid.ron` files: parses each once, reads its
+/// meshes through the asset sources and validates it against the plugin's
+/// [`SimulationLimits`]. A load error names the file and field; Bevy logs it and
 /// reports it through `AssetServer::load_state`.
 #[derive(Debug, Clone, Default, TypePath)]
 pub struct FluidSceneLoader {
@@ -14,7 +15,7 @@ pub struct FluidSceneLoader {
 }
 
 impl AssetLoader for FluidSceneLoader {
-    type Asset = FluidScene;
+    type Asset = ValidatedScene;
     type Settings = ();
     type Error = SceneError;
 
@@ -23,7 +24,7 @@ impl AssetLoader for FluidSceneLoader {
         reader: &mut dyn Reader,
         _settings: &(),
         load_context: &mut LoadContext<'_>,
-    ) -> Result<FluidScene, SceneError> {
+    ) -> Result<ValidatedScene, SceneError> {
         let file = load_context.path().to_string();
         let mut bytes = Vec::new();
         reader
@@ -46,18 +47,20 @@ impl AssetLoader for FluidSceneLoader {
                     field: field.clone(),
                     reason: format!("`{mesh}` is not a valid asset path: {e}"),
                 })?;
-            let asset = load_context.path().resolve_embed(&relative);
-            let name = asset.to_string();
-            if escapes(asset.path()) {
-                return Err(SceneError::Invalid {
+            let scene_dir = load_context
+                .path()
+                .path()
+                .parent()
+                .unwrap_or(std::path::Path::new(""));
+            super::mesh_path_in(std::path::Path::new(""), scene_dir, &mesh).map_err(|reason| {
+                SceneError::Invalid {
                     file: file.clone(),
                     field: field.clone(),
-                    reason: format!(
-                        "`{mesh}` resolves to `{name}`, outside the asset folder (mesh paths \
-                         are relative and stay inside it)"
-                    ),
-                });
-            }
+                    reason,
+                }
+            })?;
+            let asset = load_context.path().resolve_embed(&relative);
+            let name = asset.to_string();
             let bytes =
                 load_context
                     .read_asset_bytes(asset)
@@ -85,22 +88,10 @@ impl AssetLoader for FluidSceneLoader {
             })?;
             scene.meshes.0.insert(mesh, std::sync::Arc::new(m));
         }
-        scene.check(&file, &self.limits)?;
-        Ok(scene)
+        scene.validated(&file, &self.limits)
     }
 
     fn extensions(&self) -> &[&str] {
         &["fluid.ron"]
     }
-}
-
-/// Whether a resolved asset path leaves its source's root: absolute, or climbing with `..`.
-fn escapes(path: &std::path::Path) -> bool {
-    use std::path::Component;
-    path.components().any(|c| {
-        matches!(
-            c,
-            Component::ParentDir | Component::RootDir | Component::Prefix(_)
-        )
-    })
 }

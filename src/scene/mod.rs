@@ -26,21 +26,19 @@ mod validate;
 pub use crate::check::FieldError;
 pub use error::SceneError;
 pub use loader::FluidSceneLoader;
-pub use validate::{SceneCounts, SimulationLimits};
+pub use validate::{SceneCounts, SimulationLimits, ValidatedScene};
 
 use crate::io::mesh::TriMesh;
 use crate::kernel::KernelKind;
 pub use crate::morph::shape::{ShapeKind, ShapeSpec};
 pub use crate::pressure::dfsph::{PairCache, SolverIteration};
-use bevy::asset::Asset;
-use bevy::reflect::TypePath;
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// A fluid scene, as stored in a `*.fluid.ron` file; also a Bevy asset (load it with the
-/// `AssetServer` and insert [`crate::ActiveFluidScene`]). Bad input is an error that
-/// names the file and the field:
+/// A fluid scene, as stored in a `*.fluid.ron` file (loaded and validated, it is a
+/// [`ValidatedScene`], also the Bevy asset of the file). Bad input is an error that names
+/// the file and the field:
 ///
 /// ```
 /// use bevy_fluid_morph::prelude::*;
@@ -55,7 +53,7 @@ use std::path::{Path, PathBuf};
 /// .to_string();
 /// assert!(err.contains("tank.fluid.ron") && err.contains("fluid.spacing"), "{err}");
 /// ```
-#[derive(Asset, TypePath, Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FluidScene {
     /// Human-readable name (default: empty).
@@ -75,9 +73,10 @@ pub struct FluidScene {
     /// the same file wins over it.
     #[serde(default)]
     pub quality: Option<Quality>,
-    /// Pressure solver: the speed/accuracy dial (default: DFSPH).
-    #[serde(default)]
-    pub solver: SolverSpec,
+    /// Pressure solver: the speed/accuracy dial, as the file gives it (default: the
+    /// `quality`'s, else DFSPH; [`FluidScene::solver_in_force`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub solver: Option<SolverSpec>,
     /// Viscosity model (default: XSPH with strength 0.01).
     #[serde(default)]
     pub viscosity: ViscositySpec,
@@ -110,7 +109,7 @@ impl FluidScene {
             container,
             obstacles: Vec::new(),
             quality: None,
-            solver: SolverSpec::default(),
+            solver: None,
             viscosity: ViscositySpec::default(),
             gravity: default_gravity(),
             time: TimeSpec::default(),
@@ -335,20 +334,6 @@ impl Quality {
     }
 }
 
-/// Which of the fields a [`Quality`] sets a scene file writes itself.
-#[derive(Deserialize)]
-#[serde(rename = "FluidScene")]
-struct QualityProbe {
-    solver: Option<serde::de::IgnoredAny>,
-    time: Option<TimeProbe>,
-}
-
-#[derive(Deserialize)]
-#[serde(rename = "TimeSpec")]
-struct TimeProbe {
-    cfl: Option<serde::de::IgnoredAny>,
-}
-
 /// Viscosity model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -380,9 +365,10 @@ impl Default for ViscositySpec {
 #[serde(deny_unknown_fields)]
 pub struct TimeSpec {
     /// CFL factor `lambda`: `dt = lambda d / v_max` (DFSPH) or `lambda d / (c + v_max)`
-    /// (WCSPH), also bounded by `0.25 sqrt(h / a_max)` (default 0.4, allowed (0, 1]).
-    #[serde(default = "default_cfl")]
-    pub cfl: f32,
+    /// (WCSPH), also bounded by `0.25 sqrt(h / a_max)`, as the file gives it (default: the
+    /// scene's `quality`'s, else 0.4; allowed (0, 1]; [`FluidScene::cfl_in_force`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cfl: Option<f32>,
     /// Smallest time step (s, default 1e-6). A step the CFL condition wants smaller is
     /// taken at `dt_min` and counted in `StepStats::cfl_violations`.
     #[serde(default = "default_dt_min")]
@@ -401,7 +387,7 @@ pub struct TimeSpec {
 impl Default for TimeSpec {
     fn default() -> Self {
         Self {
-            cfl: default_cfl(),
+            cfl: None,
             dt_min: default_dt_min(),
             dt_max: default_dt_max(),
             duration: default_duration(),
@@ -484,28 +470,75 @@ fn default_reorder_interval() -> u32 {
     1
 }
 
-/// Why a mesh path of a scene was not resolved.
+/// The one rule for a scene's mesh paths, for files and assets alike: `mesh` is relative,
+/// and `dir/mesh` with its `.` and `..` resolved lies inside `root` (`dir` is the scene
+/// file's folder; both absolute, or both relative to the asset folder, `root` then
+/// empty). Returns that path, or why not.
+pub(crate) fn mesh_path_in(root: &Path, dir: &Path, mesh: &str) -> Result<PathBuf, String> {
+    use std::path::Component;
+    let m = Path::new(mesh);
+    if m.has_root() || m.is_absolute() {
+        return Err(format!(
+            "`{mesh}` is an absolute path: mesh paths are relative to the scene file"
+        ));
+    }
+    let outside = |to: &Path| {
+        format!(
+            "`{mesh}` resolves to `{}`, outside the asset folder{} (mesh paths are relative to \
+             the scene file and stay inside the asset folder)",
+            to.display(),
+            if root.as_os_str().is_empty() {
+                String::new()
+            } else {
+                format!(" {}", root.display())
+            }
+        )
+    };
+    let mut out = PathBuf::new();
+    for c in dir.join(m).components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir => {
+                if !out.pop() || !out.starts_with(root) {
+                    return Err(outside(&dir.join(m)));
+                }
+            }
+            other => out.push(other),
+        }
+    }
+    if out.starts_with(root) {
+        Ok(out)
+    } else {
+        Err(outside(&out))
+    }
+}
+
+/// Why a mesh file of a scene was not resolved.
 enum MeshPathError {
     /// The file (or the asset folder) does not exist.
     Missing(std::io::Error),
-    /// The path is absolute or leads outside the asset folder.
+    /// The path breaks [`mesh_path_in`]'s rule, or a link leads outside the asset folder.
     Outside(String),
 }
 
-/// `dir/mesh` as a canonical path inside the canonical `root`, or why not.
-fn resolve_mesh_path(root: &Path, dir: &Path, mesh: &str) -> Result<PathBuf, MeshPathError> {
-    let m = Path::new(mesh);
-    if m.has_root() || m.is_absolute() {
-        return Err(MeshPathError::Outside(format!(
-            "`{mesh}` is an absolute path: mesh paths are relative to the scene file"
-        )));
-    }
-    let full = dir.join(m).canonicalize().map_err(MeshPathError::Missing)?;
+/// The file `dir/mesh` under [`mesh_path_in`]'s rule inside the asset folder `root`, with
+/// symbolic links followed (a link may not lead out either).
+fn resolve_mesh_file(root: &Path, dir: &Path, mesh: &str) -> Result<PathBuf, MeshPathError> {
     let root = root.canonicalize().map_err(MeshPathError::Missing)?;
+    let dir = dir
+        .canonicalize()
+        .or_else(|_| std::path::absolute(dir))
+        .map_err(MeshPathError::Missing)?;
+    let lexical = mesh_path_in(&root, &dir, mesh).map_err(|r| {
+        MeshPathError::Outside(format!(
+            "{r}; the asset folder is the current folder unless another is given, e.g. \
+             `--asset-root`"
+        ))
+    })?;
+    let full = lexical.canonicalize().map_err(MeshPathError::Missing)?;
     if !full.starts_with(&root) {
         return Err(MeshPathError::Outside(format!(
-            "`{mesh}` resolves to {}, outside the asset folder {} (the current folder \
-             unless another is given, e.g. `--asset-root`)",
+            "`{mesh}` is a link to {}, outside the asset folder {}",
             full.display(),
             root.display()
         )));
@@ -521,7 +554,7 @@ impl FluidScene {
         text: &str,
         file: impl AsRef<Path>,
         limits: &SimulationLimits,
-    ) -> Result<Self, SceneError> {
+    ) -> Result<ValidatedScene, SceneError> {
         Self::from_ron_str_in(text, file, Path::new("."), limits)
     }
 
@@ -532,7 +565,7 @@ impl FluidScene {
         file: impl AsRef<Path>,
         root: &Path,
         limits: &SimulationLimits,
-    ) -> Result<Self, SceneError> {
+    ) -> Result<ValidatedScene, SceneError> {
         let path = file.as_ref();
         let file = path.display().to_string();
         let mut scene = Self::parse(text, &file)?;
@@ -543,7 +576,7 @@ impl FluidScene {
                 field: field.clone(),
                 source,
             };
-            let full = resolve_mesh_path(root, dir, &mesh).map_err(|reason| match reason {
+            let full = resolve_mesh_file(root, dir, &mesh).map_err(|reason| match reason {
                 MeshPathError::Missing(source) => mesh_error(crate::io::mesh::MeshError::Io {
                     file: dir.join(&mesh).display().to_string(),
                     source,
@@ -557,41 +590,58 @@ impl FluidScene {
             let m = TriMesh::load_limited(&full, limits.max_mesh_bytes).map_err(mesh_error)?;
             scene.meshes.0.insert(mesh, std::sync::Arc::new(m));
         }
-        scene.check(&file, limits)?;
-        Ok(scene)
+        scene.validated(&file, limits)
     }
 
-    /// Parses RON text without validating it or loading meshes.
-    /// A `quality` shorthand fills the solver and the CFL factor where the text does not
-    /// give them.
+    /// Parses RON text (once) without validating it or loading meshes. A `quality`
+    /// shorthand stands for the solver and the CFL factor where the text does not give
+    /// them ([`FluidScene::solver_in_force`], [`FluidScene::cfl_in_force`]).
     pub fn parse(text: &str, file: &str) -> Result<Self, SceneError> {
         // `IMPLICIT_SOME`: optional values are written plainly (`size: 0.3`); `Some(0.3)`
         // and `None` are accepted too.
         let options = ron::Options::default()
             .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
-        let mut scene: Self = options
+        let scene: Self = options
             .from_str(text)
             .map_err(|e| SceneError::syntax(file, e))?;
-        if let Some(q) = scene.quality {
-            let probe: QualityProbe = options
-                .from_str(text)
-                .map_err(|e| SceneError::syntax(file, e))?;
-            if probe.solver.is_none() {
-                scene.solver = q.solver();
-            }
-            if probe.time.is_none_or(|t| t.cfl.is_none()) {
-                scene.time.cfl = q.cfl();
-            }
-        }
         Ok(scene)
     }
 
-    /// Sets `quality` and the solver and CFL factor it stands for (for scenes built in
-    /// code; in a file, fields written beside `quality` win).
+    /// Sets `quality` over the scene's own solver and CFL factor (`--quality` on the
+    /// command line; in a file, fields written beside `quality` win).
     pub fn apply_quality(&mut self, quality: Quality) {
         self.quality = Some(quality);
-        self.solver = quality.solver();
-        self.time.cfl = quality.cfl();
+        self.solver = None;
+        self.time.cfl = None;
+    }
+
+    /// The pressure solver in force: the file's `solver`, else its `quality`'s, else DFSPH
+    /// with its defaults.
+    pub fn solver_in_force(&self) -> SolverSpec {
+        match (&self.solver, self.quality) {
+            (Some(s), _) => s.clone(),
+            (None, Some(q)) => q.solver(),
+            (None, None) => SolverSpec::default(),
+        }
+    }
+
+    /// The CFL factor in force: the file's `time.cfl`, else its `quality`'s, else 0.4.
+    pub fn cfl_in_force(&self) -> f32 {
+        match (self.time.cfl, self.quality) {
+            (Some(c), _) => c,
+            (None, Some(q)) => q.cfl(),
+            (None, None) => default_cfl(),
+        }
+    }
+
+    /// Validates against `limits` into the type a simulation is built from, attaching
+    /// `file` to the error.
+    pub fn validated(
+        self,
+        file: &str,
+        limits: &SimulationLimits,
+    ) -> Result<ValidatedScene, SceneError> {
+        ValidatedScene::new(self, limits).map_err(|e| SceneError::invalid(file, e))
     }
 
     /// Validates against `limits`, attaching `file` to the error.
@@ -630,7 +680,10 @@ impl FluidScene {
 
     /// Reads, parses and validates a scene file from any path; meshes are read relative to
     /// the scene file's folder.
-    pub fn load(path: impl AsRef<Path>, limits: &SimulationLimits) -> Result<Self, SceneError> {
+    pub fn load(
+        path: impl AsRef<Path>,
+        limits: &SimulationLimits,
+    ) -> Result<ValidatedScene, SceneError> {
         Self::load_in(path, Path::new("."), limits)
     }
 
@@ -640,7 +693,7 @@ impl FluidScene {
         path: impl AsRef<Path>,
         root: &Path,
         limits: &SimulationLimits,
-    ) -> Result<Self, SceneError> {
+    ) -> Result<ValidatedScene, SceneError> {
         let path = path.as_ref();
         let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
             file: path.display().to_string(),
@@ -658,5 +711,38 @@ impl FluidScene {
     /// Support radius `h = support_factor * spacing` (m).
     pub fn support_radius(&self) -> f32 {
         self.fluid.support_factor * self.fluid.spacing
+    }
+}
+
+#[cfg(test)]
+mod mesh_path_tests {
+    use super::mesh_path_in;
+    use std::path::{Path, PathBuf};
+
+    /// The one rule, for both loaders: relative, and inside the asset folder once `.` and
+    /// `..` are resolved, whether the folders are absolute (files) or relative (assets).
+    #[test]
+    fn mesh_paths_stay_inside_the_asset_folder() {
+        let rel = |dir: &str, mesh: &str| mesh_path_in(Path::new(""), Path::new(dir), mesh);
+        assert_eq!(
+            rel("scenes/paper", "../../assets/bunny.obj").unwrap(),
+            PathBuf::from("assets/bunny.obj")
+        );
+        assert_eq!(rel("", "./a/../b.obj").unwrap(), PathBuf::from("b.obj"));
+        assert!(
+            rel("", "../b.obj")
+                .unwrap_err()
+                .contains("outside the asset folder")
+        );
+        assert!(rel("scenes", "../../b.obj").is_err());
+        let abs = |dir: &str, mesh: &str| mesh_path_in(Path::new("/p"), Path::new(dir), mesh);
+        assert_eq!(
+            abs("/p/scenes", "../assets/b.obj").unwrap(),
+            PathBuf::from("/p/assets/b.obj")
+        );
+        assert!(abs("/p/scenes", "../../q/b.obj").is_err());
+        // Out and back in is still out: the path may not leave the folder on the way.
+        assert!(abs("/p/scenes", "../../p/assets/b.obj").is_err());
+        assert!(abs("/p", "/p/b.obj").unwrap_err().contains("absolute path"));
     }
 }

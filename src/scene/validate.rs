@@ -33,6 +33,55 @@ impl Default for SimulationLimits {
     }
 }
 
+/// A scene that passed validation against a budget ([`FluidScene::validate`]), with the
+/// counts it was validated to and the budget: what a simulation is built from
+/// ([`crate::setup::SimulationResources::build`], which does not check again). It is made
+/// only by validating, and it gives the scene out read only (`Deref`); to change it, take
+/// it back with [`ValidatedScene::into_scene`] and validate again.
+///
+/// It is also the Bevy asset of a `*.fluid.ron` file ([`super::FluidSceneLoader`]): load
+/// it with the `AssetServer` and insert [`crate::ActiveFluidScene`].
+#[derive(bevy::asset::Asset, bevy::reflect::TypePath, Debug, Clone, PartialEq)]
+pub struct ValidatedScene {
+    scene: FluidScene,
+    counts: SceneCounts,
+    limits: SimulationLimits,
+}
+
+impl ValidatedScene {
+    /// Validates `scene` against `limits`.
+    pub fn new(scene: FluidScene, limits: &SimulationLimits) -> Result<Self, FieldError> {
+        let counts = scene.validate(limits)?;
+        Ok(Self {
+            scene,
+            counts,
+            limits: *limits,
+        })
+    }
+
+    /// What the scene will allocate.
+    pub fn counts(&self) -> &SceneCounts {
+        &self.counts
+    }
+
+    /// The budget it was validated against.
+    pub fn limits(&self) -> &SimulationLimits {
+        &self.limits
+    }
+
+    /// The scene, to change (it must be validated again to be built).
+    pub fn into_scene(self) -> FluidScene {
+        self.scene
+    }
+}
+
+impl std::ops::Deref for ValidatedScene {
+    type Target = FluidScene;
+    fn deref(&self) -> &FluidScene {
+        &self.scene
+    }
+}
+
 /// Particle and cell counts a scene will allocate, computed from the scene alone.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SceneCounts {
@@ -73,7 +122,7 @@ pub fn estimate_bytes(
 ) -> u64 {
     let p = 4.0 / 3.0 * std::f64::consts::PI * (scene.fluid.support_factor as f64).powi(3);
     let mut per = 48.0 + 24.0 + 5.0 * p + 8.0 + 20.0;
-    if let SolverSpec::Dfsph { .. } = scene.solver {
+    if let SolverSpec::Dfsph { .. } = scene.solver_in_force() {
         let cache = scene.performance.pair_cache;
         per += 52.0
             + match cache {
@@ -365,7 +414,7 @@ impl FluidScene {
                 ),
             ));
         }
-        match &self.solver {
+        match &self.solver_in_force() {
             SolverSpec::Wcsph {
                 stiffness_exponent,
                 speed_of_sound,
@@ -431,11 +480,12 @@ impl FluidScene {
         }
         finite3("gravity", self.gravity)?;
         let t = &self.time;
-        positive("time.cfl", t.cfl)?;
-        if t.cfl > 1.0 {
+        let cfl = self.cfl_in_force();
+        positive("time.cfl", cfl)?;
+        if cfl > 1.0 {
             return Err(FieldError::new(
                 "time.cfl",
-                format!("must be at most 1, got {}", t.cfl),
+                format!("must be at most 1, got {cfl}"),
             ));
         }
         positive("time.dt_min", t.dt_min)?;

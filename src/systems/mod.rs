@@ -167,7 +167,7 @@ pub fn choose_time_step(
     morph: Option<Res<crate::control::state::MorphState>>,
     mut warn: MessageWriter<crate::messages::FluidStepWarning>,
 ) {
-    let t = &settings.time;
+    let t = &*settings;
     let s = CflSettings {
         cfl: t.cfl,
         dt_min: t.dt_min,

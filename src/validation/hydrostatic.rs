@@ -57,9 +57,9 @@ impl TankSetup {
         };
         let mut scene = FluidScene::new(fluid, container);
         scene.name = "hydrostatic tank".into();
-        scene.solver = self.solver.clone();
+        scene.solver = Some(self.solver.clone());
         scene.viscosity = ViscositySpec::Xsph { strength: 0.05 };
-        scene.time.cfl = 0.4;
+        scene.time.cfl = Some(0.4);
         scene.time.dt_max = 0.004;
         scene
             .check("hydrostatic", &SimulationLimits::default())

@@ -73,9 +73,9 @@ impl ColumnSetup {
         };
         let mut scene = FluidScene::new(fluid, container);
         scene.name = "Martin & Moyce column".into();
-        scene.solver = self.solver.clone();
+        scene.solver = Some(self.solver.clone());
         scene.viscosity = ViscositySpec::Xsph { strength: 0.01 };
-        scene.time.cfl = 0.4;
+        scene.time.cfl = Some(0.4);
         scene.time.dt_max = 0.002;
         scene.time.duration = self.duration() as f32;
         scene

@@ -351,7 +351,7 @@ fn fluid_settings(ui: &mut egui::Ui, s: &mut FluidSettings) {
     }
     if let Some(q) = quality {
         s.solver = q.solver();
-        s.time.cfl = q.cfl();
+        s.cfl = q.cfl();
     }
     match &mut s.viscosity {
         ViscositySpec::Xsph { strength } => {
@@ -372,10 +372,9 @@ fn fluid_settings(ui: &mut egui::Ui, s: &mut FluidSettings) {
         }
     }
     ui.add(egui::Slider::new(&mut s.gravity.y, -20.0..=20.0).text("gravity y (m/s^2)"));
-    let t = &mut s.time;
-    ui.add(egui::Slider::new(&mut t.cfl, 0.05..=1.0).text("CFL factor"));
-    slider(ui, &mut t.dt_min, 1e-7..=1e-2, "dt_min (s)");
-    slider(ui, &mut t.dt_max, 1e-5..=0.1, "dt_max (s)");
+    ui.add(egui::Slider::new(&mut s.cfl, 0.05..=1.0).text("CFL factor"));
+    slider(ui, &mut s.dt_min, 1e-7..=1e-2, "dt_min (s)");
+    slider(ui, &mut s.dt_max, 1e-5..=0.1, "dt_max (s)");
 }
 
 /// The control parameters in force, with the paper's symbols; a preset change starts

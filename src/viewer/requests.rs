@@ -151,9 +151,12 @@ fn apply(world: &mut World, request: ViewerRequest) -> Option<String> {
                 }
                 None => {
                     world.remove_resource::<crate::ActiveFluidScene>();
-                    Some(match build(world, &scene) {
-                        Ok(()) => format!("loaded {path} (outside the asset root: not watched)"),
-                        Err(e) => e,
+                    Some(match SimulationResources::build(&scene) {
+                        Ok(res) => {
+                            res.insert_into(world);
+                            format!("loaded {path} (outside the asset root: not watched)")
+                        }
+                        Err(e) => e.to_string(),
                     })
                 }
             }

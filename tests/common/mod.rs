@@ -38,7 +38,9 @@ pub fn create_app(substeps: u32) -> App {
 
 /// Parses a scene given inline.
 pub fn scene(text: &str) -> FluidScene {
-    FluidScene::from_ron_str(text, "test.fluid.ron", &SimulationLimits::default()).unwrap()
+    FluidScene::from_ron_str(text, "test.fluid.ron", &SimulationLimits::default())
+        .unwrap()
+        .into_scene()
 }
 
 /// Builds the simulation of `scene` in a fresh app.
@@ -89,9 +91,10 @@ pub fn assert_invariants(world: &World, expected: usize) {
 
 /// Loads `path` through the AssetServer as the active scene and updates the app until the
 /// simulation is built (panics if the load fails or takes more than 2 s of polling).
-pub fn load_active_scene(app: &mut App, path: &str) -> Handle<FluidScene> {
+pub fn load_active_scene(app: &mut App, path: &str) -> Handle<ValidatedScene> {
     use bevy::asset::{AssetServer, LoadState};
-    let handle: Handle<FluidScene> = app.world().resource::<AssetServer>().load(path.to_string());
+    let handle: Handle<ValidatedScene> =
+        app.world().resource::<AssetServer>().load(path.to_string());
     app.insert_resource(ActiveFluidScene(handle.clone()));
     for _ in 0..1000 {
         app.update();
