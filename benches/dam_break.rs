@@ -111,7 +111,7 @@ fn case(particles: usize, solver: &'static str, threads: usize) -> Row {
         times.sort_by(|a, b| a.partial_cmp(b).unwrap());
         let peak = counting_alloc::peak_since(base);
         if BREAKDOWN.load(Ordering::Relaxed) {
-            let nb = w.resource::<bevy_fluid_morph::setup::FluidNeighbours>();
+            let nb = w.resource::<bevy_fluid_morph::resources::FluidNeighbours>();
             let b = w.resource::<BoundaryParticles>();
             let per = |bytes: usize| bytes as f64 / n as f64;
             let dfsph = w
@@ -220,7 +220,7 @@ fn lists_against_cells(sizes: &[usize]) {
                 // The step's grid, rebuilt over the positions the step ended with (the lists
                 // search the grid's own cell-ordered copy of the points it was built over).
                 let mut grid = w
-                    .resource::<bevy_fluid_morph::setup::FluidNeighbours>()
+                    .resource::<bevy_fluid_morph::resources::FluidNeighbours>()
                     .grid
                     .clone();
                 grid.build(&x);
@@ -416,7 +416,7 @@ fn half_pairs(sizes: &[usize]) {
             let f = w.resource::<FluidParticles>();
             let h = w.resource::<FluidParams>().support_radius;
             let mut grid = w
-                .resource::<bevy_fluid_morph::setup::FluidNeighbours>()
+                .resource::<bevy_fluid_morph::resources::FluidNeighbours>()
                 .grid
                 .clone();
             grid.build(&f.position);

@@ -243,7 +243,7 @@ fn systems(only: &[String]) {
             iterations.1 += st.pressure_iterations;
         }
         // The counters a pass's cost follows: pairs per particle and iterations.
-        let nb = w.resource::<bevy_fluid_morph::setup::FluidNeighbours>();
+        let nb = w.resource::<bevy_fluid_morph::resources::FluidNeighbours>();
         let n = nb.fluid.len().max(1) as f64;
         println!(
             "| {name} | counters | {:.1} fluid and {:.1} boundary pairs per particle, {:.1} divergence and {:.1} pressure iterations per step |",

@@ -32,11 +32,11 @@ pub mod plugin;
 pub mod pressure;
 #[cfg(feature = "pictures")]
 pub mod preview;
+pub mod resources;
 pub mod run;
 pub mod sampling;
 pub mod scene;
 pub mod schedule;
-pub mod setup;
 pub mod simd;
 pub mod sph;
 pub mod systems;
@@ -61,12 +61,12 @@ pub mod prelude {
         BoundaryParticles, FluidParticles, SourceControlParticles, TargetControlParticles,
     };
     pub use crate::plugin::{ActiveFluidScene, FluidMorphPlugin};
-    pub use crate::scene::{FluidScene, Quality, SceneError, SimulationLimits, ValidatedScene};
-    pub use crate::schedule::{FluidStep, FluidSystems};
-    pub use crate::setup::{
+    pub use crate::resources::{
         FluidParams, FluidSettings, SimulationClock, SimulationResources, SimulationScene,
         StepStats,
     };
+    pub use crate::scene::{FluidScene, Quality, SceneError, SimulationLimits, ValidatedScene};
+    pub use crate::schedule::{FluidStep, FluidSystems};
 }
 
 /// The README's code blocks, compiled as doctests.

@@ -24,7 +24,7 @@ pub struct FluidSceneFailed {
     pub error: String,
 }
 
-/// Sent when the simulation stopped itself (see [`crate::setup::SimulationClock::halted`]): a step
+/// Sent when the simulation stopped itself (see [`crate::resources::SimulationClock::halted`]): a step
 /// produced a non-finite value, or a system of the step panicked. The host app keeps
 /// running; the fluid stays as it was after the last good step until a scene is applied.
 #[derive(Message, Debug, Clone, PartialEq)]

@@ -3,9 +3,9 @@
 
 use crate::messages::*;
 use crate::pressure::dfsph::DfsphState;
+use crate::resources::{FluidParams, SimulationClock, SimulationResources, WcsphParams};
 use crate::scene::{FluidSceneLoader, SimulationLimits, ValidatedScene};
 use crate::schedule::{FluidStep, FluidSystems};
-use crate::setup::{FluidParams, SimulationClock, SimulationResources, WcsphParams};
 use crate::systems::*;
 use bevy::app::FixedUpdate;
 use bevy::ecs::message::MessageCursor;

@@ -34,7 +34,7 @@ const LAYERS: &[(&str, &[&str])] = &[
             "particles",
             "messages",
             "schedule",
-            "setup",
+            "resources",
             "systems",
             "plugin",
         ],
@@ -237,7 +237,7 @@ fn no_import_cycle() {
 #[test]
 fn the_reader_skips_comments_and_test_modules_only() {
     let src = "use crate::grid::X; // crate::scene\n\
-               #[cfg(test)]\nmod tests { use crate::setup::Y; fn f() { {} } }\n\
+               #[cfg(test)]\nmod tests { use crate::resources::Y; fn f() { {} } }\n\
                fn g() { crate::kernel::w(); }\n\
                use crate::{density, pressure::dfsph};\n";
     let refs = references(&code_of(src));

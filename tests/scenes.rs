@@ -377,7 +377,7 @@ fn mesh_files_over_the_budget_are_refused_before_reading() {
 /// Heap held by a built simulation after a few steps (the parts the estimate counts).
 fn held_bytes(app: &App) -> u64 {
     use bevy_fluid_morph::pressure::dfsph::DfsphState;
-    use bevy_fluid_morph::setup::FluidNeighbours;
+    use bevy_fluid_morph::resources::FluidNeighbours;
     let w = app.world();
     let b = w.resource::<BoundaryParticles>();
     (w.resource::<FluidParticles>().heap_bytes()

@@ -4,7 +4,7 @@ mod common;
 use bevy::prelude::*;
 use bevy_fluid_morph::prelude::*;
 use bevy_fluid_morph::pressure::dfsph::DfsphState;
-use bevy_fluid_morph::setup::WcsphParams;
+use bevy_fluid_morph::resources::WcsphParams;
 use common::*;
 
 fn small(solver: &str, extra: &str) -> FluidScene {
@@ -122,7 +122,7 @@ fn kernel_values_are_kept_only_for_xsph() {
         let w = app.world();
         let st = w.resource::<DfsphState>();
         let lists = &w
-            .resource::<bevy_fluid_morph::setup::FluidNeighbours>()
+            .resource::<bevy_fluid_morph::resources::FluidNeighbours>()
             .fluid;
         assert_eq!(
             st.pair_kernel_for(lists).is_some(),
@@ -379,7 +379,7 @@ fn fused_density_and_pair_gradients_match_the_separate_passes() {
     use bevy_fluid_morph::pressure::dfsph::{
         PairCache, compute_factor, density_and_pair_gradients,
     };
-    use bevy_fluid_morph::setup::FluidNeighbours;
+    use bevy_fluid_morph::resources::FluidNeighbours;
     use bevy_fluid_morph::sph::SphContext;
     let s = small("Dfsph()", "");
     let mut app = app_with(&s);

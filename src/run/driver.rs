@@ -3,8 +3,8 @@
 //! benches all step through it; [`super::RunFiles`] writes what a run leaves on disk.
 
 use crate::plugin::headless_app;
+use crate::resources::{SimulationClock, SimulationResources, StepStats};
 use crate::schedule::FluidStep;
-use crate::setup::{SimulationClock, SimulationResources, StepStats};
 use bevy::prelude::{App, World};
 
 /// The simulation stopped itself (see [`SimulationClock::halted`]).

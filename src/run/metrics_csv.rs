@@ -1,6 +1,6 @@
 //! The per-step metrics table, `metrics.csv`.
 
-use crate::setup::{SimulationClock, StepStats};
+use crate::resources::{SimulationClock, StepStats};
 use std::io::{self, Write};
 
 /// Column names of `metrics.csv`, in order.

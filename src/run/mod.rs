@@ -15,7 +15,7 @@ pub fn measure(world: &bevy::prelude::World) -> Option<crate::metrics::MorphMetr
     use crate::particles::{
         BoundaryParticles, FluidParticles, SourceControlParticles, TargetControlParticles,
     };
-    use crate::setup::{FluidNeighbours, FluidParams};
+    use crate::resources::{FluidNeighbours, FluidParams};
     let state = world.get_resource::<MorphState>()?;
     let params = world.resource::<FluidParams>();
     let fluid = world.resource::<FluidParticles>();

@@ -35,7 +35,7 @@ impl Default for SimulationLimits {
 
 /// A scene that passed validation against a budget ([`FluidScene::validate`]), with the
 /// counts it was validated to and the budget: what a simulation is built from
-/// ([`crate::setup::SimulationResources::build`], which does not check again). It is made
+/// ([`crate::resources::SimulationResources::build`], which does not check again). It is made
 /// only by validating, and it gives the scene out read only (`Deref`); to change it, take
 /// it back with [`ValidatedScene::into_scene`] and validate again.
 ///

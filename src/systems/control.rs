@@ -10,7 +10,7 @@ use crate::control::energy::{
 use crate::control::spec::{AttractionScaling, SpringReach};
 use crate::control::state::MorphState;
 use crate::particles::{FluidParticles, SourceControlParticles, TargetControlParticles};
-use crate::setup::{FluidNeighbours, FluidParams, FluidSettings};
+use crate::resources::{FluidNeighbours, FluidParams, FluidSettings};
 use crate::with_kernel;
 use bevy::prelude::*;
 use glam::Vec3;

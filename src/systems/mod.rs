@@ -15,10 +15,10 @@ use crate::integrate::{
 };
 use crate::particles::{BoundaryParticles, FluidParticles};
 use crate::pressure::{dfsph, wcsph};
-use crate::scene::{SolverSpec, ViscositySpec};
-use crate::setup::{
+use crate::resources::{
     FluidNeighbours, FluidParams, FluidSettings, SimulationClock, StepStats, WcsphParams,
 };
+use crate::scene::{SolverSpec, ViscositySpec};
 use crate::sph::SphContext;
 use crate::with_kernel;
 use bevy::prelude::*;
@@ -466,5 +466,5 @@ pub fn divergence_enabled(settings: Option<Res<FluidSettings>>) -> bool {
 
 /// Run condition: the scene's viscosity computes anything.
 pub fn viscosity_enabled(settings: Option<Res<FluidSettings>>) -> bool {
-    settings.is_some_and(|s| crate::setup::has_viscosity(&s))
+    settings.is_some_and(|s| crate::resources::has_viscosity(&s))
 }

@@ -7,7 +7,7 @@ use crate::control::state::MorphState;
 use crate::messages::{MorphFinished, MorphRejected, MorphStarted, MorphTo};
 use crate::morph::mover::{MoverSpec, constant_speed_step, geometric_step, progress};
 use crate::particles::{SourceControlParticles, TargetControlParticles};
-use crate::setup::SimulationClock;
+use crate::resources::SimulationClock;
 use bevy::prelude::*;
 use glam::Vec3;
 

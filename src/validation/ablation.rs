@@ -10,9 +10,9 @@ use crate::control::spec::{
 use crate::metrics::MorphMetrics;
 use crate::morph::correspond::CorrespondenceSpec;
 use crate::morph::mover::MoverSpec;
+use crate::resources::{SimulationClock, StepStats};
 use crate::run::measure;
 use crate::scene::FluidScene;
-use crate::setup::{SimulationClock, StepStats};
 use glam::Vec3;
 
 /// One change to a control scene, or a baseline method.

@@ -7,10 +7,10 @@
 //! `rho_0 g H`), the kinetic energy left and the wall corrections counted.
 
 use crate::particles::FluidParticles;
+use crate::resources::{FluidParams, FluidSettings, SimulationClock, StepStats};
 use crate::scene::{
     ContainerSpec, FluidBlock, FluidScene, FluidSpec, SimulationLimits, SolverSpec, ViscositySpec,
 };
-use crate::setup::{FluidParams, FluidSettings, SimulationClock, StepStats};
 use glam::Vec3;
 
 /// The tank: `0.25 x 0.3 x 0.25` m of fluid in a `0.25 x 0.45 x 0.25` m box.

@@ -12,10 +12,10 @@
 //! curve's shape and speed are judged.
 
 use crate::particles::FluidParticles;
+use crate::resources::{FluidParams, SimulationClock};
 use crate::scene::{
     ContainerSpec, FluidBlock, FluidScene, FluidSpec, SimulationLimits, SolverSpec, ViscositySpec,
 };
-use crate::setup::{FluidParams, SimulationClock};
 use glam::Vec3;
 
 const CSV: &str = include_str!("../../assets/validation/martin_moyce_1952_surge_front.csv");

@@ -7,9 +7,9 @@ pub mod hydrostatic;
 pub mod martin_moyce;
 
 use crate::plugin::headless_app;
+use crate::resources::SimulationResources;
 use crate::run::Halted;
 use crate::scene::{FluidScene, SimulationLimits};
-use crate::setup::SimulationResources;
 use bevy::prelude::{App, World};
 
 /// A headless app running `scene`, and its fluid particle count. The validation scenes

@@ -8,7 +8,7 @@ pub mod requests;
 
 use crate::grid::NeighbourGrid;
 use crate::particles::{FluidParticles, SourceControlParticles, TargetControlParticles};
-use crate::setup::FluidParams;
+use crate::resources::FluidParams;
 use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll};
 use bevy::prelude::*;
 

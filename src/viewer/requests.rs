@@ -5,8 +5,8 @@
 
 use crate::control::spec::ControlParams;
 use crate::control::state::MorphState;
+use crate::resources::{FluidSettings, SimulationClock, SimulationResources, SimulationScene};
 use crate::scene::{FluidScene, SimulationLimits};
-use crate::setup::{FluidSettings, SimulationClock, SimulationResources, SimulationScene};
 use bevy::prelude::*;
 
 /// A request of the viewer's controls.

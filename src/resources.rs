@@ -1,4 +1,5 @@
-//! Building the simulation's resources from a validated scene.
+//! The simulation's runtime resources (constants, settings, clock, statistics, neighbour
+//! data) and building them from a validated scene.
 
 use crate::boundary::{
     Solid, akinci_scale, akinci_volumes, offset_box_surface, sample_box_surface,
