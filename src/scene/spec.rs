@@ -205,7 +205,7 @@ impl Default for ViscositySpec {
 pub struct TimeSpec {
     /// CFL factor `lambda`: `dt = lambda d / v_max` (DFSPH) or `lambda d / (c + v_max)`
     /// (WCSPH), also bounded by `0.25 sqrt(h / a_max)`, as the file gives it (default: the
-    /// scene's `quality`'s, else 0.4; allowed (0, 1]; [`FluidScene::cfl_in_force`]).
+    /// scene's `quality`'s, else 0.4; allowed (0, 1]; [`super::FluidScene::cfl_in_force`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cfl: Option<f32>,
     /// Smallest time step (s, default 1e-6). A step the CFL condition wants smaller is
