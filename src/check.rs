@@ -1,5 +1,8 @@
-//! The one error type for a bad value: a stage's parameters, a scene and a request
-//! (`MorphTo`) all name the field at fault and say what is wrong with it.
+//! The one error type for a bad value, and the checks that make it: a stage's parameters,
+//! a scene and a request (`MorphTo`) all name the field at fault and say what is wrong
+//! with it, in the same words.
+
+use glam::Vec3;
 
 /// An error in one field, before the file name is attached (shown as
 /// ``field `fluid.spacing`: must be positive, got 0``; `scene::SceneError::invalid` attaches
@@ -28,6 +31,53 @@ impl FieldError {
             field: format!("{prefix}.{}", self.field),
             reason: self.reason,
         }
+    }
+}
+
+/// `v` is a finite number.
+pub fn finite(field: &str, v: f32) -> Result<(), FieldError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(FieldError::new(
+            field,
+            format!("must be a finite number, got {v}"),
+        ))
+    }
+}
+
+/// Every component of `v` is finite.
+pub fn finite3(field: &str, v: Vec3) -> Result<(), FieldError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(FieldError::new(
+            field,
+            format!("must be finite numbers, got ({}, {}, {})", v.x, v.y, v.z),
+        ))
+    }
+}
+
+/// `v` is finite and above zero.
+pub fn positive(field: &str, v: f32) -> Result<(), FieldError> {
+    finite(field, v)?;
+    if v > 0.0 {
+        Ok(())
+    } else {
+        Err(FieldError::new(field, format!("must be positive, got {v}")))
+    }
+}
+
+/// `v` is finite and not below zero.
+pub fn non_negative(field: &str, v: f32) -> Result<(), FieldError> {
+    finite(field, v)?;
+    if v >= 0.0 {
+        Ok(())
+    } else {
+        Err(FieldError::new(
+            field,
+            format!("must not be negative, got {v}"),
+        ))
     }
 }
 

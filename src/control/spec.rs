@@ -2,7 +2,7 @@
 //! the transfer, with presets for the methods the paper compares. A preset is only named
 //! defaults: every field given in the scene overrides it.
 
-use crate::check::FieldError;
+use crate::check::{FieldError, finite, positive};
 use crate::control::transfer::TransferSpec;
 use crate::morph::correspond::{CorrespondenceSpec, SortOrder};
 use crate::morph::mover::MoverSpec;
@@ -354,23 +354,8 @@ impl ControlSpec {
 
     /// Checks every number, naming the sub-field (relative to `control`).
     pub fn check(&self) -> Result<(), FieldError> {
-        let pos = |f: &str, v: f32| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(FieldError::new(
-                    f,
-                    format!("must be a positive finite number, got {v}"),
-                ))
-            }
-        };
-        let fin = |f: &str, v: f32| {
-            if v.is_finite() {
-                Ok(())
-            } else {
-                Err(FieldError::new(f, format!("must be finite, got {v}")))
-            }
-        };
+        let pos = positive;
+        let fin = finite;
         pos("spacing", self.spacing)?;
         if let Some(v) = self.source_spacing {
             pos("source_spacing", v)?;

@@ -1,7 +1,7 @@
 //! Shapes a scene can fill with fluid or control particles: analytic solids and triangle
 //! meshes, each placed by translation, rotation and uniform scale.
 
-use crate::check::FieldError;
+use crate::check::{FieldError, finite3, positive};
 use crate::io::mesh::{MeshError, TriMesh};
 use crate::morph::winding::WindingNumber;
 use glam::{EulerRot, Quat, Vec3};
@@ -107,20 +107,8 @@ impl ShapeSpec {
     /// Checks the numbers (positive sizes, finite placement), naming the sub-field.
     pub fn check(&self) -> Result<(), FieldError> {
         let bad = |f: &str, why: String| Err(FieldError::new(f, why));
-        let pos = |f: &str, v: f32| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                bad(f, format!("must be a positive finite number, got {v}"))
-            }
-        };
-        let fin3 = |f: &str, v: Vec3| {
-            if v.is_finite() {
-                Ok(())
-            } else {
-                bad(f, format!("must be finite, got {v}"))
-            }
-        };
+        let pos = positive;
+        let fin3 = finite3;
         match &self.kind {
             ShapeKind::Sphere { radius } => pos("kind.radius", *radius)?,
             ShapeKind::Box { half_extents } => {

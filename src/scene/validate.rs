@@ -1,7 +1,7 @@
 //! Scene validation: every value checked, every count estimated before allocation.
 
 use super::*;
-use crate::check::FieldError;
+use crate::check::{FieldError, finite, finite3, non_negative, positive};
 use crate::grid::NeighbourGrid;
 use crate::sampling::{box_surface_count, lattice_count, sphere_surface_count, surface_intervals};
 
@@ -145,49 +145,6 @@ pub fn estimate_bytes(
         + boundary as f64 * 32.0
         + grid_cells as f64 * 8.0;
     total.min(u64::MAX as f64 / 2.0) as u64
-}
-
-fn finite(field: &str, v: f32) -> Result<(), FieldError> {
-    if v.is_finite() {
-        Ok(())
-    } else {
-        Err(FieldError::new(
-            field,
-            format!("must be a finite number, got {v}"),
-        ))
-    }
-}
-
-fn finite3(field: &str, v: Vec3) -> Result<(), FieldError> {
-    if v.is_finite() {
-        Ok(())
-    } else {
-        Err(FieldError::new(
-            field,
-            format!("must be finite numbers, got ({}, {}, {})", v.x, v.y, v.z),
-        ))
-    }
-}
-
-fn positive(field: &str, v: f32) -> Result<(), FieldError> {
-    finite(field, v)?;
-    if v > 0.0 {
-        Ok(())
-    } else {
-        Err(FieldError::new(field, format!("must be positive, got {v}")))
-    }
-}
-
-fn non_negative(field: &str, v: f32) -> Result<(), FieldError> {
-    finite(field, v)?;
-    if v >= 0.0 {
-        Ok(())
-    } else {
-        Err(FieldError::new(
-            field,
-            format!("must not be negative, got {v}"),
-        ))
-    }
 }
 
 fn ordered_box(field: &str, min: Vec3, max: Vec3) -> Result<(), FieldError> {
