@@ -177,6 +177,27 @@ pub struct StepStats {
     pub coincident_separated: u64,
 }
 
+/// The SPH context of a step over `position` (the fluid's positions, in the order of
+/// `nb`'s lists), from the simulation's resources.
+pub fn sph_context<'a, K: crate::kernel::SphKernel>(
+    kernel: K,
+    params: &FluidParams,
+    position: &'a [Vec3],
+    nb: &'a FluidNeighbours,
+    boundary: &'a BoundaryParticles,
+) -> crate::sph::SphContext<'a, K> {
+    crate::sph::SphContext {
+        kernel,
+        position,
+        fluid_nb: &nb.fluid,
+        boundary_nb: &nb.boundary,
+        boundary_position: &boundary.position,
+        boundary_volume: &boundary.volume,
+        mass: params.particle_mass,
+        rest_density: params.rest_density,
+    }
+}
+
 /// The fluid neighbour grid, neighbour lists and reordering scratch.
 #[derive(Resource, Debug, Clone, Default)]
 pub struct FluidNeighbours {

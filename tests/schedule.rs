@@ -380,7 +380,6 @@ fn fused_density_and_pair_gradients_match_the_separate_passes() {
         PairCache, compute_factor, density_and_pair_gradients,
     };
     use bevy_fluid_morph::resources::FluidNeighbours;
-    use bevy_fluid_morph::sph::SphContext;
     let s = small("Dfsph()", "");
     let mut app = app_with(&s);
     run_until(&mut app, 0.05, |_| {});
@@ -390,16 +389,13 @@ fn fused_density_and_pair_gradients_match_the_separate_passes() {
     let nb = w.resource::<FluidNeighbours>();
     let b = w.resource::<BoundaryParticles>();
     assert!(nb.boundary.pairs() > 0, "the block should touch the walls");
-    let ctx = SphContext {
-        kernel: CubicSpline::new(params.support_radius),
-        position: &fluid.position,
-        fluid_nb: &nb.fluid,
-        boundary_nb: &nb.boundary,
-        boundary_position: &b.position,
-        boundary_volume: &b.volume,
-        mass: params.particle_mass,
-        rest_density: params.rest_density,
-    };
+    let ctx = bevy_fluid_morph::resources::sph_context(
+        CubicSpline::new(params.support_radius),
+        params,
+        &fluid.position,
+        nb,
+        b,
+    );
     let n = fluid.len();
     let mut separate = DfsphState::default();
     separate.resize(n);

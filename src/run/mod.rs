@@ -45,16 +45,7 @@ pub fn measure(world: &bevy::prelude::World) -> Option<crate::metrics::MorphMetr
     let nb = world.resource::<FluidNeighbours>();
     let b = world.resource::<BoundaryParticles>();
     let vort = crate::with_kernel!(params.kernel, params.support_radius, |k| {
-        let ctx = crate::sph::SphContext {
-            kernel: k,
-            position: &fluid.position,
-            fluid_nb: &nb.fluid,
-            boundary_nb: &nb.boundary,
-            boundary_position: &b.position,
-            boundary_volume: &b.volume,
-            mass: params.particle_mass,
-            rest_density: params.rest_density,
-        };
+        let ctx = crate::resources::sph_context(k, params, &fluid.position, nb, b);
         if nb.fluid.len() == fluid.len() {
             crate::metrics::mean_vorticity(&ctx, &fluid.velocity, &fluid.density)
         } else {

@@ -19,22 +19,12 @@ use crate::resources::{
     FluidNeighbours, FluidParams, FluidSettings, SimulationClock, StepStats, WcsphParams,
 };
 use crate::scene::{SolverSpec, ViscositySpec};
-use crate::sph::SphContext;
 use crate::with_kernel;
 use bevy::prelude::*;
 
 macro_rules! ctx {
     ($k:expr, $params:expr, $pos:expr, $nb:expr, $b:expr) => {
-        SphContext {
-            kernel: $k,
-            position: $pos,
-            fluid_nb: &$nb.fluid,
-            boundary_nb: &$nb.boundary,
-            boundary_position: &$b.position,
-            boundary_volume: &$b.volume,
-            mass: $params.particle_mass,
-            rest_density: $params.rest_density,
-        }
+        crate::resources::sph_context($k, &$params, $pos, &$nb, &$b)
     };
 }
 
