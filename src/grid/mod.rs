@@ -21,10 +21,17 @@ use glam::Vec3;
 /// A uniform grid over an axis-aligned domain, with particle indices sorted by cell.
 #[derive(Debug, Clone, Default)]
 pub struct NeighbourGrid {
+    /// The corner of the domain: cells lie on the lattice of `origin` and `cell_size`.
     origin: Vec3,
     cell_size: f32,
     inv_cell: f32,
+    /// Cells per axis of the part of the lattice the grid holds.
     dims: [u32; 3],
+    /// Cells per axis of the whole domain.
+    full: [u32; 3],
+    /// The lattice cell of the grid's first cell ([`NeighbourGrid::build_fitted`]; zero
+    /// for a grid over the whole domain).
+    offset: [u32; 3],
     /// `cell_start[c]..cell_start[c + 1]` is the range of `entries` in cell `c`.
     cell_start: Vec<u32>,
     /// Particle indices sorted by cell (stable: ties keep index order).
@@ -59,6 +66,8 @@ impl NeighbourGrid {
             cell_size,
             inv_cell: 1.0 / cell_size,
             dims,
+            full: dims,
+            offset: [0; 3],
             cell_start: vec![0; cells + 1],
             entries: Vec::new(),
             cell_of: Vec::new(),
@@ -99,6 +108,14 @@ impl NeighbourGrid {
     /// Clamped integer cell coordinates of `p`.
     #[inline(always)]
     pub fn cell_coords(&self, p: Vec3) -> [u32; 3] {
+        let c = self.lattice_coords(p);
+        let f = |a: usize| c[a].saturating_sub(self.offset[a]).min(self.dims[a] - 1);
+        [f(0), f(1), f(2)]
+    }
+
+    /// The domain's cell of `p`, clamped into the domain.
+    #[inline(always)]
+    fn lattice_coords(&self, p: Vec3) -> [u32; 3] {
         let c = (p - self.origin) * self.inv_cell;
         let f = |v: f32, n: u32| {
             // Clamped to 0 first, truncation is the floor (and needs no `floorf` call on
@@ -106,10 +123,43 @@ impl NeighbourGrid {
             (v.max(0.0) as u32).min(n - 1)
         };
         [
-            f(c.x, self.dims[0]),
-            f(c.y, self.dims[1]),
-            f(c.z, self.dims[2]),
+            f(c.x, self.full[0]),
+            f(c.y, self.full[1]),
+            f(c.z, self.full[2]),
         ]
+    }
+
+    /// Like [`NeighbourGrid::build`], over only the cells of the domain between the
+    /// lowest and the highest cell `positions` occupy: every point keeps its cell of the
+    /// domain's lattice (so the neighbour sets and the cell order are those of the whole
+    /// grid), but the passes over the cells cost what the points span, not the domain
+    /// (a fluid that fills a fifth of its container pays for a fifth of the cells).
+    /// Queries must then lie in that span or next to it (points outside are clamped into
+    /// its border cells, which count as reaching to infinity). Allocates only when the
+    /// span holds more cells than any span before.
+    pub fn build_fitted(&mut self, positions: &[Vec3]) {
+        if self.full.contains(&0) {
+            return self.build(positions);
+        }
+        let mut lo = [u32::MAX; 3];
+        let mut hi = [0u32; 3];
+        for &p in positions {
+            let c = self.lattice_coords(p);
+            for a in 0..3 {
+                lo[a] = lo[a].min(c[a]);
+                hi[a] = hi[a].max(c[a]);
+            }
+        }
+        if positions.is_empty() {
+            lo = [0; 3];
+        }
+        for a in 0..3 {
+            self.offset[a] = lo[a];
+            self.dims[a] = hi[a].max(lo[a]) - lo[a] + 1;
+        }
+        let cells = self.dims.iter().map(|&d| d as usize).product::<usize>();
+        self.cell_start.resize(cells + 1, 0);
+        self.build(positions);
     }
 
     #[inline(always)]
@@ -440,7 +490,7 @@ impl<const N: usize> CellRows<N> {
 /// Rows of cells within a ball: see [`NeighbourGrid::ball_rows`].
 pub struct BallRows<'a> {
     grid: &'a NeighbourGrid,
-    /// The ball's centre in cell units.
+    /// The ball's centre in cell units of the domain's lattice.
     local: Vec3,
     /// Squared radius in cell units.
     r2: f32,
@@ -479,7 +529,7 @@ impl Iterator for BallRows<'_> {
                 return None;
             }
             if self.left_z.is_nan() {
-                let gz = slab_gap(self.local.z, self.z, g.dims[2]);
+                let gz = slab_gap(self.local.z, self.z + g.offset[2], g.full[2]);
                 self.left_z = self.r2 - gz * gz;
             }
             if self.y > self.y_hi || self.left_z <= 0.0 {
@@ -490,15 +540,20 @@ impl Iterator for BallRows<'_> {
             }
             let y = self.y;
             self.y += 1;
-            let gy = slab_gap(self.local.y, y, g.dims[1]);
+            let gy = slab_gap(self.local.y, y + g.offset[1], g.full[1]);
             let left = self.left_z - gy * gy;
             if left <= 0.0 {
                 continue;
             }
             let half = left.sqrt();
-            let nx = g.dims[0] - 1;
-            let x0 = ((self.local.x - half).max(0.0) as u32).min(nx);
-            let x1 = ((self.local.x + half).max(0.0) as u32).min(nx);
+            // The lattice's cells, then the grid's (the same for a grid over the domain).
+            let span = |v: f32| {
+                ((v.max(0.0) as u32).min(g.full[0] - 1))
+                    .saturating_sub(g.offset[0])
+                    .min(g.dims[0] - 1)
+            };
+            let x0 = span(self.local.x - half);
+            let x1 = span(self.local.x + half);
             let a = g.cell_start[g.linear([x0, y, self.z])] as usize;
             let b = g.cell_start[g.linear([x1, y, self.z]) + 1] as usize;
             if a < b {

@@ -377,3 +377,51 @@ fn cross_lists_skip_chunks_far_from_every_point() {
     assert!((0..CHUNK).any(|i| lists.count(i) > 0));
     assert!((CHUNK..2 * CHUNK).all(|i| lists.count(i) == 0));
 }
+
+/// A grid fitted to its points' span gives the whole-domain grid's cell order, lists
+/// and ball rows, bit for bit, wherever the points lie (a corner of a large domain, its
+/// middle, partly outside it), and refits as they move.
+#[test]
+fn a_fitted_grid_is_the_whole_grid_over_fewer_cells() {
+    let (min, max, h) = (Vec3::ZERO, Vec3::new(2.0, 1.0, 1.5), 0.05);
+    let mut r = rand_iter(11);
+    let mut fitted = NeighbourGrid::new(min, max, h);
+    for (centre, spread) in [
+        (Vec3::new(0.1, 0.1, 0.1), 0.08),
+        (Vec3::new(1.0, 0.5, 0.7), 0.2),
+        (Vec3::new(1.95, 0.95, 1.45), 0.15),
+    ] {
+        let points: Vec<Vec3> = (0..600)
+            .map(|_| centre + spread * (Vec3::new(r(), r(), r()) * 2.0 - Vec3::ONE))
+            .collect();
+        let mut whole = NeighbourGrid::new(min, max, h);
+        whole.build(&points);
+        fitted.build_fitted(&points);
+        let cells = |g: &NeighbourGrid| g.dims().iter().product::<u32>();
+        assert!(cells(&fitted) < cells(&whole) / 4, "{:?}", fitted.dims());
+        assert_eq!(fitted.sorted_indices(), whole.sorted_indices());
+        let (mut a, mut b) = (NeighbourLists::default(), NeighbourLists::default());
+        a.build(&whole, &points, h, ListKind::Half);
+        b.build(&fitted, &points, h, ListKind::Half);
+        for i in 0..points.len() {
+            assert_eq!(a.of(i), b.of(i), "lists of {i}");
+        }
+        // Ball rows around points and around a query outside the points' span.
+        for q in points
+            .iter()
+            .step_by(37)
+            .chain([&(centre + Vec3::splat(0.5))])
+        {
+            let set = |g: &NeighbourGrid| {
+                let mut v: Vec<u32> = g
+                    .ball_rows(*q, 2.0 * h)
+                    .flat_map(|rows| g.sorted_indices()[rows].to_vec())
+                    .filter(|&j| points[j as usize].distance(*q) < 2.0 * h)
+                    .collect();
+                v.sort();
+                v
+            };
+            assert_eq!(set(&fitted), set(&whole), "ball around {q}");
+        }
+    }
+}

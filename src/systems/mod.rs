@@ -42,7 +42,7 @@ pub fn update_neighbours(
     let nb = &mut *nb;
     let fluid = &mut *fluid;
     let h = params.support_radius;
-    nb.grid.build(&fluid.position);
+    nb.grid.build_fitted(&fluid.position);
     let every = params.performance.reorder_interval as u64;
     if every > 0 && clock.steps.is_multiple_of(every) {
         // density, pressure and acceleration are recomputed every step before use, so
@@ -86,7 +86,7 @@ pub fn update_neighbours(
             clock.steps
         );
         stats.coincident_separated += moved as u64;
-        nb.grid.build(&fluid.position);
+        nb.grid.build_fitted(&fluid.position);
         nb.fluid.build(&nb.grid, &fluid.position, h, ListKind::Half);
     }
     if boundary.position.is_empty() {
