@@ -394,7 +394,7 @@ impl SimulationResources {
         };
 
         let neighbours = FluidNeighbours {
-            grid: NeighbourGrid::new(gmin, gmax, h),
+            grid: NeighbourGrid::fitted(gmin, gmax, h),
             ..default()
         };
         let g = scene.gravity.length();

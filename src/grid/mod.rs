@@ -76,6 +76,19 @@ impl NeighbourGrid {
         }
     }
 
+    /// A grid over `[min, max]` like [`NeighbourGrid::new`], for
+    /// [`NeighbourGrid::build_fitted`] only: it holds no cell table until built, and then
+    /// one for the cells its points span.
+    pub fn fitted(min: Vec3, max: Vec3, cell_size: f32) -> Self {
+        let mut g = Self::new(min, min, cell_size);
+        let ext = (max - min) / cell_size;
+        let d = |e: f32| (e.max(0.0).ceil() as u32).max(1);
+        g.full = [d(ext.x), d(ext.y), d(ext.z)];
+        g.dims = [1; 3];
+        g.cell_start = Vec::new();
+        g
+    }
+
     /// A grid with `cell_size` cells over the bounds of `points` (padded by one cell), built
     /// over them: ready for [`NeighbourGrid::for_each_within`] on `points`.
     pub fn over(points: &[Vec3], cell_size: f32) -> Self {
