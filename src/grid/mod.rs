@@ -54,12 +54,17 @@ impl NeighbourGrid {
         d(ext.x).saturating_mul(d(ext.y)).saturating_mul(d(ext.z))
     }
 
+    /// Cells per axis of the lattice over `[min, max]` (at least one).
+    fn lattice_dims(min: Vec3, max: Vec3, cell_size: f32) -> [u32; 3] {
+        let ext = (max - min) / cell_size;
+        let d = |e: f32| (e.max(0.0).ceil() as u32).max(1);
+        [d(ext.x), d(ext.y), d(ext.z)]
+    }
+
     /// A grid covering `[min, max]` with cubic cells of `cell_size`.
     pub fn new(min: Vec3, max: Vec3, cell_size: f32) -> Self {
         assert!(cell_size > 0.0 && cell_size.is_finite());
-        let ext = (max - min) / cell_size;
-        let d = |e: f32| (e.max(0.0).ceil() as u32).max(1);
-        let dims = [d(ext.x), d(ext.y), d(ext.z)];
+        let dims = Self::lattice_dims(min, max, cell_size);
         let cells = dims[0] as usize * dims[1] as usize * dims[2] as usize;
         Self {
             origin: min,
@@ -81,10 +86,7 @@ impl NeighbourGrid {
     /// one for the cells its points span.
     pub fn fitted(min: Vec3, max: Vec3, cell_size: f32) -> Self {
         let mut g = Self::new(min, min, cell_size);
-        let ext = (max - min) / cell_size;
-        let d = |e: f32| (e.max(0.0).ceil() as u32).max(1);
-        g.full = [d(ext.x), d(ext.y), d(ext.z)];
-        g.dims = [1; 3];
+        g.full = Self::lattice_dims(min, max, cell_size);
         g.cell_start = Vec::new();
         g
     }
