@@ -8,9 +8,7 @@
 
 use crate::particles::FluidParticles;
 use crate::resources::{FluidParams, FluidSettings, SimulationClock, StepStats};
-use crate::scene::{
-    ContainerSpec, FluidBlock, FluidScene, FluidSpec, SimulationLimits, SolverSpec, ViscositySpec,
-};
+use crate::scene::{FluidScene, SolverSpec};
 use glam::Vec3;
 
 /// The tank: `0.25 x 0.3 x 0.25` m of fluid in a `0.25 x 0.45 x 0.25` m box.
@@ -45,26 +43,15 @@ const FILL: f32 = 0.3;
 impl TankSetup {
     /// The scene (XSPH 0.05, CFL 0.4, `dt_max` 4 ms).
     pub fn scene(&self) -> FluidScene {
-        let mut fluid = FluidSpec::new(self.spacing);
-        fluid.blocks.push(FluidBlock {
-            min: Vec3::ZERO,
-            max: Vec3::new(WIDTH, FILL, WIDTH),
-            velocity: Vec3::ZERO,
-        });
-        let container = ContainerSpec {
-            min: Vec3::ZERO,
-            max: Vec3::new(WIDTH, 0.45, WIDTH),
-        };
-        let mut scene = FluidScene::new(fluid, container);
-        scene.name = "hydrostatic tank".into();
-        scene.solver = Some(self.solver.clone());
-        scene.viscosity = ViscositySpec::Xsph { strength: 0.05 };
-        scene.time.cfl = Some(0.4);
-        scene.time.dt_max = 0.004;
-        scene
-            .check("hydrostatic", &SimulationLimits::default())
-            .expect("the validation scene is valid");
-        scene
+        super::corner_block(
+            "hydrostatic tank",
+            self.spacing,
+            Vec3::new(WIDTH, FILL, WIDTH),
+            Vec3::new(WIDTH, 0.45, WIDTH),
+            &self.solver,
+            0.05,
+            0.004,
+        )
     }
 }
 

@@ -13,9 +13,7 @@
 
 use crate::particles::FluidParticles;
 use crate::resources::{FluidParams, SimulationClock};
-use crate::scene::{
-    ContainerSpec, FluidBlock, FluidScene, FluidSpec, SimulationLimits, SolverSpec, ViscositySpec,
-};
+use crate::scene::{FluidScene, SolverSpec};
 use glam::Vec3;
 
 const CSV: &str = include_str!("../../assets/validation/martin_moyce_1952_surge_front.csv");
@@ -61,26 +59,16 @@ impl ColumnSetup {
         let a = self.width;
         let d = a / self.resolution as f32;
         let depth = self.depth_layers as f32 * d;
-        let mut fluid = FluidSpec::new(d);
-        fluid.blocks.push(FluidBlock {
-            min: Vec3::ZERO,
-            max: Vec3::new(a, 2.0 * a, depth),
-            velocity: Vec3::ZERO,
-        });
-        let container = ContainerSpec {
-            min: Vec3::ZERO,
-            max: Vec3::new(6.0 * a, 2.5 * a, depth),
-        };
-        let mut scene = FluidScene::new(fluid, container);
-        scene.name = "Martin & Moyce column".into();
-        scene.solver = Some(self.solver.clone());
-        scene.viscosity = ViscositySpec::Xsph { strength: 0.01 };
-        scene.time.cfl = Some(0.4);
-        scene.time.dt_max = 0.002;
+        let mut scene = super::corner_block(
+            "Martin & Moyce column",
+            d,
+            Vec3::new(a, 2.0 * a, depth),
+            Vec3::new(6.0 * a, 2.5 * a, depth),
+            &self.solver,
+            0.01,
+            0.002,
+        );
         scene.time.duration = self.duration() as f32;
-        scene
-            .check("martin_moyce", &SimulationLimits::default())
-            .expect("the validation scene is valid");
         scene
     }
 

@@ -9,8 +9,43 @@ pub mod martin_moyce;
 use crate::plugin::headless_app;
 use crate::resources::SimulationResources;
 use crate::run::Halted;
-use crate::scene::{FluidScene, SimulationLimits};
+use crate::scene::{
+    ContainerSpec, FluidBlock, FluidScene, FluidSpec, SimulationLimits, SolverSpec, ViscositySpec,
+};
 use bevy::prelude::{App, World};
+use glam::Vec3;
+
+/// A validation scene: one block of fluid from the origin to `block` in a container from
+/// the origin to `container`, at spacing `spacing`, with `solver`, XSPH of strength `xsph`
+/// and CFL 0.4 up to `dt_max` (s). Validated where it is built ([`app_for`]), as any scene
+/// made in code.
+fn corner_block(
+    name: &str,
+    spacing: f32,
+    block: Vec3,
+    container: Vec3,
+    solver: &SolverSpec,
+    xsph: f32,
+    dt_max: f32,
+) -> FluidScene {
+    let mut fluid = FluidSpec::new(spacing);
+    fluid.blocks.push(FluidBlock {
+        min: Vec3::ZERO,
+        max: block,
+        velocity: Vec3::ZERO,
+    });
+    let container = ContainerSpec {
+        min: Vec3::ZERO,
+        max: container,
+    };
+    let mut scene = FluidScene::new(fluid, container);
+    scene.name = name.into();
+    scene.solver = Some(solver.clone());
+    scene.viscosity = ViscositySpec::Xsph { strength: xsph };
+    scene.time.cfl = Some(0.4);
+    scene.time.dt_max = dt_max;
+    scene
+}
 
 /// A headless app running `scene`, and its fluid particle count. The validation scenes
 /// are built by this crate, so they fit the default limits.
