@@ -6,7 +6,7 @@
 use crate::control::spec::ControlParams;
 use crate::control::state::MorphState;
 use crate::resources::{FluidSettings, SimulationClock, SimulationResources, SimulationScene};
-use crate::scene::{FluidScene, SimulationLimits};
+use crate::scene::{FluidScene, SimulationLimits, ValidatedScene};
 use bevy::prelude::*;
 
 /// A request of the viewer's controls.
@@ -113,7 +113,13 @@ fn apply(world: &mut World, request: ViewerRequest) -> Option<String> {
         }
         ViewerRequest::Reset => {
             let scene = edited_scene(world)?;
-            Some(build(world, &scene).map_or_else(|e| e, |()| format!("reset: {}", scene.name)))
+            let name = scene.name.clone();
+            Some(
+                ValidatedScene::new(scene, &limits(world))
+                    .map_err(|e| e.to_string())
+                    .and_then(|v| build(world, &v))
+                    .map_or_else(|e| e, |()| format!("reset: {name}")),
+            )
         }
         ViewerRequest::Save(path) => {
             let scene = edited_scene(world)?;
@@ -128,12 +134,8 @@ fn apply(world: &mut World, request: ViewerRequest) -> Option<String> {
             )
         }
         ViewerRequest::Load(path) => {
-            let limits = world
-                .get_resource::<SimulationLimits>()
-                .copied()
-                .unwrap_or_default();
             // Checked first, so a bad file gives its error here.
-            let scene = match FluidScene::load(&path, &limits) {
+            let scene = match FluidScene::load(&path, &limits(world)) {
                 Ok(s) => s,
                 Err(e) => return Some(e.to_string()),
             };
@@ -151,12 +153,9 @@ fn apply(world: &mut World, request: ViewerRequest) -> Option<String> {
                 }
                 None => {
                     world.remove_resource::<crate::ActiveFluidScene>();
-                    Some(match SimulationResources::build(&scene) {
-                        Ok(res) => {
-                            res.insert_into(world);
-                            format!("loaded {path} (outside the asset root: not watched)")
-                        }
-                        Err(e) => e.to_string(),
+                    Some(match build(world, &scene) {
+                        Ok(()) => format!("loaded {path} (outside the asset root: not watched)"),
+                        Err(e) => e,
                     })
                 }
             }
@@ -164,12 +163,17 @@ fn apply(world: &mut World, request: ViewerRequest) -> Option<String> {
     }
 }
 
-fn build(world: &mut World, scene: &FluidScene) -> Result<(), String> {
-    let limits = world
+/// The budget of the running app (the default without one).
+fn limits(world: &World) -> SimulationLimits {
+    world
         .get_resource::<SimulationLimits>()
         .copied()
-        .unwrap_or_default();
-    let res = SimulationResources::from_scene(scene, &limits).map_err(|e| e.to_string())?;
+        .unwrap_or_default()
+}
+
+/// Builds `scene` and puts it in `world` in place of the running simulation.
+fn build(world: &mut World, scene: &ValidatedScene) -> Result<(), String> {
+    let res = SimulationResources::build(scene).map_err(|e| e.to_string())?;
     res.insert_into(world);
     Ok(())
 }
