@@ -516,6 +516,7 @@ fn half_pairs(sizes: &[usize]) {
                 boundary_nb: &none,
                 boundary_position: &[],
                 boundary_volume: &[],
+                walls: bevy_fluid_morph::boundary::DensityMap::empty(),
                 mass: 1.0,
                 rest_density: 1000.0,
             };

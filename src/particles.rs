@@ -90,8 +90,9 @@ pub struct SourceControlParticles(pub ControlParticles);
 #[derive(Resource, Debug, Clone, Default, PartialEq)]
 pub struct TargetControlParticles(pub ControlParticles);
 
-/// Static boundary particles (Akinci et al. 2012) sampling the container and obstacle
-/// surfaces, sorted by cell, with their own grid.
+/// The static boundary: particles (Akinci et al. 2012) sampling the container and obstacle
+/// surfaces, sorted by cell, with their own grid, or implicit walls (Koschier & Bender
+/// 2017 density maps), as the scene's `boundary` says.
 #[derive(Resource, Debug, Clone, Default)]
 pub struct BoundaryParticles {
     /// Position (m).
@@ -101,4 +102,6 @@ pub struct BoundaryParticles {
     pub volume: Vec<f32>,
     /// Grid over the boundary particles, built once.
     pub grid: crate::grid::NeighbourGrid,
+    /// The implicit walls (`boundary: (method: DensityMap)`; empty for Akinci's particles).
+    pub walls: crate::boundary::DensityMap,
 }

@@ -2,7 +2,7 @@
 //! data) and building them from a validated scene.
 
 use crate::boundary::{
-    Solid, akinci_scale, akinci_volumes, offset_box_surface, sample_box_surface,
+    DensityMap, Solid, akinci_scale, akinci_volumes, offset_box_surface, sample_box_surface,
     sample_sphere_surface, wall_offset,
 };
 use crate::density::lattice_mass;
@@ -14,8 +14,8 @@ use crate::particles::{
 use crate::pressure::dfsph::DfsphState;
 use crate::sampling::lattice_count;
 use crate::scene::{
-    FieldError, FluidScene, ObstacleSpec, PerformanceSpec, SceneCounts, SimulationLimits,
-    SolverSpec, ValidatedScene, ViscositySpec,
+    BoundaryMethod, FieldError, FluidScene, ObstacleSpec, PerformanceSpec, SceneCounts,
+    SimulationLimits, SolverSpec, ValidatedScene, ViscositySpec,
 };
 
 use crate::with_kernel;
@@ -69,6 +69,8 @@ pub struct FluidSettings {
     pub dt_min: f32,
     /// Largest time step (s).
     pub dt_max: f32,
+    /// Wall friction (m^2/s, [`crate::scene::BoundarySpec::friction`]).
+    pub wall_friction: f32,
 }
 
 impl FluidSettings {
@@ -81,6 +83,7 @@ impl FluidSettings {
             cfl: scene.cfl_in_force(),
             dt_min: scene.time.dt_min,
             dt_max: scene.time.dt_max,
+            wall_friction: scene.boundary.friction,
         }
     }
 
@@ -92,6 +95,7 @@ impl FluidSettings {
         scene.time.cfl = Some(self.cfl);
         scene.time.dt_min = self.dt_min;
         scene.time.dt_max = self.dt_max;
+        scene.boundary.friction = self.wall_friction;
     }
 }
 
@@ -193,6 +197,7 @@ pub fn sph_context<'a, K: crate::kernel::SphKernel>(
         boundary_nb: &nb.boundary,
         boundary_position: &boundary.position,
         boundary_volume: &boundary.volume,
+        walls: &boundary.walls,
         mass: params.particle_mass,
         rest_density: params.rest_density,
     }
@@ -341,56 +346,20 @@ impl SimulationResources {
         }
         let fluid = FluidParticles::from_positions(position, velocity);
 
-        // Boundary: container walls and obstacle surfaces, sorted by cell.
         let gmin = cmin - Vec3::splat(h);
         let gmax = cmax + Vec3::splat(h);
-        let mut bpos =
-            Vec::with_capacity((counts.container_boundary + counts.obstacle_boundary) as usize);
-        // Boundary particles sit half a spacing behind each wall (outside the container,
-        // inside obstacles), so fluid resting against a wall is one spacing from them,
-        // as it is from its fluid neighbours.
-        // They go a little further back (`wall_offset`) so that, with the boundary volumes
-        // `WALL_VOLUME_SCALE` times the flat-wall calibration, fluid resting on a wall
-        // starts at exactly the rest density (no start-up kick) while a particle pressed
-        // towards the wall meets a stiffer boundary.
-        let volume_scale = crate::boundary::WALL_VOLUME_SCALE;
-        let eps = with_kernel!(kernel, h, |k| wall_offset(&k, d, volume_scale));
-        let r = 0.5 * d;
-        let (bmin, bmax) = (cmin - Vec3::splat(r), cmax + Vec3::splat(r));
-        sample_box_surface(bmin, bmax, d, &mut bpos);
-        offset_box_surface(&mut bpos, bmin, bmax, eps);
-        let r = r + eps;
-        for o in &scene.obstacles {
-            match *o {
-                ObstacleSpec::Box {
-                    center,
-                    half_extents,
-                } => {
-                    let e = (half_extents - Vec3::splat(r)).max(Vec3::splat(0.25 * d));
-                    sample_box_surface(center - e, center + e, d, &mut bpos)
-                }
-                ObstacleSpec::Sphere { center, radius } => {
-                    sample_sphere_surface(center, (radius - r).max(0.25 * d), d, &mut bpos)
-                }
-            }
-        }
-        let mut bgrid = NeighbourGrid::new(gmin, gmax, h);
-        bgrid.build(&bpos);
-        let perm = bgrid.sorted_indices().to_vec();
-        let mut scratch = Vec::new();
-        permute(&mut bpos, &perm, &mut scratch);
-        bgrid.mark_reordered();
-        let volume = with_kernel!(kernel, h, |k| {
-            let scale = akinci_scale(&k, d, mass / rho0);
-            let mut v = akinci_volumes(&k, &bpos, &bgrid);
-            let scale = scale * volume_scale;
-            v.iter_mut().for_each(|x| *x *= scale);
-            v
-        });
-        let boundary = BoundaryParticles {
-            position: bpos,
-            volume,
-            grid: bgrid,
+        let boundary = match scene.boundary.method {
+            BoundaryMethod::DensityMap => BoundaryParticles {
+                walls: with_kernel!(kernel, h, |k| DensityMap::new(
+                    &k,
+                    d,
+                    mass / rho0,
+                    Some((cmin, cmax)),
+                    &solids
+                )),
+                ..default()
+            },
+            BoundaryMethod::Akinci => akinci_boundary(scene, &counts, mass),
         };
 
         let neighbours = FluidNeighbours {
@@ -511,6 +480,67 @@ impl SimulationResources {
     }
 }
 
+/// Container walls and obstacle surfaces sampled with boundary particles (Akinci et al.
+/// 2012), sorted by cell.
+fn akinci_boundary(scene: &FluidScene, counts: &SceneCounts, mass: f32) -> BoundaryParticles {
+    let d = scene.fluid.spacing;
+    let h = scene.support_radius();
+    let rho0 = scene.fluid.rest_density;
+    let kernel = scene.fluid.kernel;
+    let (cmin, cmax) = (scene.container.min, scene.container.max);
+    let gmin = cmin - Vec3::splat(h);
+    let gmax = cmax + Vec3::splat(h);
+    let mut bpos =
+        Vec::with_capacity((counts.container_boundary + counts.obstacle_boundary) as usize);
+    // Boundary particles sit half a spacing behind each wall (outside the container,
+    // inside obstacles), so fluid resting against a wall is one spacing from them,
+    // as it is from its fluid neighbours.
+    // They go a little further back (`wall_offset`) so that, with the boundary volumes
+    // `WALL_VOLUME_SCALE` times the flat-wall calibration, fluid resting on a wall
+    // starts at exactly the rest density (no start-up kick) while a particle pressed
+    // towards the wall meets a stiffer boundary.
+    let volume_scale = crate::boundary::WALL_VOLUME_SCALE;
+    let eps = with_kernel!(kernel, h, |k| wall_offset(&k, d, volume_scale));
+    let r = 0.5 * d;
+    let (bmin, bmax) = (cmin - Vec3::splat(r), cmax + Vec3::splat(r));
+    sample_box_surface(bmin, bmax, d, &mut bpos);
+    offset_box_surface(&mut bpos, bmin, bmax, eps);
+    let r = r + eps;
+    for o in &scene.obstacles {
+        match *o {
+            ObstacleSpec::Box {
+                center,
+                half_extents,
+            } => {
+                let e = (half_extents - Vec3::splat(r)).max(Vec3::splat(0.25 * d));
+                sample_box_surface(center - e, center + e, d, &mut bpos)
+            }
+            ObstacleSpec::Sphere { center, radius } => {
+                sample_sphere_surface(center, (radius - r).max(0.25 * d), d, &mut bpos)
+            }
+        }
+    }
+    let mut bgrid = NeighbourGrid::new(gmin, gmax, h);
+    bgrid.build(&bpos);
+    let perm = bgrid.sorted_indices().to_vec();
+    let mut scratch = Vec::new();
+    permute(&mut bpos, &perm, &mut scratch);
+    bgrid.mark_reordered();
+    let volume = with_kernel!(kernel, h, |k| {
+        let scale = akinci_scale(&k, d, mass / rho0);
+        let mut v = akinci_volumes(&k, &bpos, &bgrid);
+        let scale = scale * volume_scale;
+        v.iter_mut().for_each(|x| *x *= scale);
+        v
+    });
+    BoundaryParticles {
+        position: bpos,
+        volume,
+        grid: bgrid,
+        walls: DensityMap::none(),
+    }
+}
+
 /// Voxelizes the control shapes and matches the source with the first target.
 fn build_control(
     scene: &FluidScene,
@@ -594,13 +624,14 @@ fn build_control(
     ))
 }
 
-/// Whether the viscosity model computes anything.
+/// Whether the viscosity model or the wall friction computes anything.
 pub(crate) fn has_viscosity(settings: &FluidSettings) -> bool {
-    match settings.viscosity {
-        ViscositySpec::None => false,
-        ViscositySpec::Xsph { strength } => strength > 0.0,
-        ViscositySpec::Laminar {
-            kinematic_viscosity,
-        } => kinematic_viscosity > 0.0,
-    }
+    settings.wall_friction > 0.0
+        || match settings.viscosity {
+            ViscositySpec::None => false,
+            ViscositySpec::Xsph { strength } => strength > 0.0,
+            ViscositySpec::Laminar {
+                kinematic_viscosity,
+            } => kinematic_viscosity > 0.0,
+        }
 }

@@ -20,6 +20,9 @@ pub struct SphContext<'a, K: SphKernel> {
     pub boundary_position: &'a [Vec3],
     /// Boundary volumes `V_b` (m^3).
     pub boundary_volume: &'a [f32],
+    /// Implicit walls ([`crate::boundary::DensityMap`]; empty where the walls are
+    /// boundary particles).
+    pub walls: &'a crate::boundary::DensityMap,
     /// Fluid particle mass (kg).
     pub mass: f32,
     /// Rest density (kg/m^3).
@@ -49,6 +52,36 @@ impl<K: SphKernel> SphContext<'_, K> {
             let x = xi - self.position[j];
             f(j, x, x.length());
         }
+    }
+
+    /// The boundary's share of particle `i`'s sums: `sum_b V_b W_ib` and
+    /// `sum_b V_b grad W_ib` over its boundary particles, plus the implicit walls' `psi`
+    /// and `grad psi` at its position (Koschier & Bender 2017).
+    #[inline]
+    pub fn boundary_sums(&self, i: usize) -> (f32, Vec3) {
+        let k = self.kernel;
+        let (mut w, mut g) = (0.0, Vec3::ZERO);
+        self.for_boundary(i, |_, x, r, v| {
+            w += v * k.w(r);
+            g += v * k.grad_w(x, r);
+        });
+        if !self.walls.is_empty() {
+            let s = self.walls.sample(self.position[i]);
+            w += s.psi;
+            g += s.gradient;
+        }
+        (w, g)
+    }
+
+    /// How many neighbours the boundary stands for at particle `i`: its boundary particles,
+    /// or the fluid particles the implicit walls' volume within the support would hold.
+    #[inline]
+    pub fn boundary_count(&self, i: usize) -> usize {
+        let mut n = self.boundary_nb.count(i);
+        if !self.walls.is_empty() {
+            n += (self.walls.volume_near(self.position[i]) / self.rest_volume()) as usize;
+        }
+        n
     }
 
     /// Calls `f(b, x_ib, r_ib, V_b)` for each boundary neighbour `b` of `i`.
@@ -101,6 +134,7 @@ pub(crate) mod fixtures {
                 boundary_nb: &self.none,
                 boundary_position: &[],
                 boundary_volume: &[],
+                walls: crate::boundary::DensityMap::empty(),
                 mass,
                 rest_density: 1000.0,
             }

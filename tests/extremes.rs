@@ -562,10 +562,12 @@ fn stiff_and_soft_equations_of_state_and_gravity_extremes_stay_stable() {
 #[test]
 fn very_small_and_very_large_spacing_behave_alike() {
     // The same dam at 1 mm and at 10 m scale (spacing w / 10): the column falls the same
-    // number of particle sizes per sqrt(w / g).
+    // number of particle sizes per sqrt(w / g). Without wall friction: a kinematic
+    // viscosity is not scale-free (with the default 3e-5 m^2/s the 1 mm column spreads to
+    // 1.16 widths, the 10 m one to 1.60: the Reynolds number, not the numerics).
     let mut fronts = Vec::new();
     for w in [0.01f32, 100.0] {
-        let text = block(w / 10.0, w, "");
+        let text = block(w / 10.0, w, "boundary: (friction: 0.0),");
         let t = 0.5 * (w / 9.81).sqrt() as f64;
         let r = stable(&text, 0.0, t);
         let f = r.app.world().resource::<FluidParticles>();

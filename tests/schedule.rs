@@ -59,19 +59,28 @@ fn the_scene_decides_what_is_allocated() {
     let w = app.world_mut();
     assert!(!w.contains_resource::<DfsphState>());
     assert!(w.contains_resource::<WcsphParams>());
-    let container_only = w.resource::<BoundaryParticles>().position.len();
+    // Implicit walls (the default): no boundary particle, the container's walls in the map.
+    let b = w.resource::<BoundaryParticles>();
+    assert!(b.position.is_empty() && !b.walls.is_empty());
+    let container_map = b.walls.heap_bytes();
     // Switching the same world to a DFSPH scene with an obstacle swaps the solver state
-    // and adds obstacle particles.
-    let s = small(
-        "Dfsph()",
-        "obstacles: [Sphere(center: (0.25, 0.05, 0.03), radius: 0.04)],",
-    );
+    // and adds the obstacle: to the map, or as particles with Akinci's walls.
+    let obstacle = "obstacles: [Sphere(center: (0.25, 0.05, 0.03), radius: 0.04)],";
+    let s = small("Dfsph()", obstacle);
     SimulationResources::from_scene(&s, &SimulationLimits::default())
         .unwrap()
         .insert_into(w);
     assert!(w.contains_resource::<DfsphState>());
     assert!(!w.contains_resource::<WcsphParams>());
-    assert!(w.resource::<BoundaryParticles>().position.len() > container_only);
+    let b = w.resource::<BoundaryParticles>();
+    assert!(b.position.is_empty() && b.walls.heap_bytes() > container_map);
+    let akinci = |extra: &str| {
+        let s = small("Dfsph()", &format!("boundary: (method: Akinci), {extra}"));
+        let r = SimulationResources::from_scene(&s, &SimulationLimits::default()).unwrap();
+        assert!(r.boundary.walls.is_empty());
+        r.boundary.position.len()
+    };
+    assert!(akinci(obstacle) > akinci(""));
     // No control particles in a scene without control, and no morph state (so the
     // control stages' systems do not run).
     assert!(w.resource::<SourceControlParticles>().0.position.is_empty());
@@ -380,91 +389,96 @@ fn fused_density_and_pair_gradients_match_the_separate_passes() {
         PairCache, compute_factor, density_and_pair_gradients,
     };
     use bevy_fluid_morph::resources::FluidNeighbours;
-    let s = small("Dfsph()", "");
-    let mut app = app_with(&s);
-    run_until(&mut app, 0.05, |_| {});
-    let w = app.world();
-    let params = w.resource::<FluidParams>();
-    let fluid = w.resource::<FluidParticles>();
-    let nb = w.resource::<FluidNeighbours>();
-    let b = w.resource::<BoundaryParticles>();
-    assert!(nb.boundary.pairs() > 0, "the block should touch the walls");
-    let ctx = bevy_fluid_morph::resources::sph_context(
-        CubicSpline::new(params.support_radius),
-        params,
-        &fluid.position,
-        nb,
-        b,
-    );
-    let n = fluid.len();
-    let mut separate = DfsphState::default();
-    separate.resize(n);
-    let mut rho_separate = vec![0.0f32; n];
-    compute_density(&ctx, &mut rho_separate);
-    compute_factor(&ctx, &mut separate, PairCache::Vector);
-    let mut fused = DfsphState::default();
-    fused.resize(n);
-    let mut rho_fused = vec![0.0f32; n];
-    density_and_pair_gradients(&ctx, &mut fused, PairCache::Vector, false, &mut rho_fused);
-    assert_eq!(
-        fused.filled_for,
-        Some((nb.fluid.generation(), PairCache::Vector))
-    );
-    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-    assert_eq!(bits(&rho_fused), bits(&rho_separate));
-    assert_eq!(fused.pair_gradient.len(), nb.fluid.later_pairs());
-    assert_eq!(2 * fused.pair_gradient.len(), nb.fluid.pairs());
-    assert_eq!(fused.pair_gradient, separate.pair_gradient);
-    assert_eq!(fused.boundary_gradient, separate.boundary_gradient);
-    assert_eq!(bits(&fused.factor), bits(&separate.factor));
-    assert!(rho_fused.iter().all(|r| *r > 0.5 * params.rest_density));
-    // Filled for these lists: the factor pass does not recompute (a marked factor stays).
-    let mut marked = fused.clone();
-    let i = (0..n).find(|&i| nb.fluid.count(i) > 0).unwrap();
-    marked.factor[i] = -1.0;
-    compute_factor(&ctx, &mut marked, PairCache::Vector);
-    assert_eq!(marked.factor[i], -1.0);
-    // Each pair once against a direct sum, every particle over its own list (f64), for
-    // every cache.
-    let k = ctx.kernel;
-    let v = (params.particle_mass / params.rest_density) as f64;
-    // Every particle's whole neighbourhood, from the pairs the lists hold once.
-    let mut all: Vec<Vec<u32>> = vec![Vec::new(); n];
-    for i in 0..n {
-        for &j in nb.fluid.later(i) {
-            all[i].push(j);
-            all[j as usize].push(i as u32);
-        }
-    }
-    // The fill counted each particle's neighbours on both sides.
-    assert!((0..n).all(|i| all[i].len() == fused.factor_sums[i].neighbours as usize));
-    let direct: Vec<f64> = (0..n)
-        .map(|i| {
-            let (mut sum, mut sq) = (separate.boundary_gradient[i].as_dvec3(), 0.0f64);
-            for &j in &all[i] {
-                let x = fluid.position[i] - fluid.position[j as usize];
-                let g = k.grad_w(x, x.length()).as_dvec3() * v;
-                sum += g;
-                sq += g.length_squared();
-            }
-            1.0 / (sum.length_squared() + sq)
-        })
-        .collect();
-    for cache in [PairCache::Vector, PairCache::Radial, PairCache::Off] {
-        let mut st = DfsphState::default();
-        compute_factor(&ctx, &mut st, cache);
-        assert_eq!(st.boundary_gradient, separate.boundary_gradient);
-        let mut worst = 0.0f64;
-        for (a, d) in st.factor.iter().zip(&direct) {
-            assert!(
-                *a > 0.0,
-                "{cache:?}: a particle of the block without factor"
-            );
-            worst = worst.max((*a as f64 - d).abs() / d);
-        }
-        assert!(
-            worst < 1e-4,
-            "{cache:?}: factors differ by {worst} (relative)"
+    // Both wall representations: the implicit walls (the default) and Akinci's particles.
+    for extra in ["", "boundary: (method: Akinci),"] {
+        let s = small("Dfsph()", extra);
+        let mut app = app_with(&s);
+        run_until(&mut app, 0.05, |_| {});
+        let w = app.world();
+        let params = w.resource::<FluidParams>();
+        let fluid = w.resource::<FluidParticles>();
+        let nb = w.resource::<FluidNeighbours>();
+        let b = w.resource::<BoundaryParticles>();
+        let touching =
+            nb.boundary.pairs() > 0 || fluid.position.iter().any(|&x| b.walls.sample(x).psi > 0.0);
+        assert!(touching, "{extra}: the block should touch the walls");
+        let ctx = bevy_fluid_morph::resources::sph_context(
+            CubicSpline::new(params.support_radius),
+            params,
+            &fluid.position,
+            nb,
+            b,
         );
+        let n = fluid.len();
+        let mut separate = DfsphState::default();
+        separate.resize(n);
+        let mut rho_separate = vec![0.0f32; n];
+        compute_density(&ctx, &mut rho_separate);
+        compute_factor(&ctx, &mut separate, PairCache::Vector);
+        let mut fused = DfsphState::default();
+        fused.resize(n);
+        let mut rho_fused = vec![0.0f32; n];
+        density_and_pair_gradients(&ctx, &mut fused, PairCache::Vector, false, &mut rho_fused);
+        assert_eq!(
+            fused.filled_for,
+            Some((nb.fluid.generation(), PairCache::Vector))
+        );
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&rho_fused), bits(&rho_separate));
+        assert_eq!(fused.pair_gradient.len(), nb.fluid.later_pairs());
+        assert_eq!(2 * fused.pair_gradient.len(), nb.fluid.pairs());
+        assert_eq!(fused.pair_gradient, separate.pair_gradient);
+        assert_eq!(fused.boundary_gradient, separate.boundary_gradient);
+        assert_eq!(bits(&fused.factor), bits(&separate.factor));
+        assert!(rho_fused.iter().all(|r| *r > 0.5 * params.rest_density));
+        // Filled for these lists: the factor pass does not recompute (a marked factor stays).
+        let mut marked = fused.clone();
+        let i = (0..n).find(|&i| nb.fluid.count(i) > 0).unwrap();
+        marked.factor[i] = -1.0;
+        compute_factor(&ctx, &mut marked, PairCache::Vector);
+        assert_eq!(marked.factor[i], -1.0);
+        // Each pair once against a direct sum, every particle over its own list (f64), for
+        // every cache.
+        let k = ctx.kernel;
+        let v = (params.particle_mass / params.rest_density) as f64;
+        // Every particle's whole neighbourhood, from the pairs the lists hold once.
+        let mut all: Vec<Vec<u32>> = vec![Vec::new(); n];
+        for i in 0..n {
+            for &j in nb.fluid.later(i) {
+                all[i].push(j);
+                all[j as usize].push(i as u32);
+            }
+        }
+        // The fill counted each particle's neighbours on both sides.
+        assert!((0..n).all(|i| all[i].len() == fused.factor_sums[i].neighbours as usize));
+        let direct: Vec<f64> = (0..n)
+            .map(|i| {
+                let (mut sum, mut sq) = (separate.boundary_gradient[i].as_dvec3(), 0.0f64);
+                for &j in &all[i] {
+                    let x = fluid.position[i] - fluid.position[j as usize];
+                    let g = k.grad_w(x, x.length()).as_dvec3() * v;
+                    sum += g;
+                    sq += g.length_squared();
+                }
+                1.0 / (sum.length_squared() + sq)
+            })
+            .collect();
+        for cache in [PairCache::Vector, PairCache::Radial, PairCache::Off] {
+            let mut st = DfsphState::default();
+            compute_factor(&ctx, &mut st, cache);
+            assert_eq!(st.boundary_gradient, separate.boundary_gradient);
+            let mut worst = 0.0f64;
+            for (a, d) in st.factor.iter().zip(&direct) {
+                assert!(
+                    *a > 0.0,
+                    "{cache:?}: a particle of the block without factor"
+                );
+                worst = worst.max((*a as f64 - d).abs() / d);
+            }
+            assert!(
+                worst < 1e-4,
+                "{cache:?}: factors differ by {worst} (relative)"
+            );
+        }
     }
 }

@@ -2,6 +2,10 @@
 //! particles whose volumes follow Akinci et al. 2012, plus the geometric description used
 //! to detect (and count) any particle that still gets through.
 
+pub mod density_map;
+
+pub use density_map::{DensityMap, WallPoint, WallSample};
+
 use crate::grid::NeighbourGrid;
 use crate::kernel::SphKernel;
 use crate::sampling::{box_surface_count, surface_intervals};
@@ -168,6 +172,25 @@ impl Solid {
                 q.max(Vec3::ZERO).length() + q.max_element().min(0.0)
             }
             Solid::Sphere { center, radius } => (p - center).length() - radius,
+        }
+    }
+
+    /// The nearest point of the solid (its surface, for `p` outside; `p` itself inside).
+    pub fn closest_point(&self, p: Vec3) -> Vec3 {
+        match *self {
+            Solid::Box {
+                center,
+                half_extents,
+            } => p.clamp(center - half_extents, center + half_extents),
+            Solid::Sphere { center, radius } => {
+                let l = p - center;
+                let r = l.length();
+                if r <= radius {
+                    p
+                } else {
+                    center + l * (radius / r)
+                }
+            }
         }
     }
 

@@ -1,5 +1,6 @@
 //! Stage 2, density: `rho_i = m W(0) + sum_j m W_ij + sum_b rho_0 V_b W_ib` (fluid and
-//! Akinci boundary neighbours, SPH interpolation eq. 3 with `A = rho`).
+//! Akinci boundary neighbours, SPH interpolation eq. 3 with `A = rho`), plus
+//! `rho_0 psi(x_i)` of the implicit walls ([`crate::boundary::DensityMap`]).
 
 use crate::kernel::SphKernel;
 use crate::sph::SphContext;
@@ -24,8 +25,7 @@ pub fn compute_density<K: SphKernel>(ctx: &SphContext<K>, out: &mut [f32]) {
         *sums.get_mut(i) += s;
     });
     crate::parallel::for_each_mut(out, |i, rho| {
-        let mut b = 0.0;
-        ctx.for_boundary(i, |_, _, r, v| b += v * k.w(r));
+        let b = ctx.boundary_sums(i).0;
         *rho = ctx.mass * *rho + ctx.rest_density * b;
     });
 }
@@ -37,9 +37,7 @@ pub fn density_of<K: SphKernel>(ctx: &SphContext<K>, i: usize) -> f32 {
     let k = ctx.kernel;
     let mut s = k.w_zero();
     ctx.for_fluid(i, |_, _, r| s += k.w(r));
-    let mut b = 0.0;
-    ctx.for_boundary(i, |_, _, r, v| b += v * k.w(r));
-    ctx.mass * s + ctx.rest_density * b
+    ctx.mass * s + ctx.rest_density * ctx.boundary_sums(i).0
 }
 
 /// Density error statistics in percent of the rest density, over compression only
@@ -109,6 +107,7 @@ mod tests {
             boundary_nb: &bnb,
             boundary_position: &[],
             boundary_volume: &[],
+            walls: crate::boundary::DensityMap::empty(),
             mass: m,
             rest_density: 1000.0,
         };

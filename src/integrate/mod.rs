@@ -21,6 +21,10 @@ pub struct CflSettings {
     pub support: f32,
     /// Speed of sound for weakly compressible solvers (m/s), 0 for incompressible ones.
     pub sound_speed: f32,
+    /// The kinematic viscosity of the explicit laminar viscosity (m^2/s; the wall friction
+    /// is implicit), 0 for none: the step stays under `0.125 h^2 / nu` (the
+    /// diffusion limit of Morris et al. 1997).
+    pub viscosity: f32,
 }
 
 /// The chosen step and whether the CFL condition wanted less than `dt_min`.
@@ -32,8 +36,9 @@ pub struct StepSize {
     pub violated: bool,
 }
 
-/// CFL step: `lambda d / (c + v_max)` with `v_max = max |v_i + dt_prev a_i|`, and for
-/// weakly compressible solvers also `0.25 sqrt(h / a_max)`; bounded to `[dt_min, dt_max]`.
+/// CFL step: `lambda d / (c + v_max)` with `v_max = max |v_i + dt_prev a_i|`, for
+/// weakly compressible solvers also `0.25 sqrt(h / a_max)`, and `0.125 h^2 / nu` with
+/// explicit viscous terms; bounded to `[dt_min, dt_max]`.
 pub fn cfl_time_step(
     s: &CflSettings,
     velocity: &[Vec3],
@@ -53,6 +58,9 @@ pub fn cfl_time_step(
     }
     if s.sound_speed > 0.0 && a2 > 0.0 {
         dt = dt.min(0.25 * (s.support / a2.sqrt()).sqrt());
+    }
+    if s.viscosity > 0.0 {
+        dt = dt.min(0.125 * s.support * s.support / s.viscosity);
     }
     if dt.is_nan() || dt < s.dt_min {
         StepSize {
@@ -175,6 +183,59 @@ pub fn add_laminar<K: SphKernel>(
     });
 }
 
+/// Wall friction: the laminar term of [`add_laminar`] against the static wall (`v_b = 0`)
+/// with kinematic viscosity `nu`, `a_i = 10 nu sum_b V_b (v_i . x_ib) / (|x_ib|^2 +
+/// 0.01 h^2) grad W_ib = -C_i v_i`, over the boundary particles and, for the implicit walls,
+/// over four points of each wall surface within reach, half a support apart around its
+/// nearest point with a quarter of the wall volume within the support each
+/// (SPlisHSPlasH's samples of an implicit wall for its boundary viscosity; one point at
+/// the nearest point would feel no tangential flow, `v_i . x_ib` vanishing for it).
+///
+/// The wall does not move, so the term involves `v_i` alone, through the symmetric
+/// positive semi-definite `C_i = 10 nu sum_b V_b |W'(r)| / r x_ib x_ib^T / (r^2 + 0.01
+/// h^2)`: it is applied implicitly, `a_i += ((I + dt C_i)^-1 v_i - v_i) / dt`, which
+/// slows the particle without ever reversing it, at any step size (the explicit term
+/// needs `dt < 0.125 h^2 / nu`: the step of the fine scenes would pay for walls their
+/// fluid never touches).
+pub fn add_wall_friction<K: SphKernel>(
+    ctx: &SphContext<K>,
+    velocity: &[Vec3],
+    nu: f32,
+    dt: f32,
+    acceleration: &mut [Vec3],
+) {
+    let k = ctx.kernel;
+    let h = k.support();
+    let h2 = 0.01 * h * h;
+    let c = 10.0 * nu * dt;
+    let half = 0.5 * h;
+    crate::parallel::for_each_mut(acceleration, |i, a| {
+        let (xi, vi) = (ctx.position[i], velocity[i]);
+        // `dt C_i` without the factor `10 nu dt`.
+        let mut m = glam::Mat3::ZERO;
+        let mut add = |x: Vec3, r: f32, v: f32| {
+            // grad W = -(|W'| / r) x, so -grad W x^T = (|W'| / r) x x^T.
+            let g = k.grad_w(x, r);
+            let w = -v / (r * r + h2);
+            m += glam::Mat3::from_cols(g * x.x, g * x.y, g * x.z) * w;
+        };
+        ctx.for_boundary(i, |_, x, r, v| add(x, r, v));
+        ctx.walls.for_each_wall_point(xi, |p| {
+            let (t1, t2) = p.normal.any_orthonormal_pair();
+            let v = 0.25 * p.volume;
+            for q in [t1, -t1, t2, -t2] {
+                let x = xi - (p.point + half * q);
+                add(x, x.length(), v);
+            }
+        });
+        if m != glam::Mat3::ZERO {
+            let system = glam::Mat3::IDENTITY + m * c;
+            let slowed = system.inverse() * vi;
+            *a += (slowed - vi) / dt;
+        }
+    });
+}
+
 /// `v += dt a`.
 pub fn advance_velocity(velocity: &mut [Vec3], acceleration: &[Vec3], dt: f32) {
     crate::parallel::for_each_mut(velocity, |i, v| *v += dt * acceleration[i]);
@@ -239,6 +300,7 @@ mod tests {
             spacing: 0.01,
             support: 0.02,
             sound_speed: 0.0,
+            viscosity: 0.0,
         }
     }
 
@@ -404,6 +466,57 @@ mod tests {
         };
         let st = cfl_time_step(&s, &[Vec3::ZERO], &[Vec3::new(0.0, -9.81, 0.0)], 0.0);
         assert!((st.dt - 0.4 * 0.01 / 20.0).abs() < 1e-7, "{}", st.dt);
+    }
+
+    #[test]
+    fn wall_friction_slows_flow_along_a_wall_and_never_reverses_it() {
+        use crate::boundary::DensityMap;
+        use crate::kernel::{CubicSpline, SphKernel};
+        let d = 0.01;
+        let k = CubicSpline::new(2.0 * d);
+        let walls = DensityMap::new(&k, d, d * d * d, Some((Vec3::ZERO, Vec3::ONE)), &[]);
+        // One particle resting half a spacing over the floor, one in the middle.
+        let position = [Vec3::new(0.5, 0.5 * d, 0.5), Vec3::splat(0.5)];
+        let mut none = NeighbourLists::default();
+        none.set_empty(position.len());
+        let ctx = SphContext {
+            kernel: k,
+            position: &position,
+            fluid_nb: &none,
+            boundary_nb: &none,
+            boundary_position: &[],
+            boundary_volume: &[],
+            walls: &walls,
+            mass: 1000.0 * d * d * d,
+            rest_density: 1000.0,
+        };
+        let v = Vec3::new(1.0, 0.0, 0.5);
+        let velocity = [v, v];
+        let slowed = |nu: f32, dt: f32| {
+            let mut a = [Vec3::ZERO; 2];
+            add_wall_friction(&ctx, &velocity, nu, dt, &mut a);
+            [v + dt * a[0], v + dt * a[1]]
+        };
+        // No wall within reach, no friction.
+        assert_eq!(slowed(1e-3, 1e-3)[1], v);
+        // Over the floor: the flow along it slows, in its own direction, more with more
+        // friction; at any step, however large, it stops at most (implicit).
+        let mut last = v.length();
+        for nu in [1e-5, 1e-4, 1e-3] {
+            let w = slowed(nu, 1e-3)[0];
+            assert!(w.length() < last, "nu {nu}: {w}");
+            assert!(w.normalize().dot(v.normalize()) > 0.999, "nu {nu}: {w}");
+            last = w.length();
+        }
+        for dt in [1e-2, 1.0, 100.0] {
+            let w = slowed(1.0, dt)[0];
+            assert!(w.is_finite() && w.dot(v) >= 0.0 && w.length() < 1e-2 * v.length(), "{w}");
+        }
+        // Flow towards the wall is damped too (the normal part of the samples' offsets).
+        let down = [Vec3::new(0.0, -1.0, 0.0); 2];
+        let mut a = [Vec3::ZERO; 2];
+        add_wall_friction(&ctx, &down, 1e-3, 1e-3, &mut a);
+        assert!(a[0].y > 0.0 && a[0].x.abs() < 1e-6 && a[0].z.abs() < 1e-6, "{}", a[0]);
     }
 
     #[test]

@@ -370,11 +370,7 @@ fn fill<K: SphKernel>(
     }
     // The boundary's kernel values and gradients in one loop; `kernel` becomes the density.
     crate::parallel::for_each_mut2(boundary_gradient, factor_sums, |i, gb, s| {
-        let (mut g, mut b) = (Vec3::ZERO, 0.0);
-        ctx.for_boundary(i, |_, x, r, vb| {
-            b += vb * k.w(r);
-            g += vb * k.grad_w(x, r);
-        });
+        let (b, g) = ctx.boundary_sums(i);
         *gb = g;
         s.kernel = ctx.mass * s.kernel + ctx.rest_density * b;
     });
@@ -673,7 +669,7 @@ pub fn divergence_solve<K: SphKernel>(
     // The fluid neighbours on both sides, counted by the pass that filled the factors.
     let sums: &[FactorSums] = factor_sums;
     let constrained =
-        |i: usize| sums[i].neighbours as usize + ctx.boundary_nb.count(i) >= min_neighbours;
+        |i: usize| sums[i].neighbours as usize + ctx.boundary_count(i) >= min_neighbours;
     // A particle the solve leaves alone carries no stiffness (it may have dropped under
     // `min_neighbours` since last step, e.g. bouncing off the floor): its old stiffness
     // would push it and its neighbours with nothing to correct the push.

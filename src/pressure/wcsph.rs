@@ -39,10 +39,16 @@ pub fn add_pressure_acceleration<K: SphKernel>(
     let nb = ctx.fluid_nb;
     let over_rho2 = |i: usize| pressure[i] / (density[i] * density[i]);
     crate::parallel::for_each_mut(acceleration, |i, a| {
-        let c = 2.0 * ctx.rest_density * over_rho2(i);
-        let mut acc = Vec3::ZERO;
-        ctx.for_boundary(i, |_, x, r, v| acc -= (c * v) * k.grad_w(x, r));
-        *a += acc;
+        // Boundary particles with the pressure mirrored (factor 2); the implicit walls with
+        // the force of their own density term (factor 1: a conservative wall).
+        let c = ctx.rest_density * over_rho2(i);
+        let mut g = Vec3::ZERO;
+        ctx.for_boundary(i, |_, x, r, v| g += v * k.grad_w(x, r));
+        let mut acc = (2.0 * c) * g;
+        if !ctx.walls.is_empty() {
+            acc += c * ctx.walls.sample(ctx.position[i]).gradient;
+        }
+        *a -= acc;
     });
     crate::parallel::scatter_pairs(acceleration, nb.scatter_chunk(), |i, out| {
         let (xi, dpi) = (ctx.position[i], over_rho2(i));

@@ -65,8 +65,8 @@ pub struct FluidScene {
     pub name: String,
     /// The fluid: material, resolution and initial blocks.
     pub fluid: FluidSpec,
-    /// The axis-aligned box that contains everything (m). Its walls are sampled with
-    /// boundary particles.
+    /// The axis-aligned box that contains everything (m). Its walls act as `boundary`
+    /// says.
     pub container: ContainerSpec,
     /// Static obstacles inside the container (default: none). A scene without obstacles
     /// allocates no obstacle particles.
@@ -84,6 +84,10 @@ pub struct FluidScene {
     /// Viscosity model (default: XSPH with strength 0.01).
     #[serde(default)]
     pub viscosity: ViscositySpec,
+    /// Wall representation and wall friction (default: implicit walls,
+    /// [`BoundarySpec::DEFAULT_FRICTION`]).
+    #[serde(default)]
+    pub boundary: BoundarySpec,
     /// Gravity (m/s^2, default `(0, -9.81, 0)`).
     #[serde(default = "default_gravity")]
     pub gravity: Vec3,
@@ -115,6 +119,7 @@ impl FluidScene {
             quality: None,
             solver: None,
             viscosity: ViscositySpec::default(),
+            boundary: BoundarySpec::default(),
             gravity: default_gravity(),
             time: TimeSpec::default(),
             performance: PerformanceSpec::default(),

@@ -173,6 +173,56 @@ impl Default for SolverSpec {
     }
 }
 
+/// How the container's walls and the obstacles act on the fluid.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoundarySpec {
+    /// The wall representation (default: [`BoundaryMethod::DensityMap`]).
+    #[serde(default)]
+    pub method: BoundaryMethod,
+    /// Wall friction: the kinematic viscosity of the fluid-wall coupling (m^2/s, default
+    /// [`BoundarySpec::DEFAULT_FRICTION`]; 0: free slip). A laminar (Morris 1997) term
+    /// against the static wall, `a_i += 10 nu_b sum_b V_b (v_i . x_ib) /
+    /// (|x_ib|^2 + 0.01 h^2) grad W_ib`, over the boundary particles, or over four points
+    /// of each wall half a support apart around the nearest point (SPlisHSPlasH's samples
+    /// of an implicit wall).
+    #[serde(default = "default_friction")]
+    pub friction: f32,
+}
+
+fn default_friction() -> f32 {
+    BoundarySpec::DEFAULT_FRICTION
+}
+
+impl BoundarySpec {
+    /// The default wall friction (m^2/s), chosen against Martin & Moyce's surge front
+    /// (README, "Validation").
+    pub const DEFAULT_FRICTION: f32 = 3e-5;
+}
+
+impl Default for BoundarySpec {
+    fn default() -> Self {
+        Self {
+            method: BoundaryMethod::default(),
+            friction: default_friction(),
+        }
+    }
+}
+
+/// The wall representation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum BoundaryMethod {
+    /// Implicit walls (Koschier & Bender 2017 density maps, exact for boxes and spheres):
+    /// the kernel's integral over the solid, per fluid particle. No boundary particle, no
+    /// memory per unit of wall, nothing computed where no fluid is within a support of a
+    /// wall.
+    #[default]
+    DensityMap,
+    /// One layer of boundary particles with Akinci et al. 2012 volumes, and the fluid-wall
+    /// neighbour lists they need: a memory cost per unit of wall area.
+    Akinci,
+}
+
 /// Viscosity model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

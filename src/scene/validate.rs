@@ -88,9 +88,9 @@ pub struct SceneCounts {
     /// Fluid lattice sites over all blocks and shape bounding boxes (an upper bound: sites
     /// inside obstacles or outside a shape are dropped at setup).
     pub fluid: u64,
-    /// Boundary particles of the container walls.
+    /// Boundary particles of the container walls (0 with implicit walls).
     pub container_boundary: u64,
-    /// Boundary particles of all obstacles.
+    /// Boundary particles of all obstacles (0 with implicit walls).
     pub obstacle_boundary: u64,
     /// Cells of the fluid neighbour grid.
     pub grid_cells: u64,
@@ -315,7 +315,7 @@ impl FluidScene {
             }
         }
         let ce = cmax - cmin + Vec3::splat(d);
-        let container_boundary = box_surface_count([
+        let mut container_boundary = box_surface_count([
             surface_intervals(ce.x, d),
             surface_intervals(ce.y, d),
             surface_intervals(ce.z, d),
@@ -350,6 +350,12 @@ impl FluidScene {
                 }
             };
             obstacle_boundary = obstacle_boundary.saturating_add(c);
+        }
+        non_negative("boundary.friction", self.boundary.friction)?;
+        if self.boundary.method != crate::scene::BoundaryMethod::Akinci {
+            // Implicit walls: no boundary particle.
+            container_boundary = 0;
+            obstacle_boundary = 0;
         }
         let boundary = container_boundary.saturating_add(obstacle_boundary);
         if boundary > limits.max_particles {

@@ -11,7 +11,8 @@ use crate::grid::{
     COINCIDENT_FRACTION, ListKind, SEPARATION_FRACTION, permute, separate_coincident,
 };
 use crate::integrate::{
-    CflSettings, add_laminar, add_xsph, advance_position, advance_velocity, cfl_time_step,
+    CflSettings, add_laminar, add_wall_friction, add_xsph, advance_position, advance_velocity,
+    cfl_time_step,
 };
 use crate::particles::{BoundaryParticles, FluidParticles};
 use crate::pressure::{dfsph, wcsph};
@@ -165,6 +166,12 @@ pub fn choose_time_step(
         spacing: params.spacing,
         support: params.support_radius,
         sound_speed: params.sound_speed,
+        viscosity: match t.viscosity {
+            ViscositySpec::Laminar {
+                kinematic_viscosity,
+            } => kinematic_viscosity,
+            _ => 0.0,
+        },
     };
     let mut step = cfl_time_step(&s, &fluid.velocity, &fluid.acceleration, clock.dt);
     if let Some(m) = morph {
@@ -249,7 +256,7 @@ pub fn dfsph_divergence(
     stats.divergence_error = r.error_percent;
 }
 
-/// Integrate: viscosity (scenes with a viscosity model only).
+/// Integrate: viscosity and wall friction (scenes with either only).
 pub fn apply_viscosity(
     params: Res<FluidParams>,
     settings: Res<FluidSettings>,
@@ -287,6 +294,15 @@ pub fn apply_viscosity(
             ViscositySpec::Laminar {
                 kinematic_viscosity,
             } => add_laminar(&ctx, velocity, density, kinematic_viscosity, acceleration),
+        }
+        if settings.wall_friction > 0.0 {
+            add_wall_friction(
+                &ctx,
+                velocity,
+                settings.wall_friction,
+                clock.dt,
+                acceleration,
+            );
         }
     });
 }

@@ -37,6 +37,9 @@ fn scene(particles: usize) -> FluidScene {
             container: (min: (0, 0, 0), max: (2.0, 1.0, 0.25)),
             solver: Dfsph(max_density_error: 0.05, max_divergence_error: 0.1, min_iterations: 2, max_iterations: 100),
             viscosity: Xsph(strength: 0.01),
+            // The same boundary particles for both simulators, and no wall friction
+            // (salva3d has none): the comparison is of the solvers.
+            boundary: (method: Akinci, friction: 0.0),
             time: (cfl: 1.0, dt_min: {DT}, dt_max: {DT}),
         )"
     );
