@@ -14,18 +14,27 @@ fn tank(solver: &str) -> TankSetup {
     }
 }
 
-fn settle(solver: &str) -> Settled {
+/// The settled tank, and the closest any particle came to a wall over the run (spacings).
+fn settle(solver: &str) -> (Settled, f32) {
     let setup = tank(solver);
     let s = setup.scene();
     let mut n = None;
     let mut steps = 0u64;
+    let (min, max) = (s.container.min, s.container.max);
+    let mut closest = f32::MAX;
     let r = hydrostatic::settle(&setup, &s, |w| {
-        let count = *n.get_or_insert(w.resource::<FluidParticles>().len());
+        let f = w.resource::<FluidParticles>();
+        let count = *n.get_or_insert(f.len());
         steps += 1;
         if steps.is_multiple_of(50) {
             assert_invariants(w, count);
         }
+        for x in &f.position {
+            closest = closest.min((*x - min).min_element().min((max - *x).min_element()));
+        }
     });
+    let clearance = closest / s.fluid.spacing;
+    eprintln!("{solver}: closest to a wall {clearance:.3} spacings");
     eprintln!(
         "{solver}: slope {} rho g, rms {} rho g H, layers {:?}",
         r.pressure_slope_ratio, r.pressure_rms_error, r.bulk_layers
@@ -39,10 +48,10 @@ fn settle(solver: &str) -> Settled {
             r.bulk_layers
         );
     }
-    r
+    (r, clearance)
 }
 
-fn check(r: &Settled, density_limit: f32) {
+fn check((r, clearance): &(Settled, f32), density_limit: f32) {
     assert!(
         r.density_error < density_limit,
         "average density error {} %",
@@ -68,6 +77,12 @@ fn check(r: &Settled, density_limit: f32) {
         r.kinetic_energy
     );
     assert_eq!(r.corrections, 0, "particles crossed a wall");
+    // The implicit walls hold the fluid off: no particle within a tenth of a spacing of a
+    // wall at any step (the guard never acts).
+    assert!(
+        *clearance >= 0.1,
+        "a particle came within {clearance} spacings of a wall"
+    );
 }
 
 #[test]
@@ -106,13 +121,9 @@ fn dfsph_tank_at_preview_quality_carries_its_weight() {
     );
     assert!(r.pressure_rms_error < 0.2, "{}", r.pressure_rms_error);
     assert!(r.density_error < 1.0, "{} %", r.density_error);
-    // The walls need the position guard here (173 corrections over the run, measured;
-    // none at the default quality): issue 17's implicit walls are to remove them.
-    assert!(
-        r.corrections < 350,
-        "{} position guard corrections",
-        r.corrections
-    );
+    // The implicit walls hold without the guard here too (Akinci's particles needed 173
+    // corrections over the run, measured).
+    assert_eq!(r.corrections, 0, "position guard corrections");
 }
 
 /// The fresh lattice is at rest density everywhere a wall is flat: particles one half

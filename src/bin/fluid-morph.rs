@@ -347,7 +347,15 @@ fn validate(mut args: impl Iterator<Item = String>) -> Result<(), String> {
         r.time_origin,
         r.worst_fitted() * 100.0
     );
+    println!(
+        "from T = 1.4 on, same time origin: worst error {:.1} %",
+        r.worst_from(1.4) * 100.0
+    );
     println!("front speed dZ/dT over T 1.98-3.33: simulated {vs:.3}, experiment {ve:.3}");
+    println!(
+        "walls: {} position guard corrections, closest approach {:.2} spacings",
+        r.corrections, r.closest_wall
+    );
     if r.worst_fitted() < 0.10 {
         println!("PASS: within 10 % of the experiment");
         Ok(())

@@ -41,7 +41,7 @@ const NL: usize = 2048;
 /// closest approach to a wall was 0.04 (DFSPH) and 0.10 (WCSPH) spacings at 1.5, 0.16
 /// and 0.15 at 2, 0.22 and 0.15 at 3. Akinci's particles need the same kind of margin
 /// ([`crate::boundary::WALL_VOLUME_SCALE`]).
-pub const WALL_DENSITY_SCALE: f32 = 2.0;
+pub const WALL_DENSITY_SCALE: f32 = 3.0;
 
 /// The integral of the kernel over a solid near `x`, and its gradient.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]

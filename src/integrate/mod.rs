@@ -510,13 +510,20 @@ mod tests {
         }
         for dt in [1e-2, 1.0, 100.0] {
             let w = slowed(1.0, dt)[0];
-            assert!(w.is_finite() && w.dot(v) >= 0.0 && w.length() < 1e-2 * v.length(), "{w}");
+            assert!(
+                w.is_finite() && w.dot(v) >= 0.0 && w.length() < 1e-2 * v.length(),
+                "{w}"
+            );
         }
         // Flow towards the wall is damped too (the normal part of the samples' offsets).
         let down = [Vec3::new(0.0, -1.0, 0.0); 2];
         let mut a = [Vec3::ZERO; 2];
         add_wall_friction(&ctx, &down, 1e-3, 1e-3, &mut a);
-        assert!(a[0].y > 0.0 && a[0].x.abs() < 1e-6 && a[0].z.abs() < 1e-6, "{}", a[0]);
+        assert!(
+            a[0].y > 0.0 && a[0].x.abs() < 1e-6 && a[0].z.abs() < 1e-6,
+            "{}",
+            a[0]
+        );
     }
 
     #[test]

@@ -197,7 +197,7 @@ fn default_friction() -> f32 {
 impl BoundarySpec {
     /// The default wall friction (m^2/s), chosen against Martin & Moyce's surge front
     /// (README, "Validation").
-    pub const DEFAULT_FRICTION: f32 = 3e-5;
+    pub const DEFAULT_FRICTION: f32 = 5e-5;
 }
 
 impl Default for BoundarySpec {

@@ -196,12 +196,25 @@ pub struct SurgeRun {
     pub particles: usize,
     /// Steps taken.
     pub steps: u64,
+    /// Particles the position guard put back (0: the walls held by themselves).
+    pub corrections: u64,
+    /// The closest any particle came to a container wall, in spacings.
+    pub closest_wall: f32,
 }
 
 impl SurgeRun {
     /// Largest `|relative error|` over the tabulated range, same time origin.
     pub fn worst(&self) -> f64 {
         worst(&self.rows)
+    }
+
+    /// Largest `|relative error|` from `T = t0` on, same time origin.
+    pub fn worst_from(&self, t0: f64) -> f64 {
+        self.rows
+            .iter()
+            .filter(|r| r.t >= t0)
+            .map(|r| r.relative_error().abs())
+            .fold(0.0, f64::max)
     }
 
     /// Largest `|relative error|` over the tabulated range after the fitted delay.
@@ -237,10 +250,16 @@ pub fn run_scene(
     let scale = setup.time_scale();
     let mut series = Vec::new();
     let mut bins = Vec::new();
+    let (min, max) = (scene.container.min, scene.container.max);
+    let mut closest = f32::MAX;
     super::run_until(&mut app, setup.duration(), |w| {
         let d = w.resource::<FluidParams>().spacing;
         let t = w.resource::<SimulationClock>().time;
-        let z = surge_front(w.resource::<FluidParticles>(), d, &mut bins) / setup.width;
+        let fluid = w.resource::<FluidParticles>();
+        for x in &fluid.position {
+            closest = closest.min((*x - min).min_element().min((max - *x).min_element()) / d);
+        }
+        let z = surge_front(fluid, d, &mut bins) / setup.width;
         series.push((t * scale, z as f64));
         each(w);
     });
@@ -254,6 +273,11 @@ pub fn run_scene(
         fitted_rows,
         particles,
         steps: app.world().resource::<SimulationClock>().steps,
+        corrections: app
+            .world()
+            .resource::<crate::resources::StepStats>()
+            .boundary_corrections,
+        closest_wall: closest,
     }
 }
 
