@@ -6,7 +6,7 @@
 //! fluid-morph check SCENE          validate a scene and print what it would allocate
 //! fluid-morph voxelize MESH_OR_SHAPE --spacing S [--size L] [--out POINTS.ply]
 //!                                  control-particle lattice of a mesh or analytic shape
-//! fluid-morph validate [--solver dfsph|wcsph] [--resolution N]
+//! fluid-morph validate [--solver dfsph|wcsph] [--resolution N] [--friction NU] [--boundary B]
 //!                                  dam break against Martin & Moyce (1952)
 //! fluid-morph render DIR [--width W] [--height H] [--sheet-frames N] [--gif-width W] [--control]
 //!                                  PNG frames, contact sheet and GIF of a run (CPU)
@@ -62,6 +62,8 @@ options for voxelize:
 options for validate:
   --solver dfsph|wcsph (default: dfsph)
   --resolution N       particles across the column width (default: 24)
+  --friction NU        wall friction (m^2/s, default: the scene default, 5e-5)
+  --boundary B         density-map (default) | akinci
 
 run writes DIR/frames/frame_NNNNN.ply (binary PLY: x y z vx vy vz, in particle id order)
 and DIR/metrics.csv (one row per step)";
@@ -312,6 +314,21 @@ fn validate(mut args: impl Iterator<Item = String>) -> Result<(), String> {
                     return Err(format!("--resolution: {n} is outside 4..=200"));
                 }
                 setup.resolution = n;
+            }
+            "--friction" => {
+                let nu: f32 = parse_value("--friction", args.next())?;
+                if !(nu.is_finite() && nu >= 0.0) {
+                    return Err(format!("--friction: {nu} is not a finite value >= 0"));
+                }
+                setup.boundary.friction = nu;
+            }
+            "--boundary" => {
+                let v: String = parse_value("--boundary", args.next())?;
+                setup.boundary.method = match v.as_str() {
+                    "density-map" => bevy_fluid_morph::scene::BoundaryMethod::DensityMap,
+                    "akinci" => bevy_fluid_morph::scene::BoundaryMethod::Akinci,
+                    _ => return Err(format!("--boundary: `{v}` is not density-map or akinci")),
+                };
             }
             s => return Err(format!("unexpected argument {s}")),
         }

@@ -40,6 +40,8 @@ pub struct ColumnSetup {
     pub depth_layers: u32,
     /// Pressure solver.
     pub solver: SolverSpec,
+    /// Walls and wall friction (default: the scene default).
+    pub boundary: crate::scene::BoundarySpec,
 }
 
 impl Default for ColumnSetup {
@@ -49,6 +51,7 @@ impl Default for ColumnSetup {
             resolution: 24,
             depth_layers: 4,
             solver: SolverSpec::default(),
+            boundary: crate::scene::BoundarySpec::default(),
         }
     }
 }
@@ -69,6 +72,7 @@ impl ColumnSetup {
             0.002,
         );
         scene.time.duration = self.duration() as f32;
+        scene.boundary = self.boundary.clone();
         scene
     }
 
