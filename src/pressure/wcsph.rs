@@ -26,7 +26,9 @@ pub fn compute_pressure(
 
 /// Adds the symmetric pressure acceleration
 /// `-sum_j m (p_i / rho_i^2 + p_j / rho_j^2) grad W_ij - sum_b rho_0 V_b 2 (p_i / rho_i^2) grad W_ib`
-/// (Akinci et al. 2012 boundary particles with the pressure mirrored, `p_b = p_i`) to
+/// (Akinci et al. 2012 boundary particles with the pressure mirrored, `p_b = p_i`), and
+/// `- rho_0 (p_i / rho_i^2) grad psi` of the implicit walls (the force of their own
+/// density term, without the mirror: see [`crate::boundary::density_map`]) to
 /// `acceleration`. Each fluid pair once ([`crate::parallel::scatter_pairs`]): its term is
 /// subtracted at `i` and added at `j` (`grad W_ji = -grad W_ij`).
 pub fn add_pressure_acceleration<K: SphKernel>(
