@@ -42,7 +42,9 @@ struct Run {
 /// cases, 2.6 % at most (125 coincident particles, WCSPH). Tiny groups (fewer than a kernel's
 /// worth of particles) have too little density for the particle walls to push: there the
 /// guard is the wall (75 % of the steps of a particle resting on the floor) and the cases
-/// say so. Issue 17's implicit walls are to bring all of this to zero.
+/// say so. (Measured with Akinci's particles, before issue 17; with the implicit walls, the
+/// default since, every case passes the same bound; the per-case shares were not
+/// re-measured.)
 const GUARD_SHARE: f64 = 0.03;
 
 impl Run {

@@ -126,6 +126,24 @@ fn dfsph_tank_at_preview_quality_carries_its_weight() {
     assert_eq!(r.corrections, 0, "position guard corrections");
 }
 
+/// Akinci's boundary particles (`boundary: (method: Akinci)`, without wall friction, as
+/// before issue 17) still hold the WCSPH tank without the guard and settle it as they did.
+#[test]
+fn akinci_walls_still_hold_the_wcsph_tank() {
+    let setup = tank("Wcsph()");
+    let mut s = setup.scene();
+    s.boundary.method = bevy_fluid_morph::scene::BoundaryMethod::Akinci;
+    s.boundary.friction = 0.0;
+    let r = hydrostatic::settle(&setup, &s, |_| {});
+    assert_eq!(r.corrections, 0, "particles crossed a wall");
+    assert!(r.density_error < 1.0, "{} %", r.density_error);
+    assert!(
+        (0.85..1.3).contains(&r.pressure_slope_ratio),
+        "dp/ddepth = {} rho_0 g",
+        r.pressure_slope_ratio
+    );
+}
+
 /// The fresh lattice is at rest density everywhere a wall is flat: particles one half
 /// spacing from a single wall (away from edges) start within 0.05 % of rho_0, so the first
 /// step does not kick the fluid off the walls.

@@ -191,6 +191,8 @@ fn bad_values_name_their_field() {
             "performance: (solver_iteration: Chebyshev(spectral_radius: NaN))",
             "performance.solver_iteration.spectral_radius",
         ),
+        ("boundary: (friction: -1e-5)", "boundary.friction"),
+        ("boundary: (friction: NaN)", "boundary.friction"),
     ];
     for (add, field) in extra {
         let text = GOOD.replace("(0.4, 0.4, 0.4)),", &format!("(0.4, 0.4, 0.4)), {add},"));
