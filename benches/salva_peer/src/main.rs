@@ -43,7 +43,9 @@ fn scene(particles: usize) -> FluidScene {
             time: (cfl: 1.0, dt_min: {DT}, dt_max: {DT}),
         )"
     );
-    FluidScene::from_ron_str(&text, "salva_peer.fluid.ron", &SimulationLimits::default()).unwrap()
+    FluidScene::from_ron_str(&text, "salva_peer.fluid.ron", &SimulationLimits::default())
+        .unwrap()
+        .into_scene()
 }
 
 /// Density error (%) measured the same way for both simulators.
