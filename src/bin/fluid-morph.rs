@@ -204,6 +204,14 @@ fn check(args: &RunArgs) -> Result<(), String> {
         sim.counts.estimated_bytes as f64 / (1 << 20) as f64,
         limits.max_memory_bytes as f64 / (1 << 20) as f64
     );
+    let walls = match scene.boundary.method {
+        bevy_fluid_morph::scene::BoundaryMethod::DensityMap => "implicit (density maps)",
+        bevy_fluid_morph::scene::BoundaryMethod::Akinci => "Akinci boundary particles",
+    };
+    println!(
+        "walls: {walls}, wall friction {} m^2/s",
+        scene.boundary.friction
+    );
     if let Some((state, source, target)) = &sim.control {
         let (mean, max) = state.matching.travel(&source.0.position);
         println!(
