@@ -316,7 +316,8 @@ fn view_options(ui: &mut egui::Ui, view: &mut ViewerSettings) {
     ui.checkbox(&mut view.show_target, "target control particles");
 }
 
-/// The solver's tolerances (or the quality presets), viscosity, gravity and time step.
+/// The solver's tolerances (or the quality presets), viscosity, wall friction, gravity and
+/// time step.
 fn fluid_settings(ui: &mut egui::Ui, s: &mut FluidSettings) {
     let mut quality = None;
     match &mut s.solver {
@@ -371,6 +372,13 @@ fn fluid_settings(ui: &mut egui::Ui, s: &mut FluidSettings) {
             ui.label("no viscosity");
         }
     }
+    ui.add(
+        egui::Slider::new(&mut s.wall_friction, 0.0..=1e-2)
+            .logarithmic(true)
+            .smallest_positive(1e-7)
+            .text("wall friction (m^2/s)"),
+    )
+    .on_hover_text("kinematic viscosity against the walls; 0 = free slip");
     ui.add(egui::Slider::new(&mut s.gravity.y, -20.0..=20.0).text("gravity y (m/s^2)"));
     ui.add(egui::Slider::new(&mut s.cfl, 0.05..=1.0).text("CFL factor"));
     slider(ui, &mut s.dt_min, 1e-7..=1e-2, "dt_min (s)");
