@@ -73,6 +73,19 @@ impl<K: SphKernel> SphContext<'_, K> {
         (w, g)
     }
 
+    /// The density half of [`SphContext::boundary_sums`]: `sum_b V_b W_ib` plus the implicit
+    /// walls' `psi` (the density passes need no gradient).
+    #[inline]
+    pub fn boundary_kernel_sum(&self, i: usize) -> f32 {
+        let k = self.kernel;
+        let mut w = 0.0;
+        self.for_boundary(i, |_, _, r, v| w += v * k.w(r));
+        if !self.walls.is_empty() {
+            w += self.walls.sample(self.position[i]).psi;
+        }
+        w
+    }
+
     /// How many neighbours the boundary stands for at particle `i`: its boundary particles,
     /// or the fluid particles the implicit walls' volume within the support would hold.
     #[inline]

@@ -95,6 +95,26 @@ fn simpson(a: f64, b: f64, n: usize, f: impl Fn(f64) -> f64) -> f64 {
     s * dx / 3.0
 }
 
+/// What the sites of a cubic lattice of spacing `d` missing beyond walls half a spacing
+/// from a particle at the origin, on the first `walls` axes (1: a flat wall, 2: an edge,
+/// 3: a corner), would add to its density, in units of `rho_0`: `rest_volume sum W`.
+fn missing_sites<K: SphKernel>(k: &K, d: f32, rest_volume: f32, walls: usize) -> f32 {
+    let n = (k.support() / d).ceil() as i32;
+    let mut sum = 0.0f64;
+    for i in -n..=n {
+        for j in -n..=n {
+            for l in -n..=n {
+                let c = [i, j, l];
+                if c[..walls].iter().any(|&v| v <= -1) {
+                    let r = Vec3::new(i as f32, j as f32, l as f32).length() * d;
+                    sum += k.w(r) as f64;
+                }
+            }
+        }
+    }
+    (sum * rest_volume as f64) as f32
+}
+
 /// Linear interpolation position of `t` in `[-1, 1]` on `m` cells: `(cell, fraction)`.
 #[inline(always)]
 fn locate(t: f32, m: usize) -> (usize, f32) {
@@ -218,17 +238,7 @@ impl WallTables {
     /// See [`DensityMap::calibration_shift`].
     fn calibration_shift<K: SphKernel>(&self, k: &K, d: f32, rest_volume: f32) -> f32 {
         let h = k.support();
-        let n = (h / d).ceil() as i32;
-        let mut missing = 0.0f64;
-        for l in 1..=n {
-            for i in -n..=n {
-                for j in -n..=n {
-                    let r = Vec3::new(i as f32, j as f32, l as f32).length() * d;
-                    missing += k.w(r) as f64;
-                }
-            }
-        }
-        let target = (missing * rest_volume as f64) as f32;
+        let target = missing_sites(k, d, rest_volume, 1);
         // psi_1 decreases with the distance: bisection on the distance over [-h, h].
         let (mut lo, mut hi) = (-h, h);
         for _ in 0..60 {
@@ -255,24 +265,7 @@ impl WallTables {
         w1: f32,
     ) -> [f32; 3] {
         let h = k.support();
-        let n = (h / d).ceil() as i32;
-        // Missing sites of a particle at the origin with walls half a spacing below it on
-        // the first `walls` axes.
-        let missing = |walls: usize| {
-            let mut sum = 0.0f64;
-            for i in -n..=n {
-                for j in -n..=n {
-                    for l in -n..=n {
-                        let c = [i, j, l];
-                        if c[..walls].iter().any(|&v| v <= -1) {
-                            let r = Vec3::new(i as f32, j as f32, l as f32).length() * d;
-                            sum += k.w(r) as f64;
-                        }
-                    }
-                }
-            }
-            (sum * rest_volume as f64) as f32
-        };
+        let missing = |walls: usize| missing_sites(k, d, rest_volume, walls);
         let t = s / h;
         let (p1, p2, p3) = (
             Self::lerp1(&self.half, t),

@@ -25,8 +25,7 @@ pub fn compute_density<K: SphKernel>(ctx: &SphContext<K>, out: &mut [f32]) {
         *sums.get_mut(i) += s;
     });
     crate::parallel::for_each_mut(out, |i, rho| {
-        let b = ctx.boundary_sums(i).0;
-        *rho = ctx.mass * *rho + ctx.rest_density * b;
+        *rho = ctx.mass * *rho + ctx.rest_density * ctx.boundary_kernel_sum(i);
     });
 }
 
@@ -37,7 +36,7 @@ pub fn density_of<K: SphKernel>(ctx: &SphContext<K>, i: usize) -> f32 {
     let k = ctx.kernel;
     let mut s = k.w_zero();
     ctx.for_fluid(i, |_, _, r| s += k.w(r));
-    ctx.mass * s + ctx.rest_density * ctx.boundary_sums(i).0
+    ctx.mass * s + ctx.rest_density * ctx.boundary_kernel_sum(i)
 }
 
 /// Density error statistics in percent of the rest density, over compression only
