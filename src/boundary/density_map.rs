@@ -317,7 +317,12 @@ impl WallTables {
 
     /// The integral over the outside of the box `[min, max]` at `x`, or `None` when `x` is
     /// `h` or more outside one of its faces (the support lies wholly beyond that face).
-    fn outside_box(&self, min: Vec3, max: Vec3, x: Vec3) -> Option<WallSample> {
+    fn outside_box<const GRADIENT: bool>(
+        &self,
+        min: Vec3,
+        max: Vec3,
+        x: Vec3,
+    ) -> Option<WallSample> {
         let h = self.h;
         // Faces within reach: (axis, s / h, the normal's sign on that axis).
         let mut faces = [(0usize, 0.0f32, 0.0f32); 6];
@@ -349,7 +354,9 @@ impl WallTables {
         let (mut s3, mut g3) = (0.0, Vec3::ZERO);
         for &f in &faces[..n] {
             s1 += Self::lerp1(&self.half, f.1);
-            g1 -= Self::lerp1(&self.half_slope, f.1) * normal(f);
+            if GRADIENT {
+                g1 -= Self::lerp1(&self.half_slope, f.1) * normal(f);
+            }
         }
         for p in 0..n {
             for q in p + 1..n {
@@ -358,16 +365,20 @@ impl WallTables {
                     continue;
                 }
                 s2 += Self::lerp2(&self.quarter, a.1, b.1);
-                g2 -= Self::lerp2(&self.quarter_slope, a.1, b.1) * normal(a)
-                    + Self::lerp2(&self.quarter_slope, b.1, a.1) * normal(b);
+                if GRADIENT {
+                    g2 -= Self::lerp2(&self.quarter_slope, a.1, b.1) * normal(a)
+                        + Self::lerp2(&self.quarter_slope, b.1, a.1) * normal(b);
+                }
                 for &c in &faces[q + 1..n] {
                     if c.0 == a.0 || c.0 == b.0 {
                         continue;
                     }
                     s3 += Self::lerp3(&self.octant, a.1, b.1, c.1);
-                    g3 -= Self::lerp3(&self.octant_slope, a.1, b.1, c.1) * normal(a)
-                        + Self::lerp3(&self.octant_slope, b.1, a.1, c.1) * normal(b)
-                        + Self::lerp3(&self.octant_slope, c.1, a.1, b.1) * normal(c);
+                    if GRADIENT {
+                        g3 -= Self::lerp3(&self.octant_slope, a.1, b.1, c.1) * normal(a)
+                            + Self::lerp3(&self.octant_slope, b.1, a.1, c.1) * normal(b)
+                            + Self::lerp3(&self.octant_slope, c.1, a.1, b.1) * normal(c);
+                    }
                 }
             }
         }
@@ -578,19 +589,34 @@ impl DensityMap {
     /// container, or each other, count their overlap twice).
     #[inline]
     pub fn sample(&self, x: Vec3) -> WallSample {
+        self.sample_with::<true>(x)
+    }
+
+    /// `psi` alone at `x`: [`DensityMap::sample`] without the gradient (the box terms skip
+    /// their slope tables), for the solves' predictions at a moved position.
+    #[inline]
+    pub fn psi(&self, x: Vec3) -> f32 {
+        self.sample_with::<false>(x).psi
+    }
+
+    /// [`DensityMap::sample`], the box gradients only `if GRADIENT` (zero otherwise).
+    #[inline]
+    fn sample_with<const GRADIENT: bool>(&self, x: Vec3) -> WallSample {
         let mut out = WallSample::default();
         let Some(t) = self.tables.as_deref() else {
             return out;
         };
         let w1 = t.weights[0];
         if let Some((min, max)) = self.container {
-            out += t.outside_box(min, max, x).unwrap_or(WallSample {
-                psi: w1,
-                gradient: Vec3::ZERO,
-            });
+            out += t
+                .outside_box::<GRADIENT>(min, max, x)
+                .unwrap_or(WallSample {
+                    psi: w1,
+                    gradient: Vec3::ZERO,
+                });
         }
         for &(min, max) in &self.boxes {
-            if let Some(o) = t.outside_box(min, max, x) {
+            if let Some(o) = t.outside_box::<GRADIENT>(min, max, x) {
                 out.psi += w1 - o.psi;
                 out.gradient -= o.gradient;
             }

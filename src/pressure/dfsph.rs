@@ -60,6 +60,10 @@ pub struct DfsphState {
     /// `sum_b V_b grad W_ib` per particle for the step (the boundary is static, so its
     /// whole contribution to a solve is this one vector).
     pub boundary_gradient: Vec<Vec3>,
+    /// The implicit walls' `psi` at each particle for the step (empty without them): the
+    /// solves predict the walls' density after the step from the walls themselves,
+    /// `psi(x_i + dt v_i) - psi(x_i)`, rather than from the gradient at `x_i`.
+    pub wall_psi: Vec<f32>,
     /// `V grad W_ij` per fluid pair taken once (`j > i`; `grad W_ji = -grad W_ij`),
     /// aligned with [`crate::grid::NeighbourLists::later_range`] ([`PairCache::Vector`];
     /// empty otherwise).
@@ -98,6 +102,7 @@ impl DfsphState {
             + self.kappa.capacity()
             + self.kappa_sum.capacity()
             + self.kappa_v_sum.capacity()
+            + self.wall_psi.capacity()
             + self.pair_radial.capacity()
             + self.pair_kernel.capacity())
             * 4
@@ -131,6 +136,19 @@ pub struct FactorSums {
 
 /// Jacobi relaxation of the stiffness increments.
 pub const RELAXATION: f32 = 0.5;
+
+/// The pressure solve also runs until no particle's predicted compression exceeds this
+/// many times the tolerance on the average (0.5 % at the default 0.05 %). The average
+/// alone let a few particles pressed hard into a wall close in: a handful move the average
+/// of thousands little. Bundled dam break (DFSPH, 1 s, implicit walls predicted at the
+/// moved position): position guard corrections 64 with the average alone, 0 with this
+/// bound; without the moved-position prediction 105 and 35 (README, "SPH validation").
+pub const WORST_COMPRESSION: f32 = 10.0;
+
+/// The longest move, over the support, for which the pressure solve takes the implicit
+/// walls' density at the moved position (a CFL step of 0.4 d is 0.2 h at h = 2 d);
+/// longer ones use the tangent.
+pub const MOVED_WALL_REACH: f32 = 0.25;
 
 /// How the stiffness updates of both solves follow each other (scene
 /// `performance.solver_iteration`). Every variant stops at the same tolerances, so the
@@ -326,6 +344,7 @@ fn fill<K: SphKernel>(
         pair_kernel,
         filled_for,
         factor_sums,
+        wall_psi,
         ..
     } = state;
     let pairs = nb.later_pairs();
@@ -369,11 +388,25 @@ fn fill<K: SphKernel>(
         }
     }
     // The boundary's kernel values and gradients in one loop; `kernel` becomes the density.
-    crate::parallel::for_each_mut2(boundary_gradient, factor_sums, |i, gb, s| {
-        let (b, g) = ctx.boundary_sums(i);
-        *gb = g;
-        s.kernel = ctx.mass * s.kernel + ctx.rest_density * b;
-    });
+    // With the implicit walls the boundary's kernel sum is their psi (a scene has one kind
+    // of wall: no boundary particles beside them), kept for the pressure solve.
+    debug_assert!(ctx.walls.is_empty() || ctx.boundary_position.is_empty());
+    if ctx.walls.is_empty() {
+        wall_psi.clear();
+        crate::parallel::for_each_mut2(boundary_gradient, factor_sums, |i, gb, s| {
+            let (b, g) = ctx.boundary_sums(i);
+            *gb = g;
+            s.kernel = ctx.mass * s.kernel + ctx.rest_density * b;
+        });
+    } else {
+        crate::parallel::resize_with_headroom(wall_psi, nb.len(), 0.0);
+        crate::parallel::for_each_mut3(boundary_gradient, factor_sums, wall_psi, |i, gb, s, w| {
+            let (b, g) = ctx.boundary_sums(i);
+            *gb = g;
+            *w = b;
+            s.kernel = ctx.mass * s.kernel + ctx.rest_density * b;
+        });
+    }
     let (sums, gbs): (&[FactorSums], &[Vec3]) = (factor_sums, boundary_gradient);
     let factor_at = |i: usize| {
         let s = sums[i];
@@ -452,6 +485,9 @@ fn sum_pairs_keeping<K: SphKernel, U: Send, const KEEP: bool>(
 #[derive(Clone, Copy)]
 struct Gradients<'a> {
     boundary: &'a [Vec3],
+    /// [`DfsphState::wall_psi`] where the solve predicts the walls' density after the
+    /// step (the pressure solve), else empty (the divergence solve: a rate at `x_i`).
+    wall_psi: &'a [f32],
     cache: PairCache,
     /// `V grad W_ij` per pair taken once ([`PairCache::Vector`]).
     pairs: &'a [Vec3],
@@ -523,15 +559,35 @@ fn apply_kappa<K: SphKernel>(
 /// Adds to `out[i]` the rate of density change over rest density
 /// `rate_i = sum_j V (v_i - v_j) . grad W_ij + sum_b V_b v_i . grad W_ib` (1/s) of
 /// `velocity`, each pair once (its term is the same from both ends; the boundary's when
-/// `i`'s own turn comes). `out` must be zero: the warm start clears it, and each
+/// `i`'s own turn comes). Where the solve predicts the implicit walls at the moved position
+/// ([`Gradients::wall_psi`] not empty) their term is `(psi(x_i + dt v_i) - psi(x_i)) / dt`
+/// instead, for moves up to [`MOVED_WALL_REACH`] of the support. `out` must be zero: the warm start clears it, and each
 /// stiffness update clears what it has read, so no pass of its own prepares it or
 /// finalizes it (the solves read what they need where they use it).
-fn rates<K: SphKernel>(ctx: &SphContext<K>, grads: Gradients, velocity: &[Vec3], out: &mut [f32]) {
+fn rates<K: SphKernel>(
+    ctx: &SphContext<K>,
+    grads: Gradients,
+    dt: f32,
+    velocity: &[Vec3],
+    out: &mut [f32],
+) {
     let nb = ctx.fluid_nb;
+    let inv_dt = 1.0 / dt;
+    // Moves longer than this keep the tangent: a step past the CFL limit (the extremes
+    // suite's fixed steps) can reach where `psi` no longer answers to the velocity, and the
+    // solve's stiffness would grow without bound (measured: 30-340 m/s).
+    let reach2 = (MOVED_WALL_REACH * ctx.kernel.support()).powi(2);
     with_pair_gradients!(ctx, grads, g => {
         crate::parallel::scatter_pairs(out, nb.scatter_chunk(), |i, rate| {
             let (vi, xi) = (velocity[i], ctx.position[i]);
-            let mut s = vi.dot(grads.boundary[i]);
+            let gb = grads.boundary[i];
+            let step = dt * vi;
+            let tangent = grads.wall_psi.is_empty() || gb == Vec3::ZERO;
+            let mut s = if tangent || step.length_squared() > reach2 {
+                vi.dot(gb)
+            } else {
+                (ctx.walls.psi(xi + step) - grads.wall_psi[i]) * inv_dt
+            };
             for (g, &j) in g(i, xi).zip(nb.later(i)) {
                 let j = j as usize;
                 let d = (vi - velocity[j]).dot(g);
@@ -553,7 +609,7 @@ fn apply_kappa_then_rate<K: SphKernel>(
     out: &mut [f32],
 ) {
     apply_kappa(ctx, grads, kappa, dt, velocity);
-    rates(ctx, grads, velocity, out);
+    rates(ctx, grads, dt, velocity, out);
 }
 
 /// A solve's warm start: [`apply_kappa_then_rate`] with last step's total stiffness
@@ -571,12 +627,17 @@ fn warm_start_then_rate<K: SphKernel>(
     if kappa_sum.iter().any(|&k| k != 0.0) {
         apply_kappa_then_rate(ctx, grads, kappa_sum, dt, velocity, out);
     } else {
-        rates(ctx, grads, velocity, out);
+        rates(ctx, grads, dt, velocity, out);
     }
 }
 
 /// Constant-density solve: corrects `velocity` so the density predicted after a step of
-/// `dt` is at most `rho_0` within `settings.tolerance_percent` on average.
+/// `dt` is at most `rho_0` within `settings.tolerance_percent` on average, and nowhere more
+/// than [`WORST_COMPRESSION`] times that over it. The implicit walls' share of the
+/// prediction is taken at the moved position, `psi(x_i + dt v_i)`, not extrapolated along
+/// the gradient: `psi` steepens towards a wall, and the tangent let a fast particle that the
+/// wall had not compressed yet cross it within one step (a particle thrown at 3 m/s against
+/// a ceiling crossed; with the moved position it stops 0.02 d short).
 ///
 /// The stiffness is solved as a total per particle, clamped at zero (no tensile pressure),
 /// and updated by signed Jacobi increments (accelerated as `settings.iteration` says), as
@@ -600,6 +661,7 @@ pub fn pressure_solve<K: SphKernel>(
         kappa,
         kappa_sum,
         boundary_gradient,
+        wall_psi,
         pair_gradient,
         pair_radial,
         filled_for,
@@ -607,6 +669,7 @@ pub fn pressure_solve<K: SphKernel>(
     } = state;
     let grads = Gradients {
         boundary: boundary_gradient,
+        wall_psi,
         cache: filled_for.map_or(PairCache::Off, |(_, c)| c),
         pairs: pair_gradient,
         radial: pair_radial,
@@ -631,6 +694,7 @@ pub fn pressure_solve<K: SphKernel>(
         PRESSURE_PLAIN_FIRST,
         |i, adv| RELAXATION * (predicted(i, adv) - 1.0) * factor[i] * inv_dt2,
         error,
+        Some(|adv: &[f32]| crate::parallel::max(adv.len(), |i| predicted(i, adv[i]) - 1.0)),
     )
 }
 
@@ -662,6 +726,7 @@ pub fn divergence_solve<K: SphKernel>(
     } = state;
     let grads = Gradients {
         boundary: boundary_gradient,
+        wall_psi: &[],
         cache: filled_for.map_or(PairCache::Off, |(_, c)| c),
         pairs: pair_gradient,
         radial: pair_radial,
@@ -700,6 +765,7 @@ pub fn divergence_solve<K: SphKernel>(
         0,
         |i, adv| RELAXATION * rate(i, adv) * factor[i] * inv_dt,
         error,
+        None::<fn(&[f32]) -> f32>,
     )
 }
 
@@ -715,8 +781,9 @@ struct SolveArrays<'a> {
 /// A solve from its warm start on: the warm start with `a.total`, then stiffness updates
 /// ([`update_stiffness`] with `step`, weighted as `settings.iteration` says, the
 /// recurrence beginning after `plain_first` plain updates) each followed by
-/// [`apply_kappa_then_rate`], until `error(rates, totals)` is within the tolerance and at
-/// least `settings.min_iterations` ran, or `settings.max_iterations` did.
+/// [`apply_kappa_then_rate`], until `error(rates, totals)` is within the tolerance (and
+/// `worst(rates)`, where given, within [`WORST_COMPRESSION`] times it) and at least
+/// `settings.min_iterations` ran, or `settings.max_iterations` did.
 #[allow(clippy::too_many_arguments)] // a private loop shared by the two solves
 fn iterate<K: SphKernel>(
     ctx: &SphContext<K>,
@@ -727,6 +794,7 @@ fn iterate<K: SphKernel>(
     plain_first: u32,
     step: impl Fn(usize, f32) -> f32 + Sync + Send,
     error: impl Fn(&[f32], &[f32]) -> f32,
+    worst: Option<impl Fn(&[f32]) -> f32>,
 ) -> SolveReport {
     let SolveArrays {
         increment,
@@ -739,7 +807,15 @@ fn iterate<K: SphKernel>(
     let mut err = error(rate, total);
     let mut weights = Weights::new(settings.iteration, plain_first);
     let mut it = 0;
-    while (err > tol || it < settings.min_iterations) && it < settings.max_iterations {
+    // The largest compression left, where the solve bounds it.
+    let worst_ok = |rate: &[f32]| {
+        worst
+            .as_ref()
+            .is_none_or(|w| w(rate) <= WORST_COMPRESSION * tol)
+    };
+    while (err > tol || it < settings.min_iterations || !worst_ok(rate))
+        && it < settings.max_iterations
+    {
         update_stiffness(increment, total, rate, weights.next(), &step);
         apply_kappa_then_rate(ctx, grads, increment, dt, velocity, rate);
         let before = err;
