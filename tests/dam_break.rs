@@ -94,11 +94,11 @@ fn check(solver: &str, late_bound: f64, speed_bound: f64) -> SurgeRun {
 
 #[test]
 fn dfsph_surge_front_matches_martin_moyce() {
-    // Measured: 9.8 % at T = 1.43, under 9 % after (the front is binned at a / 24, 2.5 %
-    // of Z there); speed 1.173 (-11.1 %). Issue 17's bar is 10 % for both: the raw front
-    // meets it, the late speed misses it by 1.1 points (less friction trades one for the
-    // other: 3e-5 m^2/s gives 14.1 % at T = 1.43 and -6.4 %).
-    check("Dfsph()", 0.10, 0.12);
+    // Measured: 9.8 % at T = 1.43, under 10 % after (the front is binned at a / 24, 2.5 %
+    // of Z there); speed 1.212 (-8.1 %): issue 17's bar, 10 % for both. (Before the
+    // pressure solve took the walls at the moved position and bounded the worst
+    // compression: 1.173, -11.1 %.)
+    check("Dfsph()", 0.10, 0.10);
 }
 
 /// WCSPH meets its bounds, and the two solvers agree with each other within 7 % at every
