@@ -39,6 +39,8 @@ pub mod scene;
 pub mod schedule;
 pub mod simd;
 pub mod sph;
+#[cfg(feature = "surface")]
+pub mod surface;
 pub mod systems;
 pub mod validation;
 #[cfg(feature = "viewer")]

@@ -38,6 +38,17 @@ pub enum PreviewError {
     },
 }
 
+impl From<crate::run::RunFolderError> for PreviewError {
+    fn from(e: crate::run::RunFolderError) -> Self {
+        use crate::run::RunFolderError as E;
+        match e {
+            E::Io { path, source } => PreviewError::Io { path, source },
+            E::Invalid { path, message } => PreviewError::Invalid { path, message },
+            E::NoFrames(p) => PreviewError::NoFrames(p),
+        }
+    }
+}
+
 /// What to render.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RenderOptions {
@@ -83,44 +94,7 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> PreviewError + '_ {
     }
 }
 
-/// Reads `DIR/run.ron`.
-pub fn read_run_info(dir: &Path) -> Result<RunInfo, PreviewError> {
-    let path = dir.join("run.ron");
-    let text = std::fs::read_to_string(&path).map_err(io(&path))?;
-    let info: RunInfo = ron::from_str(&text).map_err(|e| PreviewError::Invalid {
-        path: path.clone(),
-        message: e.to_string(),
-    })?;
-    let bad = |field: &str, m: String| PreviewError::Invalid {
-        path: path.clone(),
-        message: format!("{field}: {m}"),
-    };
-    if !(info.spacing.is_finite() && info.spacing > 0.0) {
-        return Err(bad(
-            "spacing",
-            format!("must be positive, got {}", info.spacing),
-        ));
-    }
-    let (lo, hi) = info.container;
-    if !(lo.is_finite() && hi.is_finite() && hi.cmpgt(lo).all()) {
-        return Err(bad(
-            "container",
-            format!("must be finite with max > min, got {lo} .. {hi}"),
-        ));
-    }
-    Ok(info)
-}
-
-/// Writes `DIR/run.ron` for a later `render`.
-pub fn write_run_info(dir: &Path, info: &RunInfo) -> Result<(), PreviewError> {
-    let text = ron::ser::to_string_pretty(info, Default::default()).map_err(|e| {
-        PreviewError::Invalid {
-            path: dir.join("run.ron"),
-            message: e.to_string(),
-        }
-    })?;
-    write_atomic(&dir.join("run.ron"), text.as_bytes())
-}
+pub use crate::run::info::{read_run_info, write_run_info};
 
 /// Writes `bytes` to `path` through [`crate::io::write_atomic`].
 pub(super) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PreviewError> {
@@ -146,31 +120,10 @@ pub fn rgb_png_bytes(width: u32, height: u32, rgb: &[u8]) -> Vec<u8> {
     out
 }
 
-/// The frame files `DIR/frames/frame_NNNNN.ply`, in frame order.
-pub fn frame_files(dir: &Path) -> Result<Vec<PathBuf>, PreviewError> {
-    let frames = dir.join("frames");
-    let mut v: Vec<PathBuf> = std::fs::read_dir(&frames)
-        .map_err(io(&frames))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.file_name()
-                .and_then(|n| n.to_str())
-                .is_some_and(|n| n.starts_with("frame_") && n.ends_with(".ply"))
-        })
-        .collect();
-    v.sort();
-    if v.is_empty() {
-        return Err(PreviewError::NoFrames(frames));
-    }
-    Ok(v)
-}
+pub use crate::run::info::frame_files;
 
 fn read_ply(path: &Path) -> Result<(Vec<Vec3>, Vec<Vec3>), PreviewError> {
-    let bytes = std::fs::read(path).map_err(io(path))?;
-    crate::io::ply::read_points(&bytes).map_err(|e| PreviewError::Invalid {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    })
+    Ok(crate::run::info::read_frame(path)?)
 }
 
 /// Renders one frame (and its control particles when asked and present).

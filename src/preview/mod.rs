@@ -7,21 +7,8 @@ pub mod files;
 pub mod plot;
 
 use glam::{Mat3, Vec3};
-use serde::{Deserialize, Serialize};
 
-/// What a renderer needs to know about a run, written by `fluid-morph run` as
-/// `DIR/run.ron` next to the frames.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RunInfo {
-    /// The scene file the run used.
-    pub scene: String,
-    /// Fluid particle spacing (m): discs are drawn with this diameter.
-    pub spacing: f32,
-    /// Container corners (m).
-    pub container: (Vec3, Vec3),
-    /// Frames per simulated second.
-    pub frame_rate: f32,
-}
+pub use crate::run::RunInfo;
 
 /// A pinhole camera looking at `target` from `eye`.
 #[derive(Debug, Clone, Copy, PartialEq)]

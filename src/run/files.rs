@@ -157,20 +157,14 @@ impl RunFiles {
     }
 }
 
-#[cfg(not(feature = "pictures"))]
-fn write_run_info(_: &Path, _: &FluidScene, _: &Path) -> Result<(), OutputError> {
-    Ok(())
-}
-
-#[cfg(feature = "pictures")]
 fn write_run_info(out: &Path, scene: &FluidScene, scene_file: &Path) -> Result<(), OutputError> {
-    let info = crate::preview::RunInfo {
+    let info = super::RunInfo {
         scene: scene_file.display().to_string(),
         spacing: scene.fluid.spacing,
         container: (scene.container.min, scene.container.max),
         frame_rate: scene.time.frame_rate,
     };
-    crate::preview::files::write_run_info(out, &info).map_err(|e| OutputError {
+    super::info::write_run_info(out, &info).map_err(|e| OutputError {
         path: out.join("run.ron"),
         source: std::io::Error::other(e.to_string()),
     })

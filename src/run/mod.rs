@@ -3,10 +3,12 @@
 
 mod driver;
 mod files;
+pub mod info;
 pub mod metrics_csv;
 
 pub use driver::{Halted, Run, RunEvent, run_until, step};
 pub use files::{OutputError, RunFiles};
+pub use info::{RunFolderError, RunInfo};
 
 /// The morph measures ([`crate::metrics::MorphMetrics`]) of a world that holds a control
 /// scene (`None` without control).
