@@ -5,6 +5,18 @@
 //! done sequentially over per-particle arrays, so results are bit-identical whatever the
 //! thread count.
 
+/// Worker threads the passes run on (1 without the `parallel` feature).
+pub fn threads() -> usize {
+    #[cfg(feature = "parallel")]
+    {
+        rayon::current_num_threads()
+    }
+    #[cfg(not(feature = "parallel"))]
+    {
+        1
+    }
+}
+
 /// Runs `f(i, &mut out[i])` for every element.
 #[inline]
 pub fn for_each_mut<T: Send>(out: &mut [T], f: impl Fn(usize, &mut T) + Sync + Send) {

@@ -120,3 +120,91 @@ fn asset_root_bounds_the_mesh_paths() {
     let missing = check("no/such/folder");
     assert_eq!(missing.status.code(), Some(2));
 }
+
+fn fluid_morph(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_fluid-morph"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+/// The conventional parts of a command line: `--version`, `--help` on every command, a
+/// typo answered with the near name, an unknown option named, exit status 2.
+#[test]
+fn help_version_and_typos() {
+    let v = fluid_morph(&["--version"]);
+    assert!(v.status.success());
+    assert_eq!(
+        String::from_utf8_lossy(&v.stdout).trim(),
+        format!("fluid-morph {}", env!("CARGO_PKG_VERSION"))
+    );
+    for cmd in [
+        "run", "check", "voxelize", "validate", "render", "plot", "surface",
+    ] {
+        let h = fluid_morph(&[cmd, "--help"]);
+        assert!(h.status.success(), "{cmd} --help");
+        let text = String::from_utf8_lossy(&h.stdout);
+        assert!(
+            text.contains(&format!("Usage: fluid-morph {cmd}")),
+            "{cmd} --help: {text}"
+        );
+    }
+    let typo = fluid_morph(&["rum", "scene.ron"]);
+    assert_eq!(typo.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&typo.stderr).contains("'run'"));
+    let option = fluid_morph(&["run", "scenes/dam_break.fluid.ron", "--quailty", "preview"]);
+    assert_eq!(option.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&option.stderr);
+    assert!(
+        err.contains("--quailty") && err.contains("--quality"),
+        "{err}"
+    );
+}
+
+/// Progress where stderr is not a terminal (a log file): a line every few seconds and at
+/// the end, not a redraw per update; nothing with `--quiet`.
+#[test]
+fn progress_in_a_log_is_a_few_lines() {
+    let dir = temp("progress");
+    let scene = dir.join("drop.fluid.ron");
+    std::fs::write(
+        &scene,
+        "(fluid: (spacing: 0.02, blocks: [(min: (0, 0, 0), max: (0.1, 0.1, 0.1))]),
+          container: (min: (0, 0, 0), max: (0.2, 0.2, 0.2)),
+          time: (duration: 0.5, frame_rate: 40.0))",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let o = fluid_morph(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("frames ")).collect();
+    assert!(
+        !err.contains('\r'),
+        "carriage-return redraws in a log: {err:?}"
+    );
+    // 20 frames in well under 5 s: the last line only.
+    assert!(
+        !lines.is_empty() && lines.len() <= 3 && lines.last().unwrap().starts_with("frames 20/20"),
+        "{err}"
+    );
+    let q = fluid_morph(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(q.status.success());
+    assert!(
+        q.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&q.stderr)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

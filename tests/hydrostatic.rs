@@ -204,9 +204,17 @@ fn a_lone_particle_thrown_at_a_wall_stops_short_of_it() {
         });
         let w = app.world();
         let v = w.resource::<FluidParticles>().velocity[0];
-        assert_eq!(w.resource::<StepStats>().boundary_corrections, 0, "{speed} m/s");
+        assert_eq!(
+            w.resource::<StepStats>().boundary_corrections,
+            0,
+            "{speed} m/s"
+        );
         assert!(closest > 0.0, "{speed} m/s: reached the wall");
         // Stopped: what is left of the speed towards the wall is gone (it may drift back).
-        assert!(v.y <= 0.01 * speed, "{speed} m/s: still moving in at {}", v.y);
+        assert!(
+            v.y <= 0.01 * speed,
+            "{speed} m/s: still moving in at {}",
+            v.y
+        );
     }
 }

@@ -36,7 +36,10 @@ fn a_resting_block_is_closed_holds_its_volume_and_hugs_the_particles() {
     );
     // Within a spacing of the hull (the lattice's box, faces half a spacing out from the
     // outer particles): no vertex further out than d, none deeper inside than d.
-    let (lo, hi) = (Vec3::ZERO, Vec3::new(n[0] as f32, n[1] as f32, n[2] as f32) * d);
+    let (lo, hi) = (
+        Vec3::ZERO,
+        Vec3::new(n[0] as f32, n[1] as f32, n[2] as f32) * d,
+    );
     for x in &mesh.positions {
         let outside = (lo - *x).max(*x - hi).max(Vec3::ZERO).length();
         let inside = (*x - lo).min(hi - *x).min_element();
@@ -45,14 +48,20 @@ fn a_resting_block_is_closed_holds_its_volume_and_hugs_the_particles() {
     }
     // Normals point out: on the top face up.
     let top: Vec<_> = (0..mesh.positions.len())
-        .filter(|&i| mesh.positions[i].y > hi.y - 0.1 * d && {
-            let x = mesh.positions[i];
-            x.x > 0.3 * hi.x && x.x < 0.7 * hi.x && x.z > 0.3 * hi.z && x.z < 0.7 * hi.z
+        .filter(|&i| {
+            mesh.positions[i].y > hi.y - 0.1 * d && {
+                let x = mesh.positions[i];
+                x.x > 0.3 * hi.x && x.x < 0.7 * hi.x && x.z > 0.3 * hi.z && x.z < 0.7 * hi.z
+            }
         })
         .collect();
     assert!(!top.is_empty());
     for i in top {
-        assert!(mesh.normals[i].y > 0.9, "normal {} on the top", mesh.normals[i]);
+        assert!(
+            mesh.normals[i].y > 0.9,
+            "normal {} on the top",
+            mesh.normals[i]
+        );
     }
 }
 
@@ -65,8 +74,100 @@ fn the_settings_are_checked_by_name() {
     };
     let e = reconstruct(&p, 0.01, &bad).unwrap_err().to_string();
     assert!(e.contains("cube-size"), "{e}");
-    assert!(reconstruct(&[], 0.01, &SurfaceSettings::default())
-        .unwrap()
-        .triangles
-        .is_empty());
+    assert!(
+        reconstruct(&[], 0.01, &SurfaceSettings::default())
+            .unwrap()
+            .triangles
+            .is_empty()
+    );
+}
+
+/// `fluid-morph run --surface` and `fluid-morph surface DIR`: a mesh per frame, which
+/// tobj (OBJ) and ply-rs (PLY) read back with the vertex and triangle counts of each
+/// other; frame 0 (the resting block) closed and within 10 % of N d^3.
+#[test]
+fn the_meshes_of_a_run_open_in_other_readers() {
+    use std::process::Command;
+    let dir = std::env::temp_dir().join(format!("fm_surface_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = dir.join("drop.fluid.ron");
+    std::fs::write(
+        &scene,
+        "(fluid: (spacing: 0.02, blocks: [(min: (0, 0, 0), max: (0.2, 0.2, 0.2))]),
+          container: (min: (0, 0, 0), max: (0.4, 0.4, 0.4)),
+          time: (duration: 0.1, frame_rate: 20.0))",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let bin = env!("CARGO_BIN_EXE_fluid-morph");
+    let o = Command::new(bin)
+        .args(["run", scene.to_str().unwrap(), "--quiet", "--surface"])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("triangles per frame"));
+    let surface = out.join("surface");
+    let read = |frame: u32| {
+        let obj = surface.join(format!("frame_{frame:05}.obj"));
+        let (models, _) = tobj::load_obj(
+            &obj,
+            &tobj::LoadOptions {
+                single_index: true,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let m = &models[0].mesh;
+        let ply = surface.join(format!("frame_{frame:05}.ply"));
+        let parser = ply_rs::parser::Parser::<ply_rs::ply::DefaultElement>::new();
+        let p = parser
+            .read_ply(&mut std::io::BufReader::new(
+                std::fs::File::open(&ply).unwrap(),
+            ))
+            .unwrap();
+        let (pv, pf) = (p.payload["vertex"].len(), p.payload["face"].len());
+        assert_eq!(m.positions.len() / 3, pv, "frame {frame}: vertices");
+        assert_eq!(m.indices.len() / 3, pf, "frame {frame}: triangles");
+        assert_eq!(m.normals.len(), m.positions.len(), "frame {frame}: normals");
+        assert!(pf > 100);
+        (m.positions.clone(), m.indices.clone())
+    };
+    for f in 0..=2 {
+        read(f);
+    }
+    // Frame 0 from the OBJ alone: closed, and the block's volume.
+    let (pos, idx) = read(0);
+    let mesh = bevy_fluid_morph::surface::SurfaceMesh {
+        positions: pos.chunks(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect(),
+        normals: Vec::new(),
+        triangles: idx.chunks(3).map(|c| [c[0], c[1], c[2]]).collect(),
+    };
+    assert_eq!(mesh.open_edges(), 0);
+    let v = mesh.enclosed_volume() / (1000.0 * 0.02f64.powi(3));
+    assert!((v - 1.0).abs() < 0.10, "frame 0 encloses {v:.3} N d^3");
+    // `surface DIR` writes the same bytes from the frames afterwards (the meshes are sorted:
+    // splashsurf's own vertex order changes from run to run).
+    let before = std::fs::read(surface.join("frame_00002.ply")).unwrap();
+    std::fs::remove_dir_all(&surface).unwrap();
+    let s = Command::new(bin)
+        .args(["surface", out.to_str().unwrap(), "--quiet"])
+        .output()
+        .unwrap();
+    assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
+    assert!(String::from_utf8_lossy(&s.stdout).contains("3 frames"));
+    let after = std::fs::read(surface.join("frame_00002.ply")).unwrap();
+    assert!(before == after, "run --surface and surface DIR differ");
+    // A bad setting names its option; nothing is written.
+    std::fs::remove_dir_all(&surface).unwrap();
+    let bad = Command::new(bin)
+        .args(["surface", out.to_str().unwrap(), "--cube-size", "0"])
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--cube-size"));
+    assert!(!surface.exists());
+    std::fs::remove_dir_all(&dir).unwrap();
 }

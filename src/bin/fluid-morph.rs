@@ -17,130 +17,234 @@ use bevy::prelude::*;
 use bevy_fluid_morph::io::ply;
 use bevy_fluid_morph::prelude::*;
 use bevy_fluid_morph::run::{Halted, OutputError, Run, RunEvent, RunFiles};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
 const DEFAULT_SCENE: &str = "scenes/bunny_morph.fluid.ron";
-const USAGE: &str = "usage:
-  fluid-morph                         run the bundled default scene (scenes/bunny_morph.fluid.ron) into
-                                      out/default, then render and plot it (as run --preview)
-  fluid-morph run SCENE [options]     run a scene headless
-  fluid-morph check SCENE [options]   validate a scene and print its particle counts
-                                      (--max-particles, --asset-root as for run)
-  fluid-morph voxelize SHAPE [options] lattice points inside a mesh (.obj/.stl) or an
-                                      analytic shape, e.g. 'Torus(major_radius: 0.2, minor_radius: 0.05)'
-  fluid-morph validate [options]      collapse a water column and compare its surge front
-                                      with Martin & Moyce (1952)
-  fluid-morph render DIR [options]    draw the frames of a run without a GPU: DIR/png/*.png,
-                                      DIR/contact_sheet.png and DIR/morph.gif
-  fluid-morph plot DIR                line plots of DIR/metrics.csv into DIR/plots/*.png
 
-options for run:
-  --out DIR            output folder (default: out/<scene file stem>)
-  --frames N           number of frames after frame 0 (default: scene duration x frame rate)
-  --threads T          worker threads (default: all cores)
-  --max-particles N    particle budget (default: 4000000)
-  --asset-root DIR     folder the scene's mesh files must lie in (default: the current
-                       folder); an absolute mesh path or one leading outside it is refused
-  --quiet              no progress bar
-  --preview            afterwards render and plot the run (as `render DIR` and `plot DIR`)
-  --quality Q          preview | balanced | accurate: solver tolerance and CFL factor of the
-                       trade-off study, instead of the scene's own
+/// Run SPH fluid-morph scenes headless: frames, metrics, surfaces and pictures.
+///
+/// Without a command, runs the bundled default scene (scenes/bunny_morph.fluid.ron) into
+/// out/default, then renders and plots it (as `run --preview`).
+#[derive(Parser)]
+#[command(name = "fluid-morph", version, about, long_about = None, after_help = AFTER_HELP)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
 
-options for render:
-  --width W, --height H  frame size in pixels (default: 800 x 450)
-  --sheet-frames N     frames on the contact sheet, 4 across (default: 8)
-  --gif-width W        width of morph.gif (default: 400)
-  --control            also draw the source control particles (orange)
+const AFTER_HELP: &str = "run writes DIR/frames/frame_NNNNN.ply (binary PLY: x y z vx vy vz, in \
+particle id order), DIR/metrics.csv (one row per step) and DIR/run.ron; with --surface also \
+DIR/surface/frame_NNNNN.{ply,obj}. Exit status 0 on success, 2 on any error.";
 
-options for voxelize:
-  --spacing S          lattice spacing (m), required
-  --size L             meshes: rescale so the largest extent is L (m)
-  --out FILE.ply       write the points (binary PLY)
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scene headless.
+    Run(RunArgs),
+    /// Validate a scene and print its particle counts.
+    Check(CheckArgs),
+    /// Lattice points inside a mesh (.obj/.stl) or an analytic shape, e.g.
+    /// 'Torus(major_radius: 0.2, minor_radius: 0.05)'.
+    Voxelize(VoxelizeArgs),
+    /// Collapse a water column and compare its surge front with Martin & Moyce (1952).
+    Validate(ValidateArgs),
+    /// Draw the frames of a run without a GPU: DIR/png/*.png, DIR/contact_sheet.png and
+    /// DIR/morph.gif.
+    Render(RenderArgs),
+    /// Line plots of DIR/metrics.csv into DIR/plots/*.png.
+    Plot {
+        /// The run folder (from `fluid-morph run`).
+        dir: PathBuf,
+    },
+    /// Surface meshes of the frames of a run: DIR/surface/frame_NNNNN.{ply,obj}.
+    Surface(SurfaceArgs),
+}
 
-options for validate:
-  --solver dfsph|wcsph (default: dfsph)
-  --resolution N       particles across the column width (default: 24)
-  --friction NU        wall friction (m^2/s, default: the scene default, 5e-5)
-  --boundary B         density-map (default) | akinci
-
-run writes DIR/frames/frame_NNNNN.ply (binary PLY: x y z vx vy vz, in particle id order)
-and DIR/metrics.csv (one row per step)";
-
-struct RunArgs {
+#[derive(Args, Clone)]
+struct SceneArgs {
+    /// The scene file (.fluid.ron).
     scene: PathBuf,
-    out: Option<PathBuf>,
-    frames: Option<u32>,
-    threads: Option<usize>,
-    limits: SimulationLimits,
-    quiet: bool,
-    preview: bool,
-    quality: Option<Quality>,
+    /// Particle budget.
+    #[arg(long, value_name = "N", default_value_t = SimulationLimits::default().max_particles)]
+    max_particles: u64,
+    /// Folder the scene's mesh files must lie in; an absolute mesh path or one leading
+    /// outside it is refused.
+    #[arg(long, value_name = "DIR", default_value = ".")]
     asset_root: PathBuf,
 }
 
-fn parse_value<T: std::str::FromStr>(flag: &str, v: Option<String>) -> Result<T, String> {
-    let v = v.ok_or_else(|| format!("{flag} needs a value"))?;
-    v.parse()
-        .map_err(|_| format!("{flag}: `{v}` is not a valid value"))
-}
-
-fn parse_run(mut args: impl Iterator<Item = String>) -> Result<RunArgs, String> {
-    let mut r = RunArgs {
-        scene: PathBuf::new(),
-        out: None,
-        frames: None,
-        threads: None,
-        limits: SimulationLimits::default(),
-        quiet: false,
-        preview: false,
-        quality: None,
-        asset_root: PathBuf::from("."),
-    };
-    let mut scene = None;
-    while let Some(a) = args.next() {
-        match a.as_str() {
-            "--out" => r.out = Some(PathBuf::from(parse_value::<String>("--out", args.next())?)),
-            "--frames" => r.frames = Some(parse_value("--frames", args.next())?),
-            "--threads" => {
-                let t: usize = parse_value("--threads", args.next())?;
-                if t == 0 {
-                    return Err("--threads must be at least 1".into());
-                }
-                r.threads = Some(t);
-            }
-            "--max-particles" => {
-                r.limits.max_particles = parse_value("--max-particles", args.next())?
-            }
-            "--asset-root" => {
-                r.asset_root = PathBuf::from(parse_value::<String>("--asset-root", args.next())?)
-            }
-            "--quiet" => r.quiet = true,
-            "--preview" => r.preview = true,
-            "--quality" => {
-                let v: String = parse_value("--quality", args.next())?;
-                r.quality = Some(match v.to_lowercase().as_str() {
-                    "preview" => Quality::Preview,
-                    "balanced" => Quality::Balanced,
-                    "accurate" => Quality::Accurate,
-                    _ => {
-                        return Err(format!(
-                            "--quality: `{v}` is not preview, balanced or accurate"
-                        ));
-                    }
-                });
-            }
-            s if s.starts_with("--") => return Err(format!("unknown option {s}")),
-            s => {
-                if scene.replace(PathBuf::from(s)).is_some() {
-                    return Err(format!("unexpected argument {s}"));
-                }
-            }
+impl SceneArgs {
+    fn limits(&self) -> SimulationLimits {
+        SimulationLimits {
+            max_particles: self.max_particles,
+            ..SimulationLimits::default()
         }
     }
-    r.scene = scene.ok_or("run needs a SCENE file")?;
-    Ok(r)
+}
+
+#[derive(Args, Clone)]
+struct CheckArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+}
+
+#[derive(Args, Clone)]
+struct RunArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    /// Output folder (default: out/<scene file stem>).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Number of frames after frame 0 (default: scene duration x frame rate).
+    #[arg(long, value_name = "N")]
+    frames: Option<u32>,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "T", value_parser = clap::value_parser!(u32).range(1..))]
+    threads: Option<u32>,
+    /// No progress output.
+    #[arg(long)]
+    quiet: bool,
+    /// Afterwards render and plot the run (as `render DIR` and `plot DIR`).
+    #[arg(long)]
+    preview: bool,
+    /// Solver tolerance and CFL factor of the trade-off study, instead of the scene's own.
+    #[arg(long, value_enum, value_name = "Q", ignore_case = true)]
+    quality: Option<QualityArg>,
+    /// Also write each frame's surface mesh (DIR/surface), as `surface DIR` would.
+    #[arg(long)]
+    surface: bool,
+    #[command(flatten)]
+    surface_settings: SurfaceOptions,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum QualityArg {
+    Preview,
+    Balanced,
+    Accurate,
+}
+
+impl From<QualityArg> for Quality {
+    fn from(q: QualityArg) -> Self {
+        match q {
+            QualityArg::Preview => Quality::Preview,
+            QualityArg::Balanced => Quality::Balanced,
+            QualityArg::Accurate => Quality::Accurate,
+        }
+    }
+}
+
+/// The surface reconstruction's settings, in particle spacings.
+#[derive(Args, Clone, Copy)]
+struct SurfaceOptions {
+    /// Surface kernel support over the particle spacing (larger: smoother, rounder).
+    #[arg(long, value_name = "S", default_value_t = 2.0)]
+    smoothing: f32,
+    /// Marching-cubes cell size over the particle spacing (smaller: finer, more triangles).
+    #[arg(long = "cube-size", value_name = "C", default_value_t = 0.5)]
+    cube_size: f32,
+    /// Iso-surface density as a fraction of the rest density.
+    #[arg(long = "iso-threshold", value_name = "F", default_value_t = 0.6)]
+    iso_threshold: f32,
+}
+
+#[cfg(feature = "surface")]
+impl SurfaceOptions {
+    fn settings(&self) -> bevy_fluid_morph::surface::SurfaceSettings {
+        bevy_fluid_morph::surface::SurfaceSettings {
+            smoothing: self.smoothing,
+            cube_size: self.cube_size,
+            iso_threshold: self.iso_threshold,
+        }
+    }
+}
+
+#[derive(Args)]
+struct SurfaceArgs {
+    /// The run folder (from `fluid-morph run`).
+    dir: PathBuf,
+    #[command(flatten)]
+    settings: SurfaceOptions,
+    /// Mesh files to write per frame.
+    #[arg(long, value_enum, default_value = "both")]
+    format: MeshFormatArg,
+    /// No progress output.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum MeshFormatArg {
+    Ply,
+    Obj,
+    Both,
+}
+
+#[derive(Args)]
+struct VoxelizeArgs {
+    /// A mesh file (.obj/.stl) or an analytic shape in RON.
+    shape: String,
+    /// Lattice spacing (m).
+    #[arg(long, value_name = "S")]
+    spacing: f32,
+    /// Meshes: rescale so the largest extent is L (m).
+    #[arg(long, value_name = "L")]
+    size: Option<f32>,
+    /// Write the points (binary PLY).
+    #[arg(long, value_name = "FILE.ply")]
+    out: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct ValidateArgs {
+    /// Solver.
+    #[arg(long, value_enum, default_value = "dfsph")]
+    solver: SolverArg,
+    /// Particles across the column width.
+    #[arg(long, value_name = "N", default_value_t = 24,
+          value_parser = clap::value_parser!(u32).range(4..=200))]
+    resolution: u32,
+    /// Wall friction (m^2/s; default: the scene default, 5e-5).
+    #[arg(long, value_name = "NU")]
+    friction: Option<f32>,
+    /// Wall representation.
+    #[arg(long, value_enum, default_value = "density-map")]
+    boundary: BoundaryArg,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum SolverArg {
+    Dfsph,
+    Wcsph,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum BoundaryArg {
+    DensityMap,
+    Akinci,
+}
+
+#[derive(Args)]
+struct RenderArgs {
+    /// The run folder (from `fluid-morph run`).
+    dir: PathBuf,
+    /// Frame width in pixels.
+    #[arg(long, value_name = "W", default_value_t = 800)]
+    width: u32,
+    /// Frame height in pixels.
+    #[arg(long, value_name = "H", default_value_t = 450)]
+    height: u32,
+    /// Frames on the contact sheet, 4 across.
+    #[arg(long, value_name = "N", default_value_t = 8)]
+    sheet_frames: u32,
+    /// Width of morph.gif.
+    #[arg(long, value_name = "W", default_value_t = 400)]
+    gif_width: u32,
+    /// Also draw the source control particles (orange).
+    #[arg(long)]
+    control: bool,
 }
 
 fn default_scene_path() -> PathBuf {
@@ -153,33 +257,34 @@ fn default_scene_path() -> PathBuf {
 }
 
 fn main() -> ExitCode {
-    let mut args = std::env::args().skip(1);
-    let result = match args.next().as_deref() {
+    let cli = Cli::parse();
+    let result = match cli.command {
         None => run(RunArgs {
-            scene: default_scene_path(),
+            scene: SceneArgs {
+                scene: default_scene_path(),
+                max_particles: SimulationLimits::default().max_particles,
+                asset_root: PathBuf::from("."),
+            },
             out: Some(PathBuf::from("out/default")),
             frames: None,
             threads: None,
-            limits: SimulationLimits::default(),
             quiet: false,
             preview: cfg!(feature = "pictures"),
             quality: None,
-            asset_root: PathBuf::from("."),
+            surface: cfg!(feature = "surface"),
+            surface_settings: SurfaceOptions {
+                smoothing: 2.0,
+                cube_size: 0.5,
+                iso_threshold: 0.6,
+            },
         }),
-        Some("run") => parse_run(args).and_then(run),
-        Some("check") => parse_run(args).and_then(|a| check(&a)),
-        Some("validate") => validate(args),
-        Some("voxelize") => voxelize(args),
-        Some("render") => render(args),
-        Some("plot") => match (args.next(), args.next()) {
-            (Some(d), None) => plot(Path::new(&d)),
-            _ => Err("plot needs exactly one run folder DIR".into()),
-        },
-        Some("-h" | "--help" | "help") => {
-            println!("{USAGE}");
-            Ok(())
-        }
-        Some(other) => Err(format!("unknown command `{other}`\n\n{USAGE}")),
+        Some(Command::Run(a)) => run(a),
+        Some(Command::Check(a)) => check(&a.scene),
+        Some(Command::Validate(a)) => validate(a),
+        Some(Command::Voxelize(a)) => voxelize(a),
+        Some(Command::Render(a)) => render(a),
+        Some(Command::Plot { dir }) => plot(&dir),
+        Some(Command::Surface(a)) => surface(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -190,8 +295,8 @@ fn main() -> ExitCode {
     }
 }
 
-fn check(args: &RunArgs) -> Result<(), String> {
-    let (path, limits) = (args.scene.as_path(), args.limits);
+fn check(args: &SceneArgs) -> Result<(), String> {
+    let (path, limits) = (args.scene.as_path(), args.limits());
     let scene = FluidScene::load_in(path, &args.asset_root, &limits).map_err(|e| e.to_string())?;
     let sim = SimulationResources::build(&scene).map_err(|e| format!("{}: {e}", path.display()))?;
     println!(
@@ -225,26 +330,15 @@ fn check(args: &RunArgs) -> Result<(), String> {
     Ok(())
 }
 
-fn voxelize(mut args: impl Iterator<Item = String>) -> Result<(), String> {
+fn voxelize(a: VoxelizeArgs) -> Result<(), String> {
     use bevy_fluid_morph::morph::shape::{ShapeKind, ShapeSpec};
     use bevy_fluid_morph::morph::voxelize::{lattice_volume, voxelize};
-    let mut input = None;
-    let (mut spacing, mut size, mut out) = (None, None, None);
-    while let Some(a) = args.next() {
-        match a.as_str() {
-            "--spacing" => spacing = Some(parse_value::<f32>("--spacing", args.next())?),
-            "--size" => size = Some(parse_value::<f32>("--size", args.next())?),
-            "--out" => out = Some(PathBuf::from(parse_value::<String>("--out", args.next())?)),
-            s if s.starts_with("--") => return Err(format!("unknown option {s}")),
-            s => {
-                if input.replace(s.to_string()).is_some() {
-                    return Err(format!("unexpected argument {s}"));
-                }
-            }
-        }
-    }
-    let input = input.ok_or("voxelize needs a mesh file or a shape")?;
-    let spacing = spacing.ok_or("voxelize needs --spacing")?;
+    let VoxelizeArgs {
+        shape: input,
+        spacing,
+        size,
+        out,
+    } = a;
     if !(spacing.is_finite() && spacing > 0.0) {
         return Err(format!(
             "--spacing must be a positive number, got {spacing}"
@@ -302,45 +396,27 @@ fn voxelize(mut args: impl Iterator<Item = String>) -> Result<(), String> {
     Ok(())
 }
 
-fn validate(mut args: impl Iterator<Item = String>) -> Result<(), String> {
-    use bevy_fluid_morph::scene::SolverSpec;
+fn validate(a: ValidateArgs) -> Result<(), String> {
+    use bevy_fluid_morph::scene::{BoundaryMethod, SolverSpec};
     use bevy_fluid_morph::validation::martin_moyce::{ColumnSetup, MAX_TIME_ORIGIN, run};
-    let mut setup = ColumnSetup::default();
-    while let Some(a) = args.next() {
-        match a.as_str() {
-            "--solver" => {
-                let v: String = parse_value("--solver", args.next())?;
-                setup.solver = match v.as_str() {
-                    "dfsph" => SolverSpec::default(),
-                    "wcsph" => SolverSpec::wcsph(),
-                    _ => return Err(format!("--solver: `{v}` is not dfsph or wcsph")),
-                };
-            }
-            "--resolution" => {
-                let n: u32 = parse_value("--resolution", args.next())?;
-                if !(4..=200).contains(&n) {
-                    return Err(format!("--resolution: {n} is outside 4..=200"));
-                }
-                setup.resolution = n;
-            }
-            "--friction" => {
-                let nu: f32 = parse_value("--friction", args.next())?;
-                if !(nu.is_finite() && nu >= 0.0) {
-                    return Err(format!("--friction: {nu} is not a finite value >= 0"));
-                }
-                setup.boundary.friction = nu;
-            }
-            "--boundary" => {
-                let v: String = parse_value("--boundary", args.next())?;
-                setup.boundary.method = match v.as_str() {
-                    "density-map" => bevy_fluid_morph::scene::BoundaryMethod::DensityMap,
-                    "akinci" => bevy_fluid_morph::scene::BoundaryMethod::Akinci,
-                    _ => return Err(format!("--boundary: `{v}` is not density-map or akinci")),
-                };
-            }
-            s => return Err(format!("unexpected argument {s}")),
+    let mut setup = ColumnSetup {
+        solver: match a.solver {
+            SolverArg::Dfsph => SolverSpec::default(),
+            SolverArg::Wcsph => SolverSpec::wcsph(),
+        },
+        resolution: a.resolution,
+        ..ColumnSetup::default()
+    };
+    if let Some(nu) = a.friction {
+        if !(nu.is_finite() && nu >= 0.0) {
+            return Err(format!("--friction: {nu} is not a finite value >= 0"));
         }
+        setup.boundary.friction = nu;
     }
+    setup.boundary.method = match a.boundary {
+        BoundaryArg::DensityMap => BoundaryMethod::DensityMap,
+        BoundaryArg::Akinci => BoundaryMethod::Akinci,
+    };
     let start = Instant::now();
     let r = run(&setup, |_| {});
     println!(
@@ -393,21 +469,32 @@ fn validate(mut args: impl Iterator<Item = String>) -> Result<(), String> {
 }
 
 fn run(args: RunArgs) -> Result<(), String> {
-    let mut scene = FluidScene::load_in(&args.scene, &args.asset_root, &args.limits)
+    let limits = args.scene.limits();
+    let scene_path = args.scene.scene.clone();
+    let mut scene = FluidScene::load_in(&scene_path, &args.scene.asset_root, &limits)
         .map_err(|e| e.to_string())?;
     if let Some(q) = args.quality {
         let mut s = scene.into_scene();
-        s.apply_quality(q);
+        s.apply_quality(q.into());
         scene = s
-            .validated(&args.scene.display().to_string(), &args.limits)
+            .validated(&scene_path.display().to_string(), &limits)
             .map_err(|e| e.to_string())?;
     }
+    #[cfg(feature = "surface")]
+    let surface_settings = args.surface_settings.settings();
+    #[cfg(feature = "surface")]
+    if args.surface {
+        surface_settings.check().map_err(|e| format!("--{e}"))?;
+    }
+    #[cfg(not(feature = "surface"))]
+    if args.surface {
+        return Err(NO_SURFACE.into());
+    }
     if let Some(t) = args.threads {
-        rayon_threads(t)?;
+        rayon_threads(t as usize)?;
     }
     let out = args.out.clone().unwrap_or_else(|| {
-        let stem = args
-            .scene
+        let stem = scene_path
             .file_name()
             .and_then(|s| s.to_str())
             .map(|s| {
@@ -424,30 +511,39 @@ fn run(args: RunArgs) -> Result<(), String> {
         None => (scene.time.duration as f64 * fps).round().max(1.0) as u32,
     };
     let sim =
-        SimulationResources::build(&scene).map_err(|e| format!("{}: {e}", args.scene.display()))?;
+        SimulationResources::build(&scene).map_err(|e| format!("{}: {e}", scene_path.display()))?;
     let mut run = Run::new(sim);
     let mut files =
-        RunFiles::create(&out, run.world(), &scene, &args.scene).map_err(|e| e.to_string())?;
+        RunFiles::create(&out, run.world(), &scene, &scene_path).map_err(|e| e.to_string())?;
+    #[cfg(feature = "surface")]
+    if args.surface {
+        files
+            .enable_surfaces(
+                scene.fluid.spacing,
+                surface_settings,
+                bevy_fluid_morph::surface::frames::MeshFormats::default(),
+            )
+            .map_err(|e| e.to_string())?;
+    }
     let start = Instant::now();
-    let mut last_draw = Instant::now();
+    let bar = Progress::new(frames as u64, "frames", args.quiet);
     let result = run.frames(frames, fps, |w, event| -> Result<(), RunStop> {
         files.record(w, event)?;
-        if let RunEvent::Step { frame, .. } = event
-            && !args.quiet
-            && last_draw.elapsed().as_secs_f32() > 0.2
-        {
-            last_draw = Instant::now();
+        if let RunEvent::Frame(frame) = event {
             let clock = w.resource::<SimulationClock>();
-            progress(
-                frame - 1,
-                frames,
-                clock.time,
-                clock.steps,
-                start.elapsed().as_secs_f64(),
+            bar.set(
+                frame as u64,
+                format!(
+                    "t = {:.3} s, {} steps, {:.1} steps/s",
+                    clock.time,
+                    clock.steps,
+                    clock.steps as f64 / start.elapsed().as_secs_f64().max(1e-9)
+                ),
             );
         }
         Ok(())
     });
+    bar.finish();
     files.flush().map_err(|e| e.to_string())?;
     match result {
         Ok(()) => {}
@@ -455,7 +551,7 @@ fn run(args: RunArgs) -> Result<(), String> {
             return Err(format!(
                 "{}: the simulation halted: {} (frames 0..={} and metrics.csv up to the halt \
                  are in {})",
-                args.scene.display(),
+                scene_path.display(),
                 h.reason,
                 run.frames_done(),
                 out.display()
@@ -466,22 +562,12 @@ fn run(args: RunArgs) -> Result<(), String> {
     let steps = run.steps();
     let (n, boundary) = (run.fluid_count(), run.boundary_count());
     let wall = start.elapsed().as_secs_f64();
-    if !args.quiet {
-        progress(
-            frames,
-            frames,
-            run.world().resource::<SimulationClock>().time,
-            steps,
-            wall,
-        );
-        eprintln!();
-    }
     let (err_mean, err_max) = run.density_error();
     let last_morph = files.last_morph();
     let w = run.world();
     let clock = w.resource::<SimulationClock>();
     let stats = w.resource::<StepStats>();
-    println!("scene          {}", args.scene.display());
+    println!("scene          {}", scene_path.display());
     println!("particles      {n} fluid, {boundary} boundary");
     println!("steps          {steps}");
     println!("simulated      {:.4} s in {frames} frames", clock.time);
@@ -505,6 +591,13 @@ fn run(args: RunArgs) -> Result<(), String> {
             m.mean_vorticity
         );
     }
+    if args.surface {
+        println!(
+            "surface        {} triangles per frame on average in {}",
+            files.surface_triangles() / (frames as usize + 1),
+            out.join("surface").display()
+        );
+    }
     println!("output         {}", out.display());
     if args.preview {
         #[cfg(feature = "pictures")]
@@ -517,11 +610,58 @@ fn run(args: RunArgs) -> Result<(), String> {
     Ok(())
 }
 
+#[cfg(not(feature = "surface"))]
+const NO_SURFACE: &str = "this fluid-morph was built without the `surface` feature";
+
+#[cfg(not(feature = "surface"))]
+fn surface(_: SurfaceArgs) -> Result<(), String> {
+    Err(NO_SURFACE.into())
+}
+
+#[cfg(feature = "surface")]
+fn surface(a: SurfaceArgs) -> Result<(), String> {
+    use bevy_fluid_morph::surface::frames::{MeshFormats, reconstruct_run};
+    let formats = match a.format {
+        MeshFormatArg::Ply => MeshFormats {
+            ply: true,
+            obj: false,
+        },
+        MeshFormatArg::Obj => MeshFormats {
+            ply: false,
+            obj: true,
+        },
+        MeshFormatArg::Both => MeshFormats::default(),
+    };
+    let settings = a.settings.settings();
+    settings.check().map_err(|e| format!("--{e}"))?;
+    let bar = std::cell::OnceCell::new();
+    let s = reconstruct_run(&a.dir, &settings, formats, |done, total| {
+        bar.get_or_init(|| Progress::new(total as u64, "surface", a.quiet))
+            .set(done as u64, String::new());
+    })
+    .map_err(|e| e.to_string())?;
+    if let Some(b) = bar.get() {
+        b.finish();
+    }
+    println!(
+        "surface        {} frames into {} in {:.1} s",
+        s.frames,
+        s.dir.display(),
+        s.seconds
+    );
+    println!(
+        "triangles      {} per frame on average, {} in the largest",
+        s.triangles.0 / s.frames.max(1),
+        s.triangles.1
+    );
+    Ok(())
+}
+
 #[cfg(not(feature = "pictures"))]
 const NO_PICTURES: &str = "this fluid-morph was built without the `pictures` feature";
 
 #[cfg(not(feature = "pictures"))]
-fn render(_: impl Iterator<Item = String>) -> Result<(), String> {
+fn render(_: RenderArgs) -> Result<(), String> {
     Err(NO_PICTURES.into())
 }
 
@@ -534,23 +674,15 @@ fn plot(_: &Path) -> Result<(), String> {
 use bevy_fluid_morph::preview::files::{RenderOptions, render_run};
 
 #[cfg(feature = "pictures")]
-fn render(mut args: impl Iterator<Item = String>) -> Result<(), String> {
-    let mut dir = None;
-    let mut o = RenderOptions::default();
-    while let Some(a) = args.next() {
-        match a.as_str() {
-            "--width" => o.width = parse_value("--width", args.next())?,
-            "--height" => o.height = parse_value("--height", args.next())?,
-            "--sheet-frames" => o.sheet_frames = parse_value("--sheet-frames", args.next())?,
-            "--gif-width" => o.gif_width = parse_value("--gif-width", args.next())?,
-            "--control" => o.control = true,
-            f if f.starts_with("--") => return Err(format!("render: unknown option `{f}`")),
-            d if dir.is_none() => dir = Some(PathBuf::from(d)),
-            extra => return Err(format!("render: unexpected argument `{extra}`")),
-        }
-    }
-    let dir = dir.ok_or("render needs the run folder DIR (from `fluid-morph run`)")?;
-    render_dir(&dir, &o)
+fn render(a: RenderArgs) -> Result<(), String> {
+    let o = RenderOptions {
+        width: a.width,
+        height: a.height,
+        sheet_frames: a.sheet_frames,
+        gif_width: a.gif_width,
+        control: a.control,
+    };
+    render_dir(&a.dir, &o)
 }
 
 #[cfg(feature = "pictures")]
@@ -577,7 +709,6 @@ fn plot(dir: &Path) -> Result<(), String> {
     Ok(())
 }
 
-/// Writes the source control particles of a control scene as `DIR/frame_NNNNN.ply`.
 #[cfg(feature = "parallel")]
 fn rayon_threads(t: usize) -> Result<(), String> {
     rayon::ThreadPoolBuilder::new()
@@ -595,17 +726,60 @@ fn rayon_threads(t: usize) -> Result<(), String> {
     }
 }
 
-fn progress(done: u32, total: u32, t: f64, steps: u64, wall: f64) {
-    let width = 30;
-    let filled = (done as usize * width)
-        .checked_div(total as usize)
-        .unwrap_or(width);
-    eprint!(
-        "\r[{}{}] frame {done}/{total}  t = {t:.3} s  {steps} steps  {:.1} steps/s ",
-        "#".repeat(filled),
-        "-".repeat(width - filled),
-        steps as f64 / wall.max(1e-9)
-    );
+/// Progress of a long command: a bar on a terminal, a line every few seconds otherwise
+/// (a log file gets a few lines, not thousands of redraws), nothing when quiet.
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    total: u64,
+    what: &'static str,
+    log: Option<std::cell::Cell<Instant>>,
+}
+
+impl Progress {
+    /// Seconds between the lines written where stderr is not a terminal.
+    const LOG_EVERY: f32 = 5.0;
+
+    fn new(total: u64, what: &'static str, quiet: bool) -> Self {
+        use std::io::IsTerminal;
+        let terminal = std::io::stderr().is_terminal();
+        let bar = (!quiet && terminal).then(|| {
+            let b = indicatif::ProgressBar::new(total);
+            b.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "[{bar:30}] {pos}/{len} {msg} ({elapsed}, about {eta} left)",
+                )
+                .expect("a valid progress template")
+                .progress_chars("#>-"),
+            );
+            b
+        });
+        let log = (!quiet && !terminal).then(|| std::cell::Cell::new(Instant::now()));
+        Self {
+            bar,
+            total,
+            what,
+            log,
+        }
+    }
+
+    fn set(&self, done: u64, message: String) {
+        if let Some(b) = &self.bar {
+            b.set_position(done);
+            b.set_message(message);
+        } else if let Some(last) = &self.log
+            && (last.get().elapsed().as_secs_f32() >= Self::LOG_EVERY || done == self.total)
+        {
+            last.set(Instant::now());
+            let sep = if message.is_empty() { "" } else { ": " };
+            eprintln!("{} {done}/{}{sep}{message}", self.what, self.total);
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish();
+        }
+    }
 }
 
 /// Why `fluid-morph run` stopped before its last frame.

@@ -1,7 +1,8 @@
 //! What a run leaves on disk: `frames/frame_NNNNN.ply` (the fluid in particle-id order,
 //! whatever order the cell sort left the arrays in), `control/frame_NNNNN.ply` (the source
-//! control particles, control scenes only), `metrics.csv` (a row a step) and, with the
-//! `pictures` feature, `run.ron` for `fluid-morph render`.
+//! control particles, control scenes only), `metrics.csv` (a row a step), `run.ron` for
+//! `fluid-morph render` / `surface`, and where asked for ([`RunFiles::enable_surfaces`],
+//! feature `surface`) `surface/frame_NNNNN.{ply,obj}`, the fluid's surface mesh per frame.
 
 use super::driver::RunEvent;
 use super::metrics_csv;
@@ -43,6 +44,19 @@ pub struct RunFiles {
     position: Vec<Vec3>,
     velocity: Vec<Vec3>,
     last_morph: Option<MorphMetrics>,
+    #[cfg(feature = "surface")]
+    surfaces: Option<Surfaces>,
+}
+
+/// The surface meshes a run writes as it goes.
+#[cfg(feature = "surface")]
+struct Surfaces {
+    dir: PathBuf,
+    spacing: f32,
+    settings: crate::surface::SurfaceSettings,
+    formats: crate::surface::frames::MeshFormats,
+    work: crate::surface::Reconstructor,
+    triangles: usize,
 }
 
 impl RunFiles {
@@ -76,9 +90,87 @@ impl RunFiles {
             position: Vec::new(),
             velocity: Vec::new(),
             last_morph: None,
+            #[cfg(feature = "surface")]
+            surfaces: None,
         };
         files.frame(world, 0)?;
         Ok(files)
+    }
+
+    /// From now on also writes each frame's surface mesh, `surface/frame_NNNNN.{ply,obj}`
+    /// (`formats`), for fluid of spacing `spacing`; frame 0's at once. A bad setting is an
+    /// error before anything is written.
+    #[cfg(feature = "surface")]
+    pub fn enable_surfaces(
+        &mut self,
+        spacing: f32,
+        settings: crate::surface::SurfaceSettings,
+        formats: crate::surface::frames::MeshFormats,
+    ) -> Result<(), crate::surface::frames::SurfaceRunError> {
+        settings
+            .check()
+            .map_err(crate::surface::frames::SurfaceRunError::Setting)?;
+        let dir = self.dir.join("surface");
+        std::fs::create_dir_all(&dir).map_err(|source| {
+            crate::surface::frames::SurfaceRunError::Write {
+                path: dir.clone(),
+                source,
+            }
+        })?;
+        self.surfaces = Some(Surfaces {
+            dir,
+            spacing,
+            settings,
+            formats,
+            work: Default::default(),
+            triangles: 0,
+        });
+        self.surface(0)
+            .map_err(|e| crate::surface::frames::SurfaceRunError::Write {
+                path: e.path,
+                source: e.source,
+            })
+    }
+
+    /// Triangles in the surface meshes written so far (0 without surfaces).
+    pub fn surface_triangles(&self) -> usize {
+        #[cfg(feature = "surface")]
+        if let Some(s) = &self.surfaces {
+            return s.triangles;
+        }
+        0
+    }
+
+    /// Writes the surface of the frame just written, where surfaces are on.
+    #[cfg(feature = "surface")]
+    fn surface(&mut self, frame: u32) -> Result<(), OutputError> {
+        let Some(s) = &mut self.surfaces else {
+            return Ok(());
+        };
+        let mesh = s
+            .work
+            .reconstruct(&self.position, s.spacing, &s.settings)
+            .map_err(|e| OutputError {
+                path: s.dir.clone(),
+                source: std::io::Error::other(e.to_string()),
+            })?;
+        s.triangles += mesh.triangles.len();
+        crate::surface::frames::write_frame_mesh(
+            &s.dir,
+            frame,
+            &mesh,
+            s.formats,
+            &crate::surface::frames::frame_comment(frame),
+        )
+        .map_err(|e| match e {
+            crate::surface::frames::SurfaceRunError::Write { path, source } => {
+                OutputError { path, source }
+            }
+            other => OutputError {
+                path: s.dir.clone(),
+                source: std::io::Error::other(other.to_string()),
+            },
+        })
     }
 
     /// The output folder.
@@ -142,6 +234,8 @@ impl RunFiles {
             )
             .map_err(at(&path))?;
         }
+        #[cfg(feature = "surface")]
+        self.surface(frame)?;
         Ok(())
     }
 

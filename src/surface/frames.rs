@@ -99,27 +99,34 @@ pub fn reconstruct_run(
         path: out.clone(),
         source,
     })?;
-    let mut r = Reconstructor::default();
-    let (mut total, mut largest) = (0, 0);
-    for (k, path) in frames.iter().enumerate() {
+    // Each frame on one thread (a deterministic mesh), several frames at once.
+    let mesh_one = |k: usize, path: &PathBuf| -> Result<usize, SurfaceRunError> {
         let (positions, _) = crate::run::info::read_frame(path)?;
-        let mesh = r
+        let mesh = Reconstructor::default()
             .reconstruct(&positions, info.spacing, settings)
             .map_err(|source| SurfaceRunError::Surface {
                 path: path.clone(),
                 source,
             })?;
         let frame = frame_number(path).unwrap_or(k as u32);
-        write_frame_mesh(
-            &out,
-            frame,
-            &mesh,
-            formats,
-            &format!("bevy_fluid_morph surface of {}", path.display()),
-        )?;
-        total += mesh.triangles.len();
-        largest = largest.max(mesh.triangles.len());
-        progress(k + 1, frames.len());
+        write_frame_mesh(&out, frame, &mesh, formats, &frame_comment(frame))?;
+        Ok(mesh.triangles.len())
+    };
+    let batch = crate::parallel::threads().max(1);
+    let (mut total, mut largest, mut done) = (0, 0, 0);
+    for (c, chunk) in frames.chunks(batch).enumerate() {
+        let mut counts: Vec<Option<Result<usize, SurfaceRunError>>> =
+            (0..chunk.len()).map(|_| None).collect();
+        crate::parallel::for_each_mut(&mut counts, |i, n| {
+            *n = Some(mesh_one(c * batch + i, &chunk[i]));
+        });
+        for n in counts.into_iter().flatten() {
+            let n = n?;
+            total += n;
+            largest = largest.max(n);
+        }
+        done += chunk.len();
+        progress(done, frames.len());
     }
     Ok(SurfaceSummary {
         frames: frames.len(),
@@ -127,6 +134,12 @@ pub fn reconstruct_run(
         triangles: (total, largest),
         seconds: start.elapsed().as_secs_f64(),
     })
+}
+
+/// The comment line of frame `frame`'s mesh files (the same from `run --surface` and
+/// from `surface DIR`, so the two write the same bytes).
+pub fn frame_comment(frame: u32) -> String {
+    format!("bevy_fluid_morph surface, frame {frame}")
 }
 
 /// `NNNNN` of `.../frame_NNNNN.ply`.

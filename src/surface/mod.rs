@@ -215,34 +215,79 @@ impl Reconstructor {
             settings.cube_size * spacing,
         );
         params.iso_surface_threshold = settings.iso_threshold;
+        // One thread: splashsurf's threads sum in an order that changes the last bits of
+        // the vertices from run to run; frames are meshed in parallel instead
+        // ([`frames::reconstruct_run`]).
+        params.enable_multi_threading = false;
         splashsurf_lib::reconstruct_surface_inplace(&self.points, &params, &mut self.work)
             .map_err(|e| SurfaceError::Reconstruction(e.to_string()))?;
         let mesh = &self.work.mesh;
-        let normals = mesh.par_vertex_normals();
-        let mut out = SurfaceMesh {
-            positions: mesh
-                .vertices
-                .iter()
-                .map(|v| Vec3::new(v.x, v.y, v.z))
-                .collect(),
-            normals: normals.iter().map(|n| Vec3::new(n.x, n.y, n.z)).collect(),
-            triangles: mesh
-                .triangles
-                .iter()
-                .map(|t| t.map(|i| i as u32))
-                .collect(),
-        };
-        // Outward winding and normals whatever the library's convention.
+        let mut out = canonical(
+            mesh.vertices.iter().map(|v| Vec3::new(v.x, v.y, v.z)),
+            mesh.triangles.iter().map(|t| t.map(|i| i as u32)),
+        );
+        // Outward winding whatever the library's convention.
         if out.enclosed_volume() < 0.0 {
             for t in &mut out.triangles {
                 t.swap(1, 2);
             }
-            for n in &mut out.normals {
-                *n = -*n;
-            }
         }
+        out.normals = vertex_normals(&out.positions, &out.triangles);
         Ok(out)
     }
+}
+
+/// The mesh with its vertices sorted by position and its triangles by their vertices
+/// (each rotated to start at its smallest index, the winding kept): splashsurf's vertex
+/// order changes from run to run (its hash maps), the sorted mesh does not, so the same
+/// frame gives the same file.
+fn canonical(
+    positions: impl Iterator<Item = Vec3>,
+    triangles: impl Iterator<Item = [u32; 3]>,
+) -> SurfaceMesh {
+    let positions: Vec<Vec3> = positions.collect();
+    let key = |p: Vec3| p.to_array().map(f32::to_bits);
+    let mut order: Vec<u32> = (0..positions.len() as u32).collect();
+    order.sort_unstable_by_key(|&i| key(positions[i as usize]));
+    let mut new_index = vec![0u32; positions.len()];
+    for (new, &old) in order.iter().enumerate() {
+        new_index[old as usize] = new as u32;
+    }
+    let mut triangles: Vec<[u32; 3]> = triangles
+        .map(|t| {
+            let [a, b, c] = t.map(|i| new_index[i as usize]);
+            if a <= b && a <= c {
+                [a, b, c]
+            } else if b <= a && b <= c {
+                [b, c, a]
+            } else {
+                [c, a, b]
+            }
+        })
+        .collect();
+    triangles.sort_unstable();
+    SurfaceMesh {
+        positions: order.iter().map(|&i| positions[i as usize]).collect(),
+        normals: Vec::new(),
+        triangles,
+    }
+}
+
+/// Area-weighted vertex normals (unit; zero for a vertex of degenerate triangles only),
+/// summed in triangle order.
+fn vertex_normals(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<Vec3> {
+    let mut n = vec![Vec3::ZERO; positions.len()];
+    for t in triangles {
+        let [a, b, c] = t.map(|i| positions[i as usize]);
+        let face = (b - a).cross(c - a);
+        for i in t {
+            n[*i as usize] += face;
+        }
+    }
+    for v in &mut n {
+        *v = v.normalize_or_zero();
+    }
+    n
 }
 
 /// [`Reconstructor::reconstruct`] with fresh buffers.
