@@ -45,7 +45,7 @@ enum Command {
     Run(RunArgs),
     /// Validate a scene and print its particle counts.
     Check(CheckArgs),
-    /// Lattice points inside a mesh (.obj/.stl) or an analytic shape, e.g.
+    /// Lattice points inside a mesh (.obj/.stl/.gltf/.glb) or an analytic shape, e.g.
     /// 'Torus(major_radius: 0.2, minor_radius: 0.05)'.
     Voxelize(VoxelizeArgs),
     /// Collapse a water column and compare its surge front with Martin & Moyce (1952).
@@ -184,7 +184,7 @@ enum MeshFormatArg {
 
 #[derive(Args)]
 struct VoxelizeArgs {
-    /// A mesh file (.obj/.stl) or an analytic shape in RON.
+    /// A mesh file (.obj/.stl/.gltf/.glb) or an analytic shape in RON.
     shape: String,
     /// Lattice spacing (m).
     #[arg(long, value_name = "S")]
@@ -345,7 +345,10 @@ fn voxelize(a: VoxelizeArgs) -> Result<(), String> {
         ));
     }
     let lower = input.to_ascii_lowercase();
-    let shape = if lower.ends_with(".obj") || lower.ends_with(".stl") {
+    let shape = if [".obj", ".stl", ".gltf", ".glb"]
+        .iter()
+        .any(|e| lower.ends_with(e))
+    {
         ShapeKind::Mesh {
             path: input.clone(),
             size,
@@ -354,8 +357,9 @@ fn voxelize(a: VoxelizeArgs) -> Result<(), String> {
         if size.is_some() {
             return Err("--size applies to meshes only".into());
         }
-        ron::from_str::<ShapeKind>(&input)
-            .map_err(|e| format!("`{input}` is neither a .obj/.stl file nor a shape: {e}"))?
+        ron::from_str::<ShapeKind>(&input).map_err(|e| {
+            format!("`{input}` is neither a mesh file (.obj/.stl/.gltf/.glb) nor a shape: {e}")
+        })?
     };
     let spec = ShapeSpec {
         kind: shape,

@@ -1,5 +1,5 @@
-//! Triangle meshes from OBJ and STL (ASCII and binary) files, with errors that name the
-//! file and the line.
+//! Triangle meshes from OBJ, STL (ASCII and binary) and glTF (`.gltf` / `.glb`) files,
+//! with errors that name the file and the line (or the glTF mesh and primitive).
 
 use glam::Vec3;
 use std::path::Path;
@@ -80,11 +80,18 @@ impl TriMesh {
         let size = std::fs::metadata(path).map_err(io)?.len();
         check_size(size, max_bytes, &file)?;
         let bytes = std::fs::read(path).map_err(io)?;
-        Self::from_bytes(&bytes, &file)
+        Self::from_bytes_limited(&bytes, &file, max_bytes)
     }
 
-    /// Parses the bytes of a mesh file; the format comes from `file`'s extension.
+    /// Parses the bytes of a mesh file; the format comes from `file`'s extension (a
+    /// `.gltf` file's external buffers are read from beside `file`).
     pub fn from_bytes(bytes: &[u8], file: &str) -> Result<Self, MeshError> {
+        Self::from_bytes_limited(bytes, file, u64::MAX)
+    }
+
+    /// [`TriMesh::from_bytes`] with a budget for the file and a glTF's external buffers
+    /// together.
+    pub fn from_bytes_limited(bytes: &[u8], file: &str, max_bytes: u64) -> Result<Self, MeshError> {
         let file = file.to_string();
         let ext = Path::new(&file)
             .extension()
@@ -99,11 +106,154 @@ impl TriMesh {
                 Self::from_obj(text, &file)
             }
             Some("stl") => Self::from_stl(bytes, &file),
+            Some("gltf" | "glb") => Self::from_gltf(bytes, &file, max_bytes),
             _ => Err(MeshError::Invalid {
                 file,
-                message: "unknown mesh format: expected a .obj or .stl file".into(),
+                message: "unknown mesh format: expected a .obj, .stl, .gltf or .glb file".into(),
             }),
         }
+    }
+
+    /// Parses glTF 2.0 (JSON `.gltf` or binary `.glb`): every triangle primitive of every
+    /// mesh a node of the default scene (else every scene) places, with the node's
+    /// transform down the hierarchy; a file without scenes gives its meshes as they are.
+    /// Buffers: the `.glb` binary chunk, base64 `data:` URIs, or files beside `file`
+    /// (a relative path that stays in that folder; `bytes.len()` plus them within
+    /// `max_bytes`). Points and lines are skipped; a file with no triangle is an error.
+    pub fn from_gltf(bytes: &[u8], file: &str, max_bytes: u64) -> Result<Self, MeshError> {
+        use base64::Engine;
+        let invalid = |message: String| MeshError::Invalid {
+            file: file.to_string(),
+            message,
+        };
+        let g = gltf::Gltf::from_slice(bytes).map_err(|e| invalid(format!("not glTF: {e}")))?;
+        let folder = Path::new(file).parent().unwrap_or(Path::new(""));
+        let mut used = bytes.len() as u64;
+        let mut buffers: Vec<Vec<u8>> = Vec::new();
+        for b in g.document.buffers() {
+            let field = format!("buffers[{}].uri", b.index());
+            let data = match b.source() {
+                gltf::buffer::Source::Bin => g
+                    .blob
+                    .clone()
+                    .ok_or_else(|| invalid(format!("buffers[{}]: no binary chunk", b.index())))?,
+                gltf::buffer::Source::Uri(uri) if uri.starts_with("data:") => {
+                    let (_, payload) = uri
+                        .split_once(";base64,")
+                        .ok_or_else(|| invalid(format!("{field}: only base64 data URIs")))?;
+                    base64::engine::general_purpose::STANDARD
+                        .decode(payload)
+                        .map_err(|e| invalid(format!("{field}: {e}")))?
+                }
+                gltf::buffer::Source::Uri(uri) => {
+                    let rel = Path::new(uri);
+                    let escapes = rel.is_absolute()
+                        || uri.contains("://")
+                        || rel
+                            .components()
+                            .any(|c| !matches!(c, std::path::Component::Normal(_)));
+                    if escapes {
+                        return Err(invalid(format!(
+                            "{field}: `{uri}` must be a relative path inside the glTF file's folder"
+                        )));
+                    }
+                    let path = folder.join(rel);
+                    let size = std::fs::metadata(&path)
+                        .map_err(|e| invalid(format!("{field}: {}: {e}", path.display())))?
+                        .len();
+                    used = used.saturating_add(size);
+                    check_size(used, max_bytes, file)?;
+                    std::fs::read(&path)
+                        .map_err(|e| invalid(format!("{field}: {}: {e}", path.display())))?
+                }
+            };
+            if (data.len() as u64) < b.length() as u64 {
+                return Err(invalid(format!(
+                    "buffers[{}]: {} bytes, the file says {}",
+                    b.index(),
+                    data.len(),
+                    b.length()
+                )));
+            }
+            buffers.push(data);
+        }
+        let mut m = TriMesh::default();
+        let mut add = |mesh: gltf::Mesh, transform: glam::Mat4| -> Result<(), MeshError> {
+            for p in mesh.primitives() {
+                let at = format!("meshes[{}].primitives[{}]", mesh.index(), p.index());
+                if p.mode() != gltf::mesh::Mode::Triangles {
+                    continue;
+                }
+                let r = p.reader(|b| buffers.get(b.index()).map(|v| v.as_slice()));
+                let positions: Vec<Vec3> = r
+                    .read_positions()
+                    .ok_or_else(|| invalid(format!("{at}: no POSITION")))?
+                    .map(|q| transform.transform_point3(Vec3::from(q)))
+                    .collect();
+                let base = m.vertices.len() as u32;
+                let n = positions.len() as u32;
+                let indices: Vec<u32> = match r.read_indices() {
+                    Some(i) => i.into_u32().collect(),
+                    None => (0..n).collect(),
+                };
+                if indices.len() % 3 != 0 {
+                    return Err(invalid(format!(
+                        "{at}: {} indices, not a multiple of 3",
+                        indices.len()
+                    )));
+                }
+                if let Some(&bad) = indices.iter().find(|&&i| i >= n) {
+                    return Err(invalid(format!("{at}: index {bad} past its {n} vertices")));
+                }
+                if m.triangles.len() + indices.len() / 3 > MAX_TRIANGLES {
+                    return Err(invalid(format!("over {MAX_TRIANGLES} triangles")));
+                }
+                if let Some(bad) = positions.iter().find(|v| !v.is_finite()) {
+                    return Err(invalid(format!("{at}: a vertex is not finite ({bad})")));
+                }
+                m.vertices.extend(positions);
+                m.triangles.extend(
+                    indices
+                        .chunks(3)
+                        .map(|t| [base + t[0], base + t[1], base + t[2]]),
+                );
+            }
+            Ok(())
+        };
+        fn walk(
+            node: gltf::Node,
+            parent: glam::Mat4,
+            add: &mut dyn FnMut(gltf::Mesh, glam::Mat4) -> Result<(), MeshError>,
+        ) -> Result<(), MeshError> {
+            let t = parent * glam::Mat4::from_cols_array_2d(&node.transform().matrix());
+            if let Some(mesh) = node.mesh() {
+                add(mesh, t)?;
+            }
+            for c in node.children() {
+                walk(c, t, add)?;
+            }
+            Ok(())
+        }
+        let doc = &g.document;
+        let scenes: Vec<gltf::Scene> = match doc.default_scene() {
+            Some(s) => vec![s],
+            None => doc.scenes().collect(),
+        };
+        if scenes.is_empty() {
+            for mesh in doc.meshes() {
+                add(mesh, glam::Mat4::IDENTITY)?;
+            }
+        } else {
+            for s in scenes {
+                for node in s.nodes() {
+                    walk(node, glam::Mat4::IDENTITY, &mut add)?;
+                }
+            }
+        }
+        if m.triangles.is_empty() {
+            return Err(invalid("no triangles in any mesh the scene places".into()));
+        }
+        Ok(m)
     }
 
     /// Parses Wavefront OBJ text: `v x y z` and `f a b c ...` (1-based or negative

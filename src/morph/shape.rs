@@ -37,7 +37,8 @@ pub enum ShapeKind {
         /// Radius (m).
         radius: f32,
     },
-    /// A triangle mesh (`.obj` or `.stl`). Inside is decided by the generalized winding
+    /// A triangle mesh (`.obj`, `.stl`, `.gltf` or `.glb`: every triangle primitive with its
+    /// node transforms). Inside is decided by the generalized winding
     /// number, so holes and flipped faces are tolerated.
     Mesh {
         /// Path of the mesh file, relative to the scene file's folder (CLI) or the asset
