@@ -193,3 +193,53 @@ fn bad_run_folders_name_the_file_and_field() {
     assert!(e.contains("--width"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// With `--surface`, `render` draws the surface meshes as water: water-coloured pixels
+/// where the fluid is, over a larger share of the frame than the particle discs of the
+/// same run framed the old way (the camera now frames the fluid and the targets over the
+/// run, not the container).
+#[test]
+fn render_draws_surfaces_as_water_framed_on_the_fluid() {
+    let dir = temp("surface");
+    let scene = dir.join("scene.fluid.ron");
+    std::fs::write(&scene, SCENE).unwrap();
+    let out = dir.join("out");
+    let o = Command::new(env!("CARGO_BIN_EXE_fluid-morph"))
+        .args([
+            "run",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .args(["--quiet", "--surface", "--preview"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (w, h, rgb) = decode(&out.join("png/frame_00006.png"));
+    // Water: blue well above red and green (the shading keeps the hue; foam is whiter and
+    // not counted).
+    let water = rgb
+        .chunks_exact(3)
+        .filter(|p| p[2] as i32 > p[0] as i32 + 60 && p[2] > p[1])
+        .count();
+    let share = water as f64 / (w * h) as f64;
+    // The fluid (a 0.12 m box at the end) in a 0.6 m container: a few percent of the frame
+    // when the camera framed the container; framed on the run, several times that.
+    assert!(
+        share > 0.05,
+        "water covers {:.1} % of the last frame",
+        share * 100.0
+    );
+    // No surface: the same frame as discs (the run folder without `surface/`).
+    std::fs::remove_dir_all(out.join("surface")).unwrap();
+    let opts = RenderOptions::default();
+    render_run(&out, &opts).unwrap();
+    let (_, _, discs) = decode(&out.join("png/frame_00006.png"));
+    let disc_water = discs
+        .chunks_exact(3)
+        .filter(|p| p[2] as i32 > p[0] as i32 + 60 && p[2] > p[1])
+        .count();
+    assert!(disc_water > 0);
+    assert_ne!(rgb, discs, "the surface and the discs look the same");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -140,7 +140,7 @@ impl From<QualityArg> for Quality {
 #[derive(Args, Clone, Copy)]
 struct SurfaceOptions {
     /// Surface kernel support over the particle spacing (larger: smoother, rounder).
-    #[arg(long, value_name = "S", default_value_t = 2.0)]
+    #[arg(long, value_name = "S", default_value_t = 3.0)]
     smoothing: f32,
     /// Marching-cubes cell size over the particle spacing (smaller: finer, more triangles).
     #[arg(long = "cube-size", value_name = "C", default_value_t = 0.5)]
@@ -273,7 +273,7 @@ fn main() -> ExitCode {
             quality: None,
             surface: cfg!(feature = "surface"),
             surface_settings: SurfaceOptions {
-                smoothing: 2.0,
+                smoothing: 3.0,
                 cube_size: 0.5,
                 iso_threshold: 0.6,
             },

@@ -196,7 +196,7 @@ impl TriMesh {
                     Some(i) => i.into_u32().collect(),
                     None => (0..n).collect(),
                 };
-                if indices.len() % 3 != 0 {
+                if !indices.len().is_multiple_of(3) {
                     return Err(invalid(format!(
                         "{at}: {} indices, not a multiple of 3",
                         indices.len()

@@ -81,6 +81,65 @@ pub fn read_points(bytes: &[u8]) -> io::Result<(Vec<Vec3>, Vec<Vec3>)> {
     Ok((p, v))
 }
 
+/// A triangle mesh read back by [`read_mesh`]: positions, unit normals, triangles.
+pub type MeshParts = (Vec<Vec3>, Vec<Vec3>, Vec<[u32; 3]>);
+
+/// Reads back a surface mesh as `fluid-morph surface` writes it (binary little-endian;
+/// `x y z nx ny nz` floats per vertex, faces as a `uchar` count of 3 and `uint` indices).
+pub fn read_mesh(bytes: &[u8]) -> io::Result<MeshParts> {
+    let bad = |m: String| io::Error::new(io::ErrorKind::InvalidData, m);
+    let end = b"end_header\n";
+    let hdr_end = bytes
+        .windows(end.len())
+        .position(|w| w == end)
+        .ok_or_else(|| bad("no end_header".into()))?
+        + end.len();
+    let header =
+        std::str::from_utf8(&bytes[..hdr_end]).map_err(|_| bad("header is not UTF-8".into()))?;
+    if !header.starts_with("ply\nformat binary_little_endian 1.0\n") {
+        return Err(bad("not a binary little-endian PLY".into()));
+    }
+    let count = |element: &str| -> io::Result<usize> {
+        header
+            .lines()
+            .find_map(|l| l.strip_prefix(element))
+            .ok_or_else(|| bad(format!("no `{}` line", element.trim())))?
+            .trim()
+            .parse()
+            .map_err(|_| bad(format!("bad `{}` count", element.trim())))
+    };
+    let (n, m) = (count("element vertex ")?, count("element face ")?);
+    let body = &bytes[hdr_end..];
+    if body.len() != n * 24 + m * 13 {
+        return Err(bad(format!(
+            "body length {} does not match {n} vertices and {m} faces",
+            body.len()
+        )));
+    }
+    let f = |k: usize| f32::from_le_bytes(body[k * 4..k * 4 + 4].try_into().unwrap());
+    let (mut p, mut nrm) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    for i in 0..n {
+        let b = i * 6;
+        p.push(Vec3::new(f(b), f(b + 1), f(b + 2)));
+        nrm.push(Vec3::new(f(b + 3), f(b + 4), f(b + 5)));
+    }
+    let faces = &body[n * 24..];
+    let mut t = Vec::with_capacity(m);
+    for k in 0..m {
+        let r = &faces[k * 13..k * 13 + 13];
+        if r[0] != 3 {
+            return Err(bad(format!("face {k} has {} vertices, not 3", r[0])));
+        }
+        let ix = |j: usize| u32::from_le_bytes(r[1 + 4 * j..5 + 4 * j].try_into().unwrap());
+        let tri = [ix(0), ix(1), ix(2)];
+        if tri.iter().any(|&i| i as usize >= n) {
+            return Err(bad(format!("face {k} indexes past the {n} vertices")));
+        }
+        t.push(tri);
+    }
+    Ok((p, nrm, t))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

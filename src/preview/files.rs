@@ -2,7 +2,7 @@
 //! animated GIF. Every file is written to a temporary name and renamed, so a failed render
 //! leaves no half-written picture.
 
-use super::{Camera, Colouring, Image, Layer, RunInfo};
+use super::{Camera, Colouring, Image, Layer, MeshLayer, RunInfo};
 use glam::Vec3;
 use std::path::{Path, PathBuf};
 
@@ -126,17 +126,107 @@ fn read_ply(path: &Path) -> Result<(Vec<Vec3>, Vec<Vec3>), PreviewError> {
     Ok(crate::run::info::read_frame(path)?)
 }
 
-/// Renders one frame (and its control particles when asked and present).
+/// The box the camera frames: the fluid and the source control particles (which end on
+/// the targets) over the whole run, each frame's from its 0.2nd to its 99.8th percentile
+/// on each axis (a lone splash does not widen the view), two spacings wider, inside the
+/// container.
+pub fn view_box(info: &RunInfo, frames: &[PathBuf]) -> Result<(Vec3, Vec3), PreviewError> {
+    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+    let mut take = |p: &[Vec3]| {
+        let finite: Vec<Vec3> = p.iter().copied().filter(|x| x.is_finite()).collect();
+        if finite.is_empty() {
+            return;
+        }
+        for a in 0..3 {
+            let mut c: Vec<f32> = finite.iter().map(|x| x[a]).collect();
+            let n = c.len() - 1;
+            let l = *c.select_nth_unstable_by(n * 2 / 1000, f32::total_cmp).1;
+            let h = *c.select_nth_unstable_by(n - n * 2 / 1000, f32::total_cmp).1;
+            lo[a] = lo[a].min(l);
+            hi[a] = hi[a].max(h);
+        }
+    };
+    for f in frames {
+        take(&read_ply(f)?.0);
+        if let Some(cp) = control_file(f).filter(|c| c.exists()) {
+            take(&read_ply(&cp)?.0);
+        }
+    }
+    let (clo, chi) = info.container;
+    if !(lo.cmple(hi).all()) {
+        return Ok((clo, chi));
+    }
+    let pad = Vec3::splat(2.0 * info.spacing);
+    Ok(((lo - pad).max(clo), (hi + pad).min(chi)))
+}
+
+/// `DIR/control/frame_NNNNN.ply` beside `DIR/frames/frame_NNNNN.ply`.
+fn control_file(frame: &Path) -> Option<PathBuf> {
+    let dir = frame.parent()?.parent()?;
+    Some(dir.join("control").join(frame.file_name()?))
+}
+
+/// `DIR/surface/frame_NNNNN.ply` beside `DIR/frames/frame_NNNNN.ply`.
+fn surface_file(frame: &Path) -> Option<PathBuf> {
+    let dir = frame.parent()?.parent()?;
+    Some(dir.join("surface").join(frame.file_name()?))
+}
+
+/// Foam per surface vertex: the speed of the nearest particle within two spacings over
+/// `max`, from 0 below half of it to 1 at it (white water where the fluid is fastest).
+fn foam(vertices: &[Vec3], p: &[Vec3], v: &[Vec3], spacing: f32, max: f32) -> Vec<f32> {
+    use std::collections::HashMap;
+    let cell = |x: Vec3| (x / (2.0 * spacing)).floor().as_ivec3();
+    let mut grid: HashMap<glam::IVec3, Vec<u32>> = HashMap::new();
+    for (i, x) in p.iter().enumerate() {
+        if x.is_finite() {
+            grid.entry(cell(*x)).or_default().push(i as u32);
+        }
+    }
+    vertices
+        .iter()
+        .map(|x| {
+            let c = cell(*x);
+            let mut best = (f32::INFINITY, 0.0f32);
+            for dz in -1..=1 {
+                for dy in -1..=1 {
+                    for dx in -1..=1 {
+                        for &i in grid
+                            .get(&(c + glam::IVec3::new(dx, dy, dz)))
+                            .into_iter()
+                            .flatten()
+                        {
+                            let d = p[i as usize].distance_squared(*x);
+                            if d < best.0 {
+                                best = (d, v[i as usize].length());
+                            }
+                        }
+                    }
+                }
+            }
+            ((best.1 / max.max(1e-6) - 0.5) * 2.0).clamp(0.0, 1.0)
+        })
+        .collect()
+}
+
+/// The speed (m/s) at and over which the surface is drawn white; foam starts at half of it
+/// (or of the frame's 99th-percentile speed, where that is higher).
+pub const FOAM_SPEED: f32 = 1.5;
+
+/// Renders one frame (and its control particles when asked and present), framing `view`
+/// ([`view_box`]): the surface mesh from `DIR/surface/` where the run has one (lit water,
+/// foam where the fluid is fast), else the particles as discs.
 pub fn render_frame(
     info: &RunInfo,
     frame: &Path,
+    view: (Vec3, Vec3),
     width: u32,
     height: u32,
     control: bool,
 ) -> Result<Image, PreviewError> {
     let (p, v) = read_ply(frame)?;
     let (lo, hi) = info.container;
-    let cam = Camera::framing(lo, hi, width as f32 / height as f32);
+    let cam = Camera::fitting(view.0, view.1, width as f32 / height as f32);
     let mut img = Image::new(width, height);
     // Colour scale: the frame's 99th speed percentile, so one fast splash does not wash
     // everything out (at least 0.05 m/s).
@@ -151,32 +241,48 @@ pub fn render_frame(
         let k = (speeds.len() - 1) * 99 / 100;
         *speeds.select_nth_unstable_by(k, f32::total_cmp).1
     };
-    img.splat(
-        &cam,
-        &Layer {
-            position: &p,
-            velocity: &v,
-            diameter: info.spacing,
-            colouring: Colouring::Speed { max: max.max(0.05) },
-        },
-    );
-    if control {
-        let cp = frame.parent().and_then(|f| f.parent()).map(|d| {
-            d.join("control")
-                .join(frame.file_name().unwrap_or_default())
-        });
-        if let Some(cp) = cp.filter(|c| c.exists()) {
-            let (q, w) = read_ply(&cp)?;
-            img.splat(
+    let max = max.max(0.05);
+    match surface_file(frame).filter(|s| s.exists()) {
+        Some(sf) => {
+            let bytes = std::fs::read(&sf).map_err(io(&sf))?;
+            let (mp, mn, mt) =
+                crate::io::ply::read_mesh(&bytes).map_err(|e| PreviewError::Invalid {
+                    path: sf.clone(),
+                    message: e.to_string(),
+                })?;
+            // Foam only where the water is fast in absolute terms too (from 0.75 m/s).
+            let f = foam(&mp, &p, &v, info.spacing, max.max(FOAM_SPEED));
+            img.draw_mesh(
                 &cam,
-                &Layer {
-                    position: &q,
-                    velocity: &w,
-                    diameter: 0.6 * info.spacing,
-                    colouring: Colouring::Flat([245, 150, 40]),
+                &MeshLayer {
+                    positions: &mp,
+                    normals: &mn,
+                    triangles: &mt,
+                    foam: &f,
                 },
             );
         }
+        None => img.splat(
+            &cam,
+            &Layer {
+                position: &p,
+                velocity: &v,
+                diameter: info.spacing,
+                colouring: Colouring::Speed { max },
+            },
+        ),
+    }
+    if control && let Some(cp) = control_file(frame).filter(|c| c.exists()) {
+        let (q, w) = read_ply(&cp)?;
+        img.splat(
+            &cam,
+            &Layer {
+                position: &q,
+                velocity: &w,
+                diameter: 0.6 * info.spacing,
+                colouring: Colouring::Flat([245, 150, 40]),
+            },
+        );
     }
     img.draw_box(&cam, lo, hi);
     Ok(img)
@@ -203,8 +309,9 @@ pub fn render_run(dir: &Path, opts: &RenderOptions) -> Result<RenderSummary, Pre
     let frames = frame_files(dir)?;
     let png_dir = dir.join("png");
     std::fs::create_dir_all(&png_dir).map_err(io(&png_dir))?;
+    let view = view_box(&info, &frames)?;
     for f in &frames {
-        let img = render_frame(&info, f, opts.width, opts.height, opts.control)?;
+        let img = render_frame(&info, f, view, opts.width, opts.height, opts.control)?;
         let name = f.with_extension("png");
         let out = png_dir.join(name.file_name().unwrap_or_default());
         write_atomic(&out, &png_bytes(&img))?;
@@ -223,7 +330,7 @@ pub fn render_run(dir: &Path, opts: &RenderOptions) -> Result<RenderSummary, Pre
     let (tw, th) = (opts.width / 2, opts.height / 2);
     let mut sheet = Image::new(cols * tw, rows * th);
     for k in 0..n {
-        let tile = render_frame(&info, &frames[pick(k, n)], tw, th, opts.control)?;
+        let tile = render_frame(&info, &frames[pick(k, n)], view, tw, th, opts.control)?;
         sheet.blit(&tile, (k as u32 % cols) * tw, (k as u32 / cols) * th);
     }
     let sheet_path = dir.join("contact_sheet.png");
@@ -244,7 +351,7 @@ pub fn render_run(dir: &Path, opts: &RenderOptions) -> Result<RenderSummary, Pre
             gif::Encoder::new(&mut gif_bytes, gw as u16, gh as u16, &[]).map_err(gif_err)?;
         enc.set_repeat(gif::Repeat::Infinite).map_err(gif_err)?;
         for f in frames.iter().step_by(stride) {
-            let img = render_frame(&info, f, gw, gh, opts.control)?;
+            let img = render_frame(&info, f, view, gw, gh, opts.control)?;
             let mut frame = gif::Frame::from_rgb_speed(gw as u16, gh as u16, &img.rgb, 10);
             frame.delay = delay;
             enc.write_frame(&frame).map_err(gif_err)?;

@@ -38,6 +38,34 @@ impl Camera {
         }
     }
 
+    /// A camera from the same side as [`Camera::framing`] that fits the box `[min, max]`
+    /// tightly: every corner inside the view, with a 6 % margin.
+    pub fn fitting(min: Vec3, max: Vec3, aspect: f32) -> Self {
+        let mut cam = Self::framing(min, max, aspect);
+        let centre = 0.5 * (min + max);
+        let b = Self {
+            eye: centre + Vec3::new(0.35, 0.45, 1.0).normalize(),
+            target: centre,
+            fov_y: cam.fov_y,
+        }
+        .basis();
+        let tan_y = (0.5 * cam.fov_y).tan();
+        let tan_x = tan_y * aspect;
+        let mut dist = 1e-3f32;
+        for i in 0..8u32 {
+            let c = Vec3::new(
+                if i & 1 == 0 { min.x } else { max.x },
+                if i & 2 == 0 { min.y } else { max.y },
+                if i & 4 == 0 { min.z } else { max.z },
+            ) - centre;
+            let (x, y, z) = (c.dot(b.x_axis), c.dot(b.y_axis), c.dot(b.z_axis));
+            dist = dist.max(z + x.abs() / tan_x).max(z + y.abs() / tan_y);
+        }
+        cam.eye = centre + 1.06 * dist * b.z_axis;
+        cam.target = centre;
+        cam
+    }
+
     fn basis(&self) -> Mat3 {
         let f = (self.target - self.eye).normalize();
         let up = if f.y.abs() > 0.99 { Vec3::Z } else { Vec3::Y };
@@ -228,6 +256,101 @@ impl Image {
                     let shade = fog * (0.35 + 0.65 * n.dot(light).max(0.0));
                     for (out, b) in self.rgb[3 * k..3 * k + 3].iter_mut().zip(base) {
                         *out = (b * shade).clamp(0.0, 255.0) as u8;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// A triangle mesh to draw ([`Image::draw_mesh`]): the fluid's surface.
+#[derive(Debug, Clone, Copy)]
+pub struct MeshLayer<'a> {
+    /// Vertex positions (m).
+    pub positions: &'a [Vec3],
+    /// Unit vertex normals, outwards.
+    pub normals: &'a [Vec3],
+    /// Vertex indices per triangle, counter-clockwise seen from outside.
+    pub triangles: &'a [[u32; 3]],
+    /// Foam per vertex, 0 (clear water) to 1 (white), or empty for none.
+    pub foam: &'a [f32],
+}
+
+/// The water's colour where it is deep and still, and its foam.
+pub const WATER: [f32; 3] = [28.0, 96.0, 176.0];
+const FOAM: [f32; 3] = [232.0, 242.0, 250.0];
+const SKY: [f32; 3] = [150.0, 185.0, 215.0];
+
+impl Image {
+    /// Draws `mesh` as lit water: a water colour with a diffuse and a specular light from
+    /// the upper left, the sky reflected at grazing angles (Schlick's Fresnel term), foam
+    /// tinted towards white; back faces culled, nearest in front.
+    pub fn draw_mesh(&mut self, cam: &Camera, mesh: &MeshLayer) {
+        let b = cam.basis().transpose();
+        let focal = 0.5 * self.height as f32 / (0.5 * cam.fov_y).tan();
+        let (w, h) = (self.width as f32, self.height as f32);
+        let light = Vec3::new(-0.4, 0.6, 0.7).normalize();
+        let screen: Vec<Option<Vec3>> = mesh
+            .positions
+            .iter()
+            .map(|p| {
+                let v = b * (*p - cam.eye);
+                let z = -v.z;
+                (z > 1e-6 && p.is_finite())
+                    .then(|| Vec3::new(0.5 * w + focal * v.x / z, 0.5 * h - focal * v.y / z, z))
+            })
+            .collect();
+        for t in mesh.triangles {
+            let [ia, ib, ic] = t.map(|i| i as usize);
+            let (Some(a), Some(bb), Some(c)) = (screen[ia], screen[ib], screen[ic]) else {
+                continue;
+            };
+            // Signed area on screen (y down): a counter-clockwise face seen from outside
+            // has a negative area here; others face away.
+            let area = (bb.x - a.x) * (c.y - a.y) - (bb.y - a.y) * (c.x - a.x);
+            if area >= 0.0 {
+                continue;
+            }
+            let x0 = a.x.min(bb.x).min(c.x).floor().max(0.0) as u32;
+            let x1 = (a.x.max(bb.x).max(c.x).ceil().min(w - 1.0)).max(0.0) as u32;
+            let y0 = a.y.min(bb.y).min(c.y).floor().max(0.0) as u32;
+            let y1 = (a.y.max(bb.y).max(c.y).ceil().min(h - 1.0)).max(0.0) as u32;
+            if a.x.max(bb.x).max(c.x) < 0.0 || a.y.max(bb.y).max(c.y) < 0.0 {
+                continue;
+            }
+            let foam = |i: usize| mesh.foam.get(i).copied().unwrap_or(0.0);
+            for py in y0..=y1 {
+                for px in x0..=x1 {
+                    let (x, y) = (px as f32 + 0.5, py as f32 + 0.5);
+                    // Barycentric weights from the edge functions.
+                    let wa = ((bb.x - x) * (c.y - y) - (bb.y - y) * (c.x - x)) / area;
+                    let wb = ((c.x - x) * (a.y - y) - (c.y - y) * (a.x - x)) / area;
+                    let wc = 1.0 - wa - wb;
+                    if wa < 0.0 || wb < 0.0 || wc < 0.0 {
+                        continue;
+                    }
+                    let depth = wa * a.z + wb * bb.z + wc * c.z;
+                    let k = py as usize * self.width as usize + px as usize;
+                    if depth >= self.depth[k] {
+                        continue;
+                    }
+                    self.depth[k] = depth;
+                    let n = (wa * mesh.normals[ia] + wb * mesh.normals[ib] + wc * mesh.normals[ic])
+                        .normalize_or_zero();
+                    let p =
+                        wa * mesh.positions[ia] + wb * mesh.positions[ib] + wc * mesh.positions[ic];
+                    let view = (cam.eye - p).normalize_or_zero();
+                    let diffuse = n.dot(light).max(0.0);
+                    let half = (light + view).normalize_or_zero();
+                    let specular = n.dot(half).max(0.0).powi(48);
+                    let fresnel = 0.04 + 0.96 * (1.0 - n.dot(view).clamp(0.0, 1.0)).powi(5);
+                    let f = (wa * foam(ia) + wb * foam(ib) + wc * foam(ic)).clamp(0.0, 1.0);
+                    for ch in 0..3 {
+                        let body = WATER[ch] + (FOAM[ch] - WATER[ch]) * f;
+                        let lit = body * (0.45 + 0.55 * diffuse);
+                        let v =
+                            lit + (SKY[ch] - lit) * fresnel * (1.0 - f) + 255.0 * 0.6 * specular;
+                        self.rgb[3 * k + ch] = v.clamp(0.0, 255.0) as u8;
                     }
                 }
             }

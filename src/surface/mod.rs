@@ -17,8 +17,9 @@ use std::path::Path;
 /// fits every resolution).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SurfaceSettings {
-    /// The compact support radius of the reconstruction's kernel over `d` (default 2, the
-    /// simulation's usual `h = 2 d`): larger is smoother and rounder, and closes gaps.
+    /// The compact support radius of the reconstruction's kernel over `d` (default 3; the
+    /// simulation's own `h = 2 d` shows every particle as a bump): larger is smoother and
+    /// rounder, and closes gaps.
     pub smoothing: f32,
     /// The marching-cubes cell size over `d` (default 0.5): smaller gives finer meshes,
     /// about 8x the triangles for half the size.
@@ -30,7 +31,7 @@ pub struct SurfaceSettings {
 impl Default for SurfaceSettings {
     fn default() -> Self {
         Self {
-            smoothing: 2.0,
+            smoothing: 3.0,
             cube_size: 0.5,
             iso_threshold: 0.6,
         }
