@@ -25,6 +25,7 @@ const LAYERS: &[(&str, &[&str])] = &[
             "metrics",
             "morph",
             "control",
+            "surface",
         ],
     ),
     ("scene format", &["scene"]),

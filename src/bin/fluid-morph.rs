@@ -525,7 +525,7 @@ fn run(args: RunArgs) -> Result<(), String> {
             .enable_surfaces(
                 scene.fluid.spacing,
                 surface_settings,
-                bevy_fluid_morph::surface::frames::MeshFormats::default(),
+                bevy_fluid_morph::run::surfaces::MeshFormats::default(),
             )
             .map_err(|e| e.to_string())?;
     }
@@ -624,7 +624,7 @@ fn surface(_: SurfaceArgs) -> Result<(), String> {
 
 #[cfg(feature = "surface")]
 fn surface(a: SurfaceArgs) -> Result<(), String> {
-    use bevy_fluid_morph::surface::frames::{MeshFormats, reconstruct_run};
+    use bevy_fluid_morph::run::surfaces::{MeshFormats, reconstruct_run};
     let formats = match a.format {
         MeshFormatArg::Ply => MeshFormats {
             ply: true,

@@ -54,7 +54,7 @@ struct Surfaces {
     dir: PathBuf,
     spacing: f32,
     settings: crate::surface::SurfaceSettings,
-    formats: crate::surface::frames::MeshFormats,
+    formats: super::surfaces::MeshFormats,
     work: crate::surface::Reconstructor,
     triangles: usize,
 }
@@ -105,14 +105,14 @@ impl RunFiles {
         &mut self,
         spacing: f32,
         settings: crate::surface::SurfaceSettings,
-        formats: crate::surface::frames::MeshFormats,
-    ) -> Result<(), crate::surface::frames::SurfaceRunError> {
+        formats: super::surfaces::MeshFormats,
+    ) -> Result<(), super::surfaces::SurfaceRunError> {
         settings
             .check()
-            .map_err(crate::surface::frames::SurfaceRunError::Setting)?;
+            .map_err(super::surfaces::SurfaceRunError::Setting)?;
         let dir = self.dir.join("surface");
         std::fs::create_dir_all(&dir).map_err(|source| {
-            crate::surface::frames::SurfaceRunError::Write {
+            super::surfaces::SurfaceRunError::Write {
                 path: dir.clone(),
                 source,
             }
@@ -126,7 +126,7 @@ impl RunFiles {
             triangles: 0,
         });
         self.surface(0)
-            .map_err(|e| crate::surface::frames::SurfaceRunError::Write {
+            .map_err(|e| super::surfaces::SurfaceRunError::Write {
                 path: e.path,
                 source: e.source,
             })
@@ -155,15 +155,15 @@ impl RunFiles {
                 source: std::io::Error::other(e.to_string()),
             })?;
         s.triangles += mesh.triangles.len();
-        crate::surface::frames::write_frame_mesh(
+        super::surfaces::write_frame_mesh(
             &s.dir,
             frame,
             &mesh,
             s.formats,
-            &crate::surface::frames::frame_comment(frame),
+            &super::surfaces::frame_comment(frame),
         )
         .map_err(|e| match e {
-            crate::surface::frames::SurfaceRunError::Write { path, source } => {
+            super::surfaces::SurfaceRunError::Write { path, source } => {
                 OutputError { path, source }
             }
             other => OutputError {

@@ -5,6 +5,8 @@ mod driver;
 mod files;
 pub mod info;
 pub mod metrics_csv;
+#[cfg(feature = "surface")]
+pub mod surfaces;
 
 pub use driver::{Halted, Run, RunEvent, run_until, step};
 pub use files::{OutputError, RunFiles};

@@ -1,12 +1,10 @@
 //! Surface meshes of the fluid: the particles' SPH density on a marching-cubes grid and its
 //! iso-surface, by `splashsurf_lib` (Löschner et al., the SPlisHSPlasH group's surface
 //! reconstruction). [`reconstruct`] turns one frame's positions into a closed, indexed
-//! triangle mesh with vertex normals ([`SurfaceMesh`]); [`frames`] does it for the frames of
-//! a run folder (`fluid-morph surface DIR`, `run --surface`).
+//! triangle mesh with vertex normals ([`SurfaceMesh`]); `run::surfaces` does it for the
+//! frames of a run folder (`fluid-morph surface DIR`, `run --surface`).
 //!
 //! Pure: positions in, a mesh out; nothing here knows the scene file or the ECS.
-
-pub mod frames;
 
 use glam::Vec3;
 use splashsurf_lib::nalgebra::Vector3;
@@ -218,7 +216,7 @@ impl Reconstructor {
         params.iso_surface_threshold = settings.iso_threshold;
         // One thread: splashsurf's threads sum in an order that changes the last bits of
         // the vertices from run to run; frames are meshed in parallel instead
-        // ([`frames::reconstruct_run`]).
+        // (`run::surfaces::reconstruct_run`).
         params.enable_multi_threading = false;
         splashsurf_lib::reconstruct_surface_inplace(&self.points, &params, &mut self.work)
             .map_err(|e| SurfaceError::Reconstruction(e.to_string()))?;

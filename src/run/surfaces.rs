@@ -1,8 +1,8 @@
 //! Surfaces for the frames of a run folder: `DIR/frames/frame_NNNNN.ply` in,
 //! `DIR/surface/frame_NNNNN.{ply,obj}` out (`fluid-morph surface DIR`).
 
-use super::{Reconstructor, SurfaceError, SurfaceMesh, SurfaceSettings};
-use crate::run::RunFolderError;
+use super::RunFolderError;
+use crate::surface::{Reconstructor, SurfaceError, SurfaceMesh, SurfaceSettings};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
