@@ -464,28 +464,44 @@ fn main() {
             })
             .collect()
     };
+    // The three presets named on every panel.
+    let labels = |pick: &dyn Fn(&Measured) -> Option<(f64, f64)>| -> Vec<(String, f64, f64)> {
+        results
+            .iter()
+            .filter_map(|(c, m)| {
+                let q = c.quality?;
+                pick(m).map(|(x, y)| (format!("{q:?}"), x, y))
+            })
+            .collect()
+    };
+    let dam_point = |m: &Measured| m.dam.as_ref().map(|d| (d.0.wall_per_sim, d.1));
+    let tank_point = |m: &Measured| {
+        m.tank
+            .as_ref()
+            .map(|t| (t.0.wall_per_sim, t.1.density_error as f64))
+    };
+    let morph_point = |m: &Measured| m.morph.as_ref().map(|t| (t.0.wall_per_sim, t.3 as f64));
     let panels = vec![
         TradeoffPanel {
             title: "dam break vs Martin & Moyce".into(),
             cost_label: "wall s per simulated s".into(),
             error_label: "worst front error (fitted delay)".into(),
-            series: series(&|m| m.dam.as_ref().map(|d| (d.0.wall_per_sim, d.1))),
+            series: series(&dam_point),
+            labels: labels(&dam_point),
         },
         TradeoffPanel {
             title: "hydrostatic tank".into(),
             cost_label: "wall s per simulated s".into(),
             error_label: "density error (%)".into(),
-            series: series(&|m| {
-                m.tank
-                    .as_ref()
-                    .map(|t| (t.0.wall_per_sim, t.1.density_error as f64))
-            }),
+            series: series(&tank_point),
+            labels: labels(&tank_point),
         },
         TradeoffPanel {
             title: "morph: ball to torus".into(),
             cost_label: "wall s per simulated s".into(),
             error_label: "Chamfer distance to target (m)".into(),
-            series: series(&|m| m.morph.as_ref().map(|t| (t.0.wall_per_sim, t.3 as f64))),
+            series: series(&morph_point),
+            labels: labels(&morph_point),
         },
     ];
     let png = out.join("tradeoff.png");

@@ -185,6 +185,9 @@ pub struct TradeoffPanel {
     pub error_label: String,
     /// One entry per solver.
     pub series: Vec<TradeoffSeries>,
+    /// Named points (e.g. the `quality` presets), drawn as rings with their names beside
+    /// them so a reader can pick a setting from the plot; `(name, cost, error)`.
+    pub labels: Vec<(String, f64, f64)>,
 }
 
 /// The Pareto front of `(cost, error)` points: those that no other point beats in both,
@@ -280,6 +283,22 @@ pub fn tradeoff_rgb(panels: &[TradeoffPanel], width: u32, height: u32) -> Result
                         .filter(|(x, y)| x.is_finite() && y.is_finite() && *x > 0.0 && *y > 0.0)
                         .map(|p| Circle::new(*p, 4, c.filled())),
                 )
+                .map_err(|e| e.to_string())?;
+        }
+        let positive = |x: f64, y: f64| x.is_finite() && y.is_finite() && x > 0.0 && y > 0.0;
+        for (name, x, y) in panel.labels.iter().filter(|l| positive(l.1, l.2)) {
+            chart
+                .draw_series(std::iter::once(Circle::new(
+                    (*x, *y),
+                    7,
+                    BLACK.stroke_width(2),
+                )))
+                .map_err(|e| e.to_string())?;
+            chart
+                .draw_series(std::iter::once(
+                    EmptyElement::at((*x, *y))
+                        + Text::new(name.clone(), (9, -16), ("sans-serif", 13).into_font()),
+                ))
                 .map_err(|e| e.to_string())?;
         }
         chart
@@ -455,12 +474,30 @@ mod tests {
                 colour: (200, 0, 0),
                 points: p.to_vec(),
             }],
+            labels: Vec::new(),
         };
-        let rgb = tradeoff_rgb(&[panel], 400, 300).unwrap();
+        let rgb = tradeoff_rgb(std::slice::from_ref(&panel), 400, 300).unwrap();
         let red = rgb
             .chunks_exact(3)
             .filter(|q| q[0] > 180 && q[1] < 40 && q[2] < 40)
             .count();
         assert!(red > 100, "{red} red pixels");
+        // A named point adds its ring and name in black.
+        let dark = |rgb: &[u8]| {
+            rgb.chunks_exact(3)
+                .filter(|q| q[0] < 60 && q[1] < 60 && q[2] < 60)
+                .count()
+        };
+        let named = TradeoffPanel {
+            labels: vec![("Balanced".into(), 2.0, 3.0)],
+            ..panel
+        };
+        let with = tradeoff_rgb(&[named], 400, 300).unwrap();
+        assert!(
+            dark(&with) > dark(&rgb) + 50,
+            "{} against {} dark pixels",
+            dark(&with),
+            dark(&rgb)
+        );
     }
 }
