@@ -25,9 +25,9 @@ pub enum PreviewError {
         /// What is wrong, naming the field where there is one.
         message: String,
     },
-    /// The run folder holds no frame.
-    #[error("{0}: no frame_NNNNN.ply files (run `fluid-morph run` first)")]
-    NoFrames(PathBuf),
+    /// The run folder lacks `run.ron` or frames, or holds a bad one.
+    #[error(transparent)]
+    Folder(#[from] crate::run::RunFolderError),
     /// An option is out of range.
     #[error("{field}: {message}")]
     Option {
@@ -36,17 +36,6 @@ pub enum PreviewError {
         /// What is wrong.
         message: String,
     },
-}
-
-impl From<crate::run::RunFolderError> for PreviewError {
-    fn from(e: crate::run::RunFolderError) -> Self {
-        use crate::run::RunFolderError as E;
-        match e {
-            E::Io { path, source } => PreviewError::Io { path, source },
-            E::Invalid { path, message } => PreviewError::Invalid { path, message },
-            E::NoFrames(p) => PreviewError::NoFrames(p),
-        }
-    }
 }
 
 /// What to render.
