@@ -52,6 +52,8 @@ pub use messages::{
 };
 pub use plugin::{ActiveFluidScene, FluidMorphPlugin, FluidStepConfig, headless_app};
 pub use schedule::{FluidStep, FluidSystems};
+#[cfg(feature = "surface_mesh")]
+pub use systems::surface::{FluidSurface, FluidSurfacePlugin};
 
 /// The types most users need.
 pub mod prelude {

@@ -171,3 +171,59 @@ fn the_meshes_of_a_run_open_in_other_readers() {
     assert!(!surface.exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `FluidSurfacePlugin` (feature `surface_mesh`): a headless app's `Assets<Mesh>` holds the
+/// fluid's surface, rebuilt every `every_frames` updates, as a triangle list whose
+/// counts match the reconstruction and that encloses the resting block's volume.
+#[cfg(feature = "surface_mesh")]
+#[test]
+fn the_surface_plugin_keeps_a_bevy_mesh_of_the_fluid() {
+    #[path = "common/mod.rs"]
+    mod common;
+    use bevy::mesh::{Indices, Mesh, VertexAttributeValues};
+    use bevy::prelude::*;
+    use bevy_fluid_morph::{FluidSurface, FluidSurfacePlugin};
+    let s = common::scene(
+        "(fluid: (spacing: 0.02, blocks: [(min: (0, 0, 0), max: (0.2, 0.2, 0.2))]),
+          container: (min: (0, 0, 0), max: (0.2, 0.4, 0.2)), gravity: (0, 0, 0))",
+    );
+    let mut app = common::app_with(&s);
+    app.add_plugins(FluidSurfacePlugin {
+        every_frames: 2,
+        ..Default::default()
+    });
+    app.update();
+    let first = app.world().resource::<FluidSurface>().triangles;
+    assert!(first > 100, "{first} triangles");
+    let w = app.world();
+    let surface = w.resource::<FluidSurface>();
+    let mesh = w.resource::<Assets<Mesh>>().get(&surface.mesh).unwrap();
+    let Some(Indices::U32(idx)) = mesh.indices() else {
+        panic!("no u32 indices")
+    };
+    assert_eq!(idx.len(), 3 * first);
+    let Some(VertexAttributeValues::Float32x3(pos)) = mesh.attribute(Mesh::ATTRIBUTE_POSITION)
+    else {
+        panic!("no positions")
+    };
+    assert!(mesh.attribute(Mesh::ATTRIBUTE_NORMAL).is_some());
+    let m = bevy_fluid_morph::surface::SurfaceMesh {
+        positions: pos.iter().map(|p| Vec3::from_array(*p)).collect(),
+        normals: Vec::new(),
+        triangles: idx.chunks(3).map(|t| [t[0], t[1], t[2]]).collect(),
+    };
+    let v = m.enclosed_volume() / (1000.0 * 0.02f64.powi(3));
+    assert!((v - 1.0).abs() < 0.10, "encloses {v:.3} N d^3");
+    // Every second update: the next update keeps the mesh, the one after rebuilds it.
+    assert_eq!(w.resource::<FluidSurface>().rebuilds, 1);
+    app.update();
+    assert_eq!(app.world().resource::<FluidSurface>().rebuilds, 1);
+    app.update();
+    assert_eq!(app.world().resource::<FluidSurface>().rebuilds, 2);
+    // Switched off, it stops rebuilding.
+    app.world_mut().resource_mut::<FluidSurface>().enabled = false;
+    for _ in 0..4 {
+        app.update();
+    }
+    assert_eq!(app.world().resource::<FluidSurface>().rebuilds, 2);
+}

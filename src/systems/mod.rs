@@ -5,6 +5,8 @@
 
 pub mod control;
 pub mod morph;
+#[cfg(feature = "surface_mesh")]
+pub mod surface;
 
 use crate::density::{compute_density, density_error_percent};
 use crate::grid::{
