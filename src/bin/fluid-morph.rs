@@ -256,28 +256,25 @@ fn default_scene_path() -> PathBuf {
     }
 }
 
+/// `run` of the bundled default scene into out/default with surfaces (where built) and
+/// pictures (where built), every other option at its command-line default: the defaults
+/// live in the clap attributes above only.
+fn default_run() -> RunArgs {
+    let scene = default_scene_path().into_os_string();
+    let mut args: Vec<std::ffi::OsString> = vec!["fluid-morph".into(), "run".into(), scene];
+    args.extend(["--out", "out/default"].map(Into::into));
+    let Some(Command::Run(mut a)) = Cli::parse_from(args).command else {
+        unreachable!("the arguments above are a `run` command")
+    };
+    a.preview = cfg!(feature = "pictures");
+    a.surface = cfg!(feature = "surface");
+    a
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        None => run(RunArgs {
-            scene: SceneArgs {
-                scene: default_scene_path(),
-                max_particles: SimulationLimits::default().max_particles,
-                asset_root: PathBuf::from("."),
-            },
-            out: Some(PathBuf::from("out/default")),
-            frames: None,
-            threads: None,
-            quiet: false,
-            preview: cfg!(feature = "pictures"),
-            quality: None,
-            surface: cfg!(feature = "surface"),
-            surface_settings: SurfaceOptions {
-                smoothing: 3.0,
-                cube_size: 0.5,
-                iso_threshold: 0.6,
-            },
-        }),
+        None => run(default_run()),
         Some(Command::Run(a)) => run(a),
         Some(Command::Check(a)) => check(&a.scene),
         Some(Command::Validate(a)) => validate(a),

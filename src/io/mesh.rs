@@ -63,6 +63,18 @@ pub fn check_size(size: u64, max_bytes: u64, file: &str) -> Result<(), MeshError
     Ok(())
 }
 
+/// Signed volume of the triangles over `vertices` by the divergence theorem (positive for
+/// a closed mesh wound counter-clockwise seen from outside).
+pub fn signed_volume(vertices: &[Vec3], triangles: &[[u32; 3]]) -> f64 {
+    triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|i| vertices[i as usize].as_dvec3());
+            a.dot(b.cross(c)) / 6.0
+        })
+        .sum()
+}
+
 impl TriMesh {
     /// Reads an `.obj` or `.stl` file (by extension, case-insensitive), of any size.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, MeshError> {
@@ -439,13 +451,7 @@ impl TriMesh {
 
     /// Signed volume by the divergence theorem (positive for outward-facing closed meshes).
     pub fn signed_volume(&self) -> f64 {
-        self.triangles
-            .iter()
-            .map(|t| {
-                let [a, b, c] = t.map(|i| self.vertices[i as usize].as_dvec3());
-                a.dot(b.cross(c)) / 6.0
-            })
-            .sum()
+        signed_volume(&self.vertices, &self.triangles)
     }
 
     /// Binary STL bytes of this mesh (for tests and for users converting shapes).

@@ -46,9 +46,12 @@ pub fn write_points_file(
     super::write_atomic(path, |w| write_points(w, position, velocity, comment))
 }
 
-/// Reads back a file written by [`write_points`]: positions and velocities.
-pub fn read_points(bytes: &[u8]) -> io::Result<(Vec<Vec3>, Vec<Vec3>)> {
-    let bad = |m: &str| io::Error::new(io::ErrorKind::InvalidData, m.to_string());
+fn bad(m: impl Into<String>) -> io::Error {
+    io::Error::new(io::ErrorKind::InvalidData, m.into())
+}
+
+/// The header of a binary little-endian PLY file (through `end_header`) and its body.
+fn split_header(bytes: &[u8]) -> io::Result<(&str, &[u8])> {
     let end = b"end_header\n";
     let hdr_end = bytes
         .windows(end.len())
@@ -59,14 +62,28 @@ pub fn read_points(bytes: &[u8]) -> io::Result<(Vec<Vec3>, Vec<Vec3>)> {
     if !header.starts_with("ply\nformat binary_little_endian 1.0\n") {
         return Err(bad("not a binary little-endian PLY"));
     }
-    let n: usize = header
+    Ok((header, &bytes[hdr_end..]))
+}
+
+/// The count of `element NAME N` in `header`.
+fn element_count(header: &str, name: &str) -> io::Result<usize> {
+    header
         .lines()
-        .find_map(|l| l.strip_prefix("element vertex "))
-        .ok_or_else(|| bad("no vertex element"))?
+        .find_map(|l| {
+            l.strip_prefix("element ")?
+                .strip_prefix(name)?
+                .strip_prefix(' ')
+        })
+        .ok_or_else(|| bad(format!("no {name} element")))?
         .trim()
         .parse()
-        .map_err(|_| bad("bad vertex count"))?;
-    let body = &bytes[hdr_end..];
+        .map_err(|_| bad(format!("bad {name} count")))
+}
+
+/// Reads back a file written by [`write_points`]: positions and velocities.
+pub fn read_points(bytes: &[u8]) -> io::Result<(Vec<Vec3>, Vec<Vec3>)> {
+    let (header, body) = split_header(bytes)?;
+    let n = element_count(header, "vertex")?;
     if body.len() != n * 24 {
         return Err(bad("body length does not match the vertex count"));
     }
@@ -87,29 +104,11 @@ pub type MeshParts = (Vec<Vec3>, Vec<Vec3>, Vec<[u32; 3]>);
 /// Reads back a surface mesh as `fluid-morph surface` writes it (binary little-endian;
 /// `x y z nx ny nz` floats per vertex, faces as a `uchar` count of 3 and `uint` indices).
 pub fn read_mesh(bytes: &[u8]) -> io::Result<MeshParts> {
-    let bad = |m: String| io::Error::new(io::ErrorKind::InvalidData, m);
-    let end = b"end_header\n";
-    let hdr_end = bytes
-        .windows(end.len())
-        .position(|w| w == end)
-        .ok_or_else(|| bad("no end_header".into()))?
-        + end.len();
-    let header =
-        std::str::from_utf8(&bytes[..hdr_end]).map_err(|_| bad("header is not UTF-8".into()))?;
-    if !header.starts_with("ply\nformat binary_little_endian 1.0\n") {
-        return Err(bad("not a binary little-endian PLY".into()));
-    }
-    let count = |element: &str| -> io::Result<usize> {
-        header
-            .lines()
-            .find_map(|l| l.strip_prefix(element))
-            .ok_or_else(|| bad(format!("no `{}` line", element.trim())))?
-            .trim()
-            .parse()
-            .map_err(|_| bad(format!("bad `{}` count", element.trim())))
-    };
-    let (n, m) = (count("element vertex ")?, count("element face ")?);
-    let body = &bytes[hdr_end..];
+    let (header, body) = split_header(bytes)?;
+    let (n, m) = (
+        element_count(header, "vertex")?,
+        element_count(header, "face")?,
+    );
     if body.len() != n * 24 + m * 13 {
         return Err(bad(format!(
             "body length {} does not match {n} vertices and {m} faces",

@@ -125,11 +125,7 @@ impl RunFiles {
             work: Default::default(),
             triangles: 0,
         });
-        self.surface(0)
-            .map_err(|e| super::surfaces::SurfaceRunError::Write {
-                path: e.path,
-                source: e.source,
-            })
+        Ok(self.surface(0)?)
     }
 
     /// Triangles in the surface meshes written so far (0 without surfaces).
@@ -155,22 +151,7 @@ impl RunFiles {
                 source: std::io::Error::other(e.to_string()),
             })?;
         s.triangles += mesh.triangles.len();
-        super::surfaces::write_frame_mesh(
-            &s.dir,
-            frame,
-            &mesh,
-            s.formats,
-            &super::surfaces::frame_comment(frame),
-        )
-        .map_err(|e| match e {
-            super::surfaces::SurfaceRunError::Write { path, source } => {
-                OutputError { path, source }
-            }
-            other => OutputError {
-                path: s.dir.clone(),
-                source: std::io::Error::other(other.to_string()),
-            },
-        })
+        super::surfaces::write_frame_mesh(&s.dir, frame, &mesh, s.formats)
     }
 
     /// The output folder.

@@ -1,7 +1,7 @@
 //! Surfaces for the frames of a run folder: `DIR/frames/frame_NNNNN.ply` in,
 //! `DIR/surface/frame_NNNNN.{ply,obj}` out (`fluid-morph surface DIR`).
 
-use super::RunFolderError;
+use super::{OutputError, RunFolderError};
 use crate::surface::{Reconstructor, SurfaceError, SurfaceMesh, SurfaceSettings};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -64,19 +64,30 @@ pub struct SurfaceSummary {
     pub seconds: f64,
 }
 
-/// Writes one frame's mesh as `dir/frame_NNNNN.{ply,obj}` (the formats asked for).
+impl From<OutputError> for SurfaceRunError {
+    fn from(e: OutputError) -> Self {
+        SurfaceRunError::Write {
+            path: e.path,
+            source: e.source,
+        }
+    }
+}
+
+/// Writes one frame's mesh as `dir/frame_NNNNN.{ply,obj}` (the formats asked for), with
+/// the same comment from `run --surface` and from `surface DIR`, so the two write the same
+/// bytes.
 pub fn write_frame_mesh(
     dir: &Path,
     frame: u32,
     mesh: &SurfaceMesh,
     formats: MeshFormats,
-    comment: &str,
-) -> Result<(), SurfaceRunError> {
+) -> Result<(), OutputError> {
+    let comment = format!("bevy_fluid_morph surface, frame {frame}");
     for (on, ext) in [(formats.ply, "ply"), (formats.obj, "obj")] {
         if on {
             let path = dir.join(format!("frame_{frame:05}.{ext}"));
-            mesh.write_file(&path, comment)
-                .map_err(|source| SurfaceRunError::Write { path, source })?;
+            mesh.write_file(&path, &comment)
+                .map_err(|source| OutputError { path, source })?;
         }
     }
     Ok(())
@@ -109,7 +120,7 @@ pub fn reconstruct_run(
                 source,
             })?;
         let frame = frame_number(path).unwrap_or(k as u32);
-        write_frame_mesh(&out, frame, &mesh, formats, &frame_comment(frame))?;
+        write_frame_mesh(&out, frame, &mesh, formats)?;
         Ok(mesh.triangles.len())
     };
     let batch = crate::parallel::threads().max(1);
@@ -134,12 +145,6 @@ pub fn reconstruct_run(
         triangles: (total, largest),
         seconds: start.elapsed().as_secs_f64(),
     })
-}
-
-/// The comment line of frame `frame`'s mesh files (the same from `run --surface` and
-/// from `surface DIR`, so the two write the same bytes).
-pub fn frame_comment(frame: u32) -> String {
-    format!("bevy_fluid_morph surface, frame {frame}")
 }
 
 /// `NNNNN` of `.../frame_NNNNN.ply`.

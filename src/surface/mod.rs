@@ -87,13 +87,7 @@ impl SurfaceMesh {
     /// The volume the mesh encloses (m^3, divergence theorem; positive for outward
     /// winding).
     pub fn enclosed_volume(&self) -> f64 {
-        self.triangles
-            .iter()
-            .map(|t| {
-                let [a, b, c] = t.map(|i| self.positions[i as usize].as_dvec3());
-                a.dot(b.cross(c)) / 6.0
-            })
-            .sum()
+        crate::io::mesh::signed_volume(&self.positions, &self.triangles)
     }
 
     /// Edges not shared by exactly two triangles (0 for a closed, manifold mesh).
