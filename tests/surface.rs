@@ -172,14 +172,15 @@ fn the_meshes_of_a_run_open_in_other_readers() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+#[cfg(feature = "surface_mesh")]
+mod common;
+
 /// `FluidSurfacePlugin` (feature `surface_mesh`): a headless app's `Assets<Mesh>` holds the
 /// fluid's surface, rebuilt every `every_frames` updates, as a triangle list whose
 /// counts match the reconstruction and that encloses the resting block's volume.
 #[cfg(feature = "surface_mesh")]
 #[test]
 fn the_surface_plugin_keeps_a_bevy_mesh_of_the_fluid() {
-    #[path = "common/mod.rs"]
-    mod common;
     use bevy::mesh::{Indices, Mesh, VertexAttributeValues};
     use bevy::prelude::*;
     use bevy_fluid_morph::{FluidSurface, FluidSurfacePlugin};
@@ -190,6 +191,7 @@ fn the_surface_plugin_keeps_a_bevy_mesh_of_the_fluid() {
     let mut app = common::app_with(&s);
     app.add_plugins(FluidSurfacePlugin {
         every_frames: 2,
+        background: false,
         ..Default::default()
     });
     app.update();
@@ -226,4 +228,57 @@ fn the_surface_plugin_keeps_a_bevy_mesh_of_the_fluid() {
         app.update();
     }
     assert_eq!(app.world().resource::<FluidSurface>().rebuilds, 2);
+}
+
+/// In the background (the default), the rebuild runs on Bevy's `AsyncComputeTaskPool` and
+/// is swapped in by a later update: with the simulation paused, the mesh it installs is the
+/// one the foreground reconstruction of the same particles gives, vertex for vertex.
+#[cfg(feature = "surface_mesh")]
+#[test]
+fn a_background_rebuild_installs_the_same_mesh_as_a_foreground_one() {
+    use bevy::mesh::{Indices, Mesh, VertexAttributeValues};
+    use bevy::prelude::*;
+    use bevy_fluid_morph::prelude::*;
+    use bevy_fluid_morph::{FluidSurface, FluidSurfacePlugin};
+    let s = common::scene(
+        "(fluid: (spacing: 0.02, blocks: [(min: (0, 0, 0), max: (0.2, 0.16, 0.12))]),
+          container: (min: (0, 0, 0), max: (0.2, 0.4, 0.2)))",
+    );
+    let mut app = common::app_with(&s);
+    app.add_plugins(FluidSurfacePlugin::default());
+    // A few steps so the particles are not on their lattice, then paused.
+    for _ in 0..3 {
+        app.update();
+    }
+    app.world_mut().resource_mut::<SimulationClock>().paused = true;
+    let rebuilds = app.world().resource::<FluidSurface>().rebuilds;
+    let mut updates = 0;
+    while app.world().resource::<FluidSurface>().rebuilds < rebuilds + 2 {
+        app.update();
+        updates += 1;
+        assert!(updates < 10_000, "no background rebuild finished");
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+    let w = app.world();
+    let spacing = w.resource::<FluidParams>().spacing;
+    let want = bevy_fluid_morph::surface::reconstruct(
+        &w.resource::<FluidParticles>().position,
+        spacing,
+        &Default::default(),
+    )
+    .unwrap();
+    let surface = w.resource::<FluidSurface>();
+    assert_eq!(surface.error, None);
+    assert_eq!(surface.triangles, want.triangles.len());
+    let mesh = w.resource::<Assets<Mesh>>().get(&surface.mesh).unwrap();
+    let Some(Indices::U32(idx)) = mesh.indices() else {
+        panic!("no u32 indices")
+    };
+    let Some(VertexAttributeValues::Float32x3(pos)) = mesh.attribute(Mesh::ATTRIBUTE_POSITION)
+    else {
+        panic!("no positions")
+    };
+    assert_eq!(idx.as_slice(), want.triangles.as_flattened());
+    let want_pos: Vec<[f32; 3]> = want.positions.iter().map(|p| p.to_array()).collect();
+    assert_eq!(pos, &want_pos);
 }

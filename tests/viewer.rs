@@ -30,13 +30,15 @@ fn missing_display() -> Option<String> {
     None
 }
 
-#[test]
-fn the_viewer_draws_particles_in_a_screenshot() {
+/// Runs the viewer on the quick morph for 20 frames under a fresh Xvfb with `extra`
+/// arguments and returns its 640 x 360 screenshot as RGB, or `None` (the reason printed)
+/// where no X server or Vulkan driver can be had.
+fn screenshot(test: &str, extra: &[&str]) -> Option<(u32, u32, Vec<u8>)> {
     if let Some(why) = missing_display() {
-        eprintln!("SKIPPED the_viewer_draws_particles_in_a_screenshot: {why}");
-        return;
+        eprintln!("SKIPPED {test}: {why}");
+        return None;
     }
-    let display = format!(":{}", 90 + std::process::id() % 100);
+    let display = format!(":{}", 90 + (std::process::id() + extra.len() as u32) % 100);
     let mut xvfb = Command::new("Xvfb")
         .args([
             display.as_str(),
@@ -51,7 +53,7 @@ fn the_viewer_draws_particles_in_a_screenshot() {
         .spawn()
         .expect("Xvfb starts");
     std::thread::sleep(Duration::from_millis(1500));
-    let shot = std::env::temp_dir().join(format!("fm_viewer_{}.png", std::process::id()));
+    let shot = std::env::temp_dir().join(format!("fm_{test}_{}.png", std::process::id()));
     let _ = std::fs::remove_file(&shot);
     let root = env!("CARGO_MANIFEST_DIR");
     let mut viewer = Command::new(env!("CARGO_BIN_EXE_fluid-morph-viewer"))
@@ -65,6 +67,7 @@ fn the_viewer_draws_particles_in_a_screenshot() {
             "--frames",
             "20",
         ])
+        .args(extra)
         .arg("--screenshot")
         .arg(&shot)
         .spawn()
@@ -84,24 +87,55 @@ fn the_viewer_draws_particles_in_a_screenshot() {
     let _ = xvfb.wait();
     let status = status.expect("the viewer finished within 400 s");
     assert!(status.success(), "viewer exit status {status}");
-    let (w, h, rgb) = decode(&shot);
-    assert_eq!((w, h), (640, 360));
-    // Right of the side panel: fluid particles are blue to white, the background is
-    // Bevy's dark grey clear colour.
-    let mut particles = 0;
+    let out = decode(&shot);
+    let _ = std::fs::remove_file(&shot);
+    assert_eq!((out.0, out.1), (640, 360));
+    Some(out)
+}
+
+/// Pixels right of the side panel that are blue (the fluid's colours; the background is
+/// Bevy's dark grey clear colour, the container a light grey).
+fn blue_pixels(w: u32, h: u32, rgb: &[u8]) -> Vec<[u8; 3]> {
+    let mut out = Vec::new();
     for y in 0..h {
         for x in 320..w {
             let p = &rgb[((y * w + x) * 3) as usize..][..3];
             if p[2] as i32 > p[0] as i32 + 40 && p[2] > 90 {
-                particles += 1;
+                out.push([p[0], p[1], p[2]]);
             }
         }
     }
+    out
+}
+
+#[test]
+fn the_viewer_draws_particles_in_a_screenshot() {
+    let Some((w, h, rgb)) = screenshot("the_viewer_draws_particles_in_a_screenshot", &[]) else {
+        return;
+    };
+    let particles = blue_pixels(w, h, &rgb).len();
     assert!(
         particles > 300,
         "{particles} particle pixels in the screenshot"
     );
-    let _ = std::fs::remove_file(&shot);
+}
+
+/// `--surface`: the particles are hidden and the fluid's surface is drawn as water, lit:
+/// water-blue pixels where the fluid is, and shaded (not one flat colour).
+#[test]
+fn the_viewer_draws_the_water_surface() {
+    let Some((w, h, rgb)) = screenshot("the_viewer_draws_the_water_surface", &["--surface"]) else {
+        return;
+    };
+    let water = blue_pixels(w, h, &rgb);
+    assert!(water.len() > 300, "{} water pixels", water.len());
+    // Water-blue: blue over green over red on average.
+    let mean = |k: usize| water.iter().map(|p| p[k] as f64).sum::<f64>() / water.len() as f64;
+    let (r, g, b) = (mean(0), mean(1), mean(2));
+    assert!(b > g && g > r, "mean water colour ({r:.0}, {g:.0}, {b:.0})");
+    // Lit and curved: the blue channel spreads over the mesh.
+    let var = water.iter().map(|p| (p[2] as f64 - b).powi(2)).sum::<f64>() / water.len() as f64;
+    assert!(var.sqrt() > 8.0, "blue spread {:.1}", var.sqrt());
 }
 
 fn decode(path: &Path) -> (u32, u32, Vec<u8>) {
@@ -174,4 +208,36 @@ fn editing_the_scene_file_hot_reloads_it() {
     std::fs::write(dir.join("tank.fluid.ron"), scene(0.4)).unwrap();
     assert!(wait(&mut app, 128), "after the edit: {:?}", count(&app));
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The viewer's command line is clap's: `--help` lists the options, a typo is answered with
+/// the option it resembles and a failing exit, a missing scene file is named.
+#[test]
+fn the_viewer_command_line_helps_and_names_mistakes() {
+    let viewer = || Command::new(env!("CARGO_BIN_EXE_fluid-morph-viewer"));
+    let help = viewer().arg("--help").output().unwrap();
+    assert!(help.status.success());
+    let text = String::from_utf8_lossy(&help.stdout);
+    for opt in [
+        "--surface",
+        "--screenshot",
+        "--substeps",
+        "--size",
+        "--version",
+    ] {
+        assert!(text.contains(opt), "--help lacks {opt}:\n{text}");
+    }
+    let typo = viewer().arg("--surfce").output().unwrap();
+    assert!(!typo.status.success());
+    assert!(
+        String::from_utf8_lossy(&typo.stderr).contains("--surface"),
+        "{}",
+        String::from_utf8_lossy(&typo.stderr)
+    );
+    let size = viewer().args(["--size", "10x10"]).output().unwrap();
+    assert!(!size.status.success());
+    assert!(String::from_utf8_lossy(&size.stderr).contains("--size"));
+    let missing = viewer().arg("no/such.fluid.ron").output().unwrap();
+    assert!(!missing.status.success());
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("no/such.fluid.ron"));
 }

@@ -1,7 +1,7 @@
 //! `fluid-morph-viewer [SCENE]`: the interactive window (feature `viewer`).
 //!
 //! ```text
-//! fluid-morph-viewer [SCENE] [--substeps N] [--size WxH] [--screenshot OUT.png --frames N]
+//! fluid-morph-viewer [SCENE] [--substeps N] [--size WxH] [--surface] [--screenshot OUT.png [--frames N]]
 //! ```
 //!
 //! The scene is loaded as a Bevy asset with hot reload: saving the file on disk rebuilds
@@ -11,67 +11,48 @@
 use bevy::prelude::*;
 use bevy::render::view::screenshot::{Screenshot, save_to_disk};
 use bevy_fluid_morph::prelude::*;
-use bevy_fluid_morph::viewer::FluidViewerPlugin;
+use bevy_fluid_morph::viewer::{FluidViewerPlugin, ViewerSettings};
 use bevy_fluid_morph::{ActiveFluidScene, FluidSceneApplied, FluidSceneFailed};
+use clap::Parser;
 use std::path::{Path, PathBuf};
 
-const USAGE: &str = "usage: fluid-morph-viewer [SCENE] [--substeps N] [--size WxH] [--screenshot OUT.png --frames N]
-
-  SCENE              a .fluid.ron scene (default: scenes/bunny_morph.fluid.ron)
-  --substeps N       fluid steps per rendered frame (default 1)
-  --size WxH         window size (default 1280x720)
-  --screenshot FILE  after --frames frames (default 30) write FILE and exit
-
-Mouse: left drag turns, right drag pans, the wheel zooms. Editing SCENE on disk reloads it.";
-
-#[derive(Resource, Clone)]
+/// The interactive window: a scene loaded as a Bevy asset (saving the file reloads it).
+#[derive(Parser, Resource, Clone, Debug)]
+#[command(
+    name = "fluid-morph-viewer",
+    version,
+    about,
+    after_help = "Mouse: left drag turns, right drag pans, the wheel zooms. Editing SCENE on disk reloads it."
+)]
 struct Args {
+    /// A .fluid.ron scene.
+    #[arg(default_value = "scenes/bunny_morph.fluid.ron")]
     scene: PathBuf,
+    /// Fluid steps per rendered frame.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=64))]
     substeps: u32,
+    /// Window size, WxH (64..=8192 each).
+    #[arg(long, default_value = "1280x720", value_parser = parse_size)]
     size: (u32, u32),
+    /// Show the fluid's surface as water instead of the particles (the View section of
+    /// the panel switches between them).
+    #[arg(long)]
+    surface: bool,
+    /// After --frames frames, write this PNG and exit.
+    #[arg(long, value_name = "OUT.png")]
     screenshot: Option<PathBuf>,
+    /// Frames before the screenshot.
+    #[arg(long, default_value_t = 30, requires = "screenshot")]
     frames: u32,
 }
 
-fn parse() -> Result<Args, String> {
-    let mut a = Args {
-        scene: PathBuf::from("scenes/bunny_morph.fluid.ron"),
-        substeps: 1,
-        size: (1280, 720),
-        screenshot: None,
-        frames: 30,
-    };
-    let mut it = std::env::args().skip(1);
-    let num = |flag: &str, v: Option<String>| -> Result<u32, String> {
-        v.ok_or(format!("{flag} needs a value"))?
-            .parse()
-            .map_err(|_| format!("{flag}: not a whole number"))
-    };
-    while let Some(x) = it.next() {
-        match x.as_str() {
-            "-h" | "--help" => return Err(USAGE.into()),
-            "--substeps" => a.substeps = num("--substeps", it.next())?.max(1),
-            "--frames" => a.frames = num("--frames", it.next())?,
-            "--screenshot" => a.screenshot = it.next().map(PathBuf::from),
-            "--size" => {
-                let v = it.next().ok_or("--size needs WxH")?;
-                let (w, h) = v
-                    .split_once('x')
-                    .ok_or("--size: expected WxH, e.g. 1280x720")?;
-                let p = |s: &str| s.parse::<u32>().ok().filter(|v| (64..=8192).contains(v));
-                a.size = (
-                    p(w).ok_or("--size: width must be 64..=8192")?,
-                    p(h).ok_or("--size: height must be 64..=8192")?,
-                );
-            }
-            f if f.starts_with("--") => return Err(format!("unknown option `{f}`\n\n{USAGE}")),
-            s => a.scene = PathBuf::from(s),
-        }
-    }
-    if !a.scene.is_file() {
-        return Err(format!("{}: no such scene file", a.scene.display()));
-    }
-    Ok(a)
+fn parse_size(v: &str) -> Result<(u32, u32), String> {
+    let (w, h) = v.split_once('x').ok_or("expected WxH, e.g. 1280x720")?;
+    let p = |s: &str| s.parse::<u32>().ok().filter(|v| (64..=8192).contains(v));
+    Ok((
+        p(w).ok_or("the width must be a whole number in 64..=8192")?,
+        p(h).ok_or("the height must be a whole number in 64..=8192")?,
+    ))
 }
 
 /// Asset root and the scene's path inside it: the working directory when the scene lies
@@ -92,13 +73,11 @@ fn asset_root(scene: &Path) -> (PathBuf, String) {
 }
 
 fn main() -> AppExit {
-    let args = match parse() {
-        Ok(a) => a,
-        Err(e) => {
-            eprintln!("{e}");
-            return AppExit::error();
-        }
-    };
+    let args = Args::parse();
+    if !args.scene.is_file() {
+        eprintln!("{}: no such scene file", args.scene.display());
+        return AppExit::error();
+    }
     let (root, rel) = asset_root(&args.scene);
     let mut app = App::new();
     app.add_plugins(
@@ -106,6 +85,11 @@ fn main() -> AppExit {
             .set(AssetPlugin {
                 file_path: root.to_string_lossy().into(),
                 watch_for_changes_override: Some(true),
+                ..default()
+            })
+            .set(bevy::log::LogPlugin {
+                // splashsurf_lib logs every surface rebuild at `info`.
+                filter: "wgpu=error,naga=warn,splashsurf_lib=warn".into(),
                 ..default()
             })
             .set(WindowPlugin {
@@ -128,6 +112,11 @@ fn main() -> AppExit {
         path: args.scene.display().to_string(),
         status: String::new(),
         asset_root: Some(root.clone()),
+    })
+    .insert_resource(ViewerSettings {
+        show_surface: args.surface,
+        show_fluid: !args.surface,
+        ..default()
     })
     .insert_resource(args.clone())
     .add_systems(

@@ -1,5 +1,6 @@
 //! The interactive viewer (feature `viewer`): particles drawn as instanced low-poly spheres
-//! coloured by speed, density or owning control particle, the container, the control
+//! coloured by speed, density or owning control particle, or the fluid's surface as water
+//! ([`crate::FluidSurfacePlugin`], rebuilt in the background), the container, the control
 //! particles, an orbit camera, and a bevy_egui side panel that edits the running scene
 //! live ([`panel`], through [`requests`]). Used by `fluid-morph-viewer` and `examples/embed_in_game.rs`.
 
@@ -9,6 +10,7 @@ pub mod requests;
 use crate::grid::NeighbourGrid;
 use crate::particles::{FluidParticles, SourceControlParticles, TargetControlParticles};
 use crate::resources::FluidParams;
+use crate::systems::surface::{FluidSurface, FluidSurfacePlugin};
 use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll};
 use bevy::prelude::*;
 
@@ -36,6 +38,9 @@ pub struct ViewerSettings {
     pub colour_by: ColourBy,
     /// Draw the fluid particles.
     pub show_fluid: bool,
+    /// Draw the fluid's surface as water (and rebuild it: [`FluidSurface::enabled`]
+    /// follows this).
+    pub show_surface: bool,
     /// Draw the source control particles (orange).
     pub show_source: bool,
     /// Draw the target control particles (green).
@@ -47,11 +52,30 @@ impl Default for ViewerSettings {
         Self {
             colour_by: ColourBy::Speed,
             show_fluid: true,
+            show_surface: false,
             show_source: false,
             show_target: false,
         }
     }
 }
+
+/// The viewer's surface: rebuilt every this many frames, in the background.
+pub const SURFACE_EVERY_FRAMES: u32 = 3;
+
+/// The viewer's surface cell size over the spacing (the library's default is 0.5): a
+/// quarter of the default's triangles, so a rebuild keeps up with the simulation (README,
+/// "The viewer").
+pub const SURFACE_CUBE_SIZE: f32 = 0.75;
+
+/// Marks the entity that draws [`FluidSurface::mesh`].
+#[derive(Component, Debug, Clone, Copy)]
+struct WaterSurface;
+
+/// Whether the viewer added [`FluidSurfacePlugin`] itself and so draws and toggles the
+/// surface. An app that adds the plugin first owns it: the viewer leaves its mesh,
+/// material and `enabled` alone.
+#[derive(Resource, Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ViewerOwnsSurface(pub bool);
 
 /// Colour bins: a particle's colour is one of these materials.
 const BINS: usize = 16;
@@ -119,6 +143,16 @@ pub struct PanelWidth(pub f32);
 
 impl Plugin for FluidViewerPlugin {
     fn build(&self, app: &mut App) {
+        let owns = !app.is_plugin_added::<FluidSurfacePlugin>();
+        app.insert_resource(ViewerOwnsSurface(owns));
+        if owns {
+            let mut surface = FluidSurfacePlugin {
+                every_frames: SURFACE_EVERY_FRAMES,
+                ..default()
+            };
+            surface.settings.cube_size = SURFACE_CUBE_SIZE;
+            app.add_plugins(surface);
+        }
         app.init_resource::<ViewerSettings>()
             .init_resource::<PointerOverPanel>()
             .init_resource::<PanelWidth>()
@@ -132,6 +166,7 @@ impl Plugin for FluidViewerPlugin {
                     orbit_camera,
                     fit_viewport,
                     sync_dots,
+                    sync_surface,
                     draw_container,
                 )
                     .chain(),
@@ -146,7 +181,18 @@ fn setup(
     mut commands: Commands,
     mut meshes: ResMut<Assets<Mesh>>,
     mut materials: ResMut<Assets<StandardMaterial>>,
+    surface: Res<FluidSurface>,
+    owns: Res<ViewerOwnsSurface>,
 ) {
+    if owns.0 {
+        commands.spawn((
+            WaterSurface,
+            Mesh3d(surface.mesh.clone()),
+            MeshMaterial3d(materials.add(water_material())),
+            Transform::IDENTITY,
+            Visibility::Hidden,
+        ));
+    }
     let mut mat = |c: Color| {
         materials.add(StandardMaterial {
             base_color: c,
@@ -187,6 +233,39 @@ fn setup(
     });
     let cam = OrbitCamera::framing(Vec3::ZERO, Vec3::ONE);
     commands.spawn((Camera3d::default(), cam.transform(), cam));
+}
+
+/// Water: a deep blue, glossy dielectric (Fresnel reflections of the sky light come from
+/// Bevy's PBR), opaque.
+pub fn water_material() -> StandardMaterial {
+    StandardMaterial {
+        base_color: Color::srgb(0.06, 0.3, 0.62),
+        perceptual_roughness: 0.08,
+        reflectance: 0.5,
+        metallic: 0.0,
+        ..default()
+    }
+}
+
+/// Shows the surface when [`ViewerSettings::show_surface`] is set, and rebuilds it only then
+/// (where the viewer owns it: [`ViewerOwnsSurface`]).
+fn sync_surface(
+    settings: Res<ViewerSettings>,
+    owns: Res<ViewerOwnsSurface>,
+    mut surface: ResMut<FluidSurface>,
+    mut water: Query<&mut Visibility, With<WaterSurface>>,
+) {
+    if owns.0 && settings.is_changed() && surface.enabled != settings.show_surface {
+        surface.enabled = settings.show_surface && surface.error.is_none();
+    }
+    let want = if settings.show_surface {
+        Visibility::Inherited
+    } else {
+        Visibility::Hidden
+    };
+    for mut v in &mut water {
+        v.set_if_neq(want);
+    }
 }
 
 /// Frames the container whenever a simulation is (re)built.

@@ -164,6 +164,8 @@ struct PanelUi<'w> {
     width: ResMut<'w, super::PanelWidth>,
     state: ResMut<'w, PanelState>,
     history: Res<'w, ViewerHistory>,
+    surface: ResMut<'w, crate::systems::surface::FluidSurface>,
+    owns_surface: Res<'w, super::ViewerOwnsSurface>,
 }
 
 /// What the panel shows of the simulation (read only: changes go out as requests).
@@ -197,6 +199,8 @@ fn panel(
         width,
         state,
         history,
+        surface,
+        owns_surface,
     } = &mut ui_res;
     let shown = egui::Panel::left("fluid_morph")
         .default_size(300.0)
@@ -206,7 +210,9 @@ fn panel(
                 run_controls(ui, &sim, &mut out, &mut morph_to);
                 ui.separator();
                 ui.collapsing("Scene file", |ui| scene_file(ui, state, &sim, &mut out));
-                ui.collapsing("View", |ui| view_options(ui, view));
+                ui.collapsing("View", |ui| {
+                    view_options(ui, view, owns_surface.0.then_some(&mut **surface))
+                });
                 if let Some(s) = sim.settings.as_deref() {
                     let mut edited = s.clone();
                     ui.collapsing("Solver, viscosity, gravity, time (live)", |ui| {
@@ -302,8 +308,12 @@ fn scene_file(
     }
 }
 
-/// Colouring and what is drawn.
-fn view_options(ui: &mut egui::Ui, view: &mut ViewerSettings) {
+/// Colouring and what is drawn; the water surface's cadence, cell size and cost.
+fn view_options(
+    ui: &mut egui::Ui,
+    view: &mut ViewerSettings,
+    surface: Option<&mut crate::systems::surface::FluidSurface>,
+) {
     egui::ComboBox::from_label("colour by")
         .selected_text(format!("{:?}", view.colour_by))
         .show_ui(ui, |ui| {
@@ -312,6 +322,39 @@ fn view_options(ui: &mut egui::Ui, view: &mut ViewerSettings) {
             }
         });
     ui.checkbox(&mut view.show_fluid, "fluid particles");
+    let Some(surface) = surface else {
+        ui.label("water surface: drawn by the app (FluidSurfacePlugin)");
+        return view_particles(ui, view);
+    };
+    ui.checkbox(&mut view.show_surface, "water surface")
+        .on_hover_text("splashsurf_lib, rebuilt in the background every N frames");
+    if view.show_surface {
+        let mut every = surface.every_frames;
+        ui.add(egui::Slider::new(&mut every, 1..=30).text("rebuild every N frames"));
+        if every != surface.every_frames {
+            surface.every_frames = every;
+        }
+        let mut cube = surface.settings.cube_size;
+        ui.add(
+            egui::Slider::new(&mut cube, 0.4..=2.0)
+                .text("cell size (spacings)")
+                .step_by(0.05),
+        );
+        if cube != surface.settings.cube_size {
+            surface.settings.cube_size = cube;
+        }
+        match &surface.error {
+            Some(e) => ui.label(format!("surface stopped: {e}")),
+            None => ui.label(format!(
+                "{} triangles, last rebuild {:.0} ms",
+                surface.triangles, surface.last_ms
+            )),
+        };
+    }
+    view_particles(ui, view);
+}
+
+fn view_particles(ui: &mut egui::Ui, view: &mut ViewerSettings) {
     ui.checkbox(&mut view.show_source, "source control particles");
     ui.checkbox(&mut view.show_target, "target control particles");
 }
