@@ -39,7 +39,6 @@ pub mod scene;
 pub mod schedule;
 pub mod simd;
 pub mod sph;
-#[cfg(feature = "surface")]
 pub mod surface;
 pub mod systems;
 pub mod validation;

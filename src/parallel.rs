@@ -32,6 +32,22 @@ pub fn for_each_mut<T: Send>(out: &mut [T], f: impl Fn(usize, &mut T) + Sync + S
     out.iter_mut().enumerate().for_each(|(i, x)| f(i, x));
 }
 
+/// Runs `f(i, &mut out[i])` for every element, each element a task of its own: for a few
+/// large jobs (a frame's surface mesh), which [`for_each_mut`]'s minimum chunk would run
+/// on one thread.
+pub fn for_each_task_mut<T: Send>(out: &mut [T], f: impl Fn(usize, &mut T) + Sync + Send) {
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        out.par_iter_mut()
+            .with_max_len(1)
+            .enumerate()
+            .for_each(|(i, x)| f(i, x));
+    }
+    #[cfg(not(feature = "parallel"))]
+    out.iter_mut().enumerate().for_each(|(i, x)| f(i, x));
+}
+
 /// Whether `f` holds for every element (a pure predicate: the answer does not depend on
 /// the thread count).
 #[inline]

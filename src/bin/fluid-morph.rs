@@ -17,6 +17,7 @@ use bevy::prelude::*;
 use bevy_fluid_morph::io::ply;
 use bevy_fluid_morph::prelude::*;
 use bevy_fluid_morph::run::{Halted, OutputError, Run, RunEvent, RunFiles};
+use bevy_fluid_morph::surface::SurfaceSettings;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -140,20 +141,20 @@ impl From<QualityArg> for Quality {
 #[derive(Args, Clone, Copy)]
 struct SurfaceOptions {
     /// Surface kernel support over the particle spacing (larger: smoother, rounder).
-    #[arg(long, value_name = "S", default_value_t = 3.0)]
+    #[arg(long, value_name = "S", default_value_t = SurfaceSettings::default().smoothing)]
     smoothing: f32,
     /// Marching-cubes cell size over the particle spacing (smaller: finer, more triangles).
-    #[arg(long = "cube-size", value_name = "C", default_value_t = 0.5)]
+    #[arg(long = "cube-size", value_name = "C", default_value_t = SurfaceSettings::default().cube_size)]
     cube_size: f32,
     /// Iso-surface density as a fraction of the rest density.
-    #[arg(long = "iso-threshold", value_name = "F", default_value_t = 0.6)]
+    #[arg(long = "iso-threshold", value_name = "F", default_value_t = SurfaceSettings::default().iso_threshold)]
     iso_threshold: f32,
 }
 
 #[cfg(feature = "surface")]
 impl SurfaceOptions {
-    fn settings(&self) -> bevy_fluid_morph::surface::SurfaceSettings {
-        bevy_fluid_morph::surface::SurfaceSettings {
+    fn settings(&self) -> SurfaceSettings {
+        SurfaceSettings {
             smoothing: self.smoothing,
             cube_size: self.cube_size,
             iso_threshold: self.iso_threshold,

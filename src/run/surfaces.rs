@@ -110,28 +110,30 @@ pub fn reconstruct_run(
         path: out.clone(),
         source,
     })?;
-    // Each frame on one thread (a deterministic mesh), several frames at once.
-    let mesh_one = |k: usize, path: &PathBuf| -> Result<usize, SurfaceRunError> {
-        let (positions, _) = crate::run::info::read_frame(path)?;
-        let mesh = Reconstructor::default()
-            .reconstruct(&positions, info.spacing, settings)
-            .map_err(|source| SurfaceRunError::Surface {
-                path: path.clone(),
-                source,
-            })?;
-        let frame = frame_number(path).unwrap_or(k as u32);
-        write_frame_mesh(&out, frame, &mesh, formats)?;
-        Ok(mesh.triangles.len())
-    };
+    // Each frame on one thread (a deterministic mesh), several frames at once, each thread
+    // slot keeping its reconstructor's buffers from frame to frame.
+    let mesh_one =
+        |rec: &mut Reconstructor, k: usize, path: &PathBuf| -> Result<usize, SurfaceRunError> {
+            let (positions, _) = crate::run::info::read_frame(path)?;
+            let mesh = rec
+                .reconstruct(&positions, info.spacing, settings)
+                .map_err(|source| SurfaceRunError::Surface {
+                    path: path.clone(),
+                    source,
+                })?;
+            let frame = frame_number(path).unwrap_or(k as u32);
+            write_frame_mesh(&out, frame, &mesh, formats)?;
+            Ok(mesh.triangles.len())
+        };
     let batch = crate::parallel::threads().max(1);
     let (mut total, mut largest, mut done) = (0, 0, 0);
+    type Slot = (Reconstructor, Option<Result<usize, SurfaceRunError>>);
+    let mut slots: Vec<Slot> = (0..batch).map(|_| Default::default()).collect();
     for (c, chunk) in frames.chunks(batch).enumerate() {
-        let mut counts: Vec<Option<Result<usize, SurfaceRunError>>> =
-            (0..chunk.len()).map(|_| None).collect();
-        crate::parallel::for_each_mut(&mut counts, |i, n| {
-            *n = Some(mesh_one(c * batch + i, &chunk[i]));
+        crate::parallel::for_each_task_mut(&mut slots[..chunk.len()], |i, (rec, n)| {
+            *n = Some(mesh_one(rec, c * batch + i, &chunk[i]));
         });
-        for n in counts.into_iter().flatten() {
+        for n in slots.iter_mut().filter_map(|(_, n)| n.take()) {
             let n = n?;
             total += n;
             largest = largest.max(n);
