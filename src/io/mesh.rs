@@ -490,6 +490,13 @@ mod tests {
         let neg =
             TriMesh::from_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3/1/1 -2//2 -1\n", "t.obj").unwrap();
         assert_eq!(neg.triangles, vec![[0, 1, 2]]);
+        // Objects and groups: every face counts, a quad fans into two triangles.
+        let groups = TriMesh::from_obj(
+            "o a\ng left\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\no b\ng right\nusemtl m\nf 1 3 4\n",
+            "g.obj",
+        )
+        .unwrap();
+        assert_eq!(groups.triangles, vec![[0, 1, 2], [0, 2, 3], [0, 2, 3]]);
     }
 
     #[test]
