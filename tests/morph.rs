@@ -33,8 +33,11 @@ fn run(scene: &FluidScene, t: f64) -> (MorphMetrics, App) {
 #[test]
 fn ball_becomes_a_torus() {
     let s = quick();
-    let (m, app) = run(&s, 2.0);
-    eprintln!("FengLiu2018 after 2 s: {m:?}");
+    // 2 s of the paper's mover and the default ease-in's delay (half the ease, the ramp's
+    // integral).
+    let t = 2.0 + 0.5 * f64::from(bevy_fluid_morph::morph::mover::DEFAULT_EASE_IN);
+    let (m, app) = run(&s, t);
+    eprintln!("FengLiu2018 after {t} s: {m:?}");
     assert!(m.progress > 0.98, "progress {}", m.progress);
     assert!(m.fill_ratio > 0.7, "fill ratio {}", m.fill_ratio);
     // Fluid within a quarter of a control spacing of the target on average.
@@ -280,9 +283,11 @@ fn released_water_falls_and_a_new_morph_takes_hold() {
         let m = w.resource::<bevy_fluid_morph::control::state::MorphState>();
         (m.finished_at, m.released)
     };
-    run_until(&mut app, 2.0, |_| {});
+    // 2 s of the paper's mover and the default ease-in's delay.
+    let t = 2.0 + 0.5 * f64::from(bevy_fluid_morph::morph::mover::DEFAULT_EASE_IN);
+    run_until(&mut app, t, |_| {});
     let (reached, released) = state(app.world());
-    let reached = reached.expect("the torus is reached within 2 s");
+    let reached = reached.expect("the torus is reached within 2 s and the ease-in's delay");
     assert!(!released);
     let held = height(app.world());
     // The torus sits at y = 0.2: held there against gravity.
@@ -399,4 +404,86 @@ fn morph_is_deterministic_across_runs_and_threads() {
     let a = hash(2);
     assert_eq!(a, hash(2), "two runs differ");
     assert_eq!(a, hash(1), "one and two threads differ");
+}
+
+/// The quick morph with a two-target sequence (ball to torus and back to the ball):
+/// measured at every frame of 24 a second, morph starts included, no fluid particle is
+/// farther than `H` from every control particle, and both morphs finish.
+#[test]
+fn a_two_target_quick_morph_leaks_at_no_frame() {
+    let mut s = quick();
+    let c = s.control.as_mut().unwrap();
+    let back = c.source.clone();
+    c.targets.push(back);
+    let mut app = app_with(&s);
+    let n = app.world().resource::<FluidParticles>().len();
+    let mut worst = (0, 0.0);
+    let mut second_started = false;
+    for f in 1..=(24 * 5) {
+        let t = f as f64 / 24.0;
+        run_until(&mut app, t, |_| {});
+        let m = measure(app.world()).unwrap();
+        if m.leaked > worst.0 {
+            worst = (m.leaked, t);
+        }
+        second_started |= m.target == 1;
+    }
+    assert_invariants(app.world(), n);
+    let m = measure(app.world()).unwrap();
+    assert!(second_started, "the second morph never started");
+    assert_eq!(worst.0, 0, "{} leaked at t = {:.3} s", worst.0, worst.1);
+    assert!(m.progress > 0.98, "second morph's progress {}", m.progress);
+    assert!(
+        m.fill_ratio > 0.7,
+        "back in the ball: fill ratio {}",
+        m.fill_ratio
+    );
+}
+
+/// The mover's ease-in (issue 19): the paper's mover starts at full speed and a fast morph's
+/// control particles outrun the fluid, leaving the back of the body beyond every control
+/// particle's reach for the first frames of each morph; ramped in over
+/// `DEFAULT_EASE_IN`, the starts keep every particle within reach. The same two-target quick
+/// morph with `tau = 0.25 s`, ease-in off against the default, nothing else changed; the
+/// frames of the first 0.2 s of each morph are compared.
+#[test]
+fn the_ease_in_keeps_the_fluid_within_reach_at_each_morph_start() {
+    use bevy_fluid_morph::control::state::MorphState;
+    use bevy_fluid_morph::morph::mover::{DEFAULT_EASE_IN, MoverSpec};
+    let start_leaks = |ease_in: f32| {
+        let mut s = quick();
+        let c = s.control.as_mut().unwrap();
+        let back = c.source.clone();
+        c.targets.push(back);
+        c.mover = Some(MoverSpec::Geometric {
+            time_constant: 0.25,
+            match_distance: 0.001,
+            ease_in,
+        });
+        let mut app = app_with(&s);
+        let mut worst = 0;
+        let mut starts = [false; 2];
+        for f in 1..=(24 * 3) {
+            run_until(&mut app, f as f64 / 24.0, |_| {});
+            let w = app.world();
+            let st = w.resource::<MorphState>();
+            if st.time < 0.2 {
+                starts[st.current.min(1)] = true;
+                worst = worst.max(measure(w).unwrap().leaked);
+            }
+        }
+        assert_eq!(starts, [true, true], "frames in both morph starts");
+        worst
+    };
+    let paper = start_leaks(0.0);
+    let eased = start_leaks(DEFAULT_EASE_IN);
+    // Measured: 46 at the worst start frame without the ease-in, 0 with it.
+    assert!(
+        paper >= 10,
+        "the paper's mover: {paper} leaked at a morph start"
+    );
+    assert_eq!(
+        eased, 0,
+        "with the ease-in: {eased} leaked at a morph start"
+    );
 }

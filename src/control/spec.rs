@@ -376,9 +376,16 @@ impl ControlSpec {
         if let Some(MoverSpec::Geometric {
             time_constant,
             match_distance,
+            ease_in,
         }) = self.mover
         {
             pos("mover.time_constant", time_constant)?;
+            if !(ease_in.is_finite() && ease_in >= 0.0) {
+                return Err(FieldError::new(
+                    "mover.ease_in",
+                    format!("must be a finite number >= 0 (s), got {ease_in}"),
+                ));
+            }
             // Zero is allowed: the paper's `eps = 0`, the particles never stop (they close
             // the remaining distance geometrically).
             if !(match_distance.is_finite() && match_distance >= 0.0) {

@@ -10,6 +10,14 @@
 //! The paper's text calls a larger `TS` faster while its formula makes it slower; we follow
 //! the formula: larger `tau`, slower morph.
 //!
+//! Ease-in (not in the paper): the paper's mover is fastest at its first step, a jump from
+//! rest to `distance / tau` that no fluid can follow, so the back of the fluid body trails
+//! beyond the control's reach for the first tenths of a second of every morph (issue 19:
+//! up to 220 of 10,572 particles in the default morph). With `ease_in = T` the rate `1 / tau`
+//! ramps up as `smoothstep(t / T)` over the first `T` seconds of each morph ([`ease`]), so
+//! the control particles start from rest; the morph arrives about `T / 2` later. `T = 0` is
+//! the paper's mover.
+//!
 //! The constant-speed mover the paper rejects is kept as a baseline: every particle moves on
 //! a straight line at the constant speed that brings it to its target at `duration`.
 
@@ -29,6 +37,11 @@ pub enum MoverSpec {
         /// Default 1 mm.
         #[serde(default = "default_match")]
         match_distance: f32,
+        /// Seconds over which the rate ramps up from 0 at the start of each morph
+        /// (smoothstep; 0: the paper's mover, full speed at the first step). Default
+        /// [`DEFAULT_EASE_IN`].
+        #[serde(default = "default_ease_in")]
+        ease_in: f32,
     },
     /// Baseline: straight line at constant speed, arriving at `duration`.
     ConstantSpeed {
@@ -44,6 +57,25 @@ fn default_tau() -> f32 {
 fn default_match() -> f32 {
     0.001
 }
+
+/// The default ease-in (s), the shortest of those measured that keeps every fluid particle
+/// of the default and quick morphs within the control's reach at every frame (README,
+/// "Leaks at the start of a morph").
+pub const DEFAULT_EASE_IN: f32 = 0.15;
+
+fn default_ease_in() -> f32 {
+    DEFAULT_EASE_IN
+}
+
+/// The mover's rate factor at morph time `t` (s) with ease-in `ease_in`:
+/// `smoothstep(t / ease_in)` (0 at the start, 1 from `ease_in` on; 1 when `ease_in` is 0).
+pub fn ease(t: f32, ease_in: f32) -> f32 {
+    if ease_in <= 0.0 {
+        return 1.0;
+    }
+    let s = (t / ease_in).clamp(0.0, 1.0);
+    s * s * (3.0 - 2.0 * s)
+}
 fn default_duration() -> f32 {
     1.5
 }
@@ -53,11 +85,13 @@ impl Default for MoverSpec {
         MoverSpec::Geometric {
             time_constant: default_tau(),
             match_distance: default_match(),
+            ease_in: default_ease_in(),
         }
     }
 }
 
-/// One geometric step: moves `position` towards `target`, sets `velocity` to the
+/// One geometric step: moves `position` towards `target` at the rate `rate / tau` (`rate`
+/// the ease-in factor, [`ease`]; 1 for the paper's mover), sets `velocity` to the
 /// displacement over `dt`. Returns how many particles are still moving.
 pub fn geometric_step(
     position: &mut [Vec3],
@@ -65,9 +99,10 @@ pub fn geometric_step(
     target: &[Vec3],
     time_constant: f32,
     match_distance: f32,
+    rate: f32,
     dt: f32,
 ) -> usize {
-    let frac = 1.0 - (-dt / time_constant).exp();
+    let frac = 1.0 - (-dt * rate / time_constant).exp();
     let md2 = match_distance * match_distance;
     let mut moving = 0;
     for ((p, v), t) in position.iter_mut().zip(velocity.iter_mut()).zip(target) {
@@ -142,7 +177,7 @@ mod tests {
         let mut last = [f32::INFINITY; 2];
         let mut steps = 0;
         loop {
-            let moving = geometric_step(&mut p, &mut v, &target, 0.2, 0.001, dt);
+            let moving = geometric_step(&mut p, &mut v, &target, 0.2, 0.001, 1.0, dt);
             for k in 0..2 {
                 let d = p[k].distance(target[k]);
                 assert!(d <= last[k], "distance grew");
@@ -169,9 +204,41 @@ mod tests {
         let (ts, dt) = (50.0f32, 0.002f32);
         let mut p = vec![Vec3::ZERO];
         let mut v = vec![Vec3::ZERO];
-        geometric_step(&mut p, &mut v, &[Vec3::X], ts * dt, 1e-6, dt);
+        geometric_step(&mut p, &mut v, &[Vec3::X], ts * dt, 1e-6, 1.0, dt);
         assert!((p[0].x * ts - 1.0).abs() < 0.02, "{}", p[0].x);
         assert!((v[0].x - p[0].x / dt).abs() < 1e-3);
+    }
+
+    #[test]
+    fn ease_in_starts_from_rest_and_reaches_the_papers_rate() {
+        assert_eq!(ease(0.0, 0.3), 0.0);
+        assert_eq!(ease(0.3, 0.3), 1.0);
+        assert_eq!(ease(5.0, 0.3), 1.0);
+        assert_eq!(ease(0.0, 0.0), 1.0);
+        assert!((ease(0.15, 0.3) - 0.5).abs() < 1e-6);
+        // Stepping with the ease: the speed starts from (near) rest, and by the end of the
+        // ease the remaining distance is exp(-(T / 2) / tau) of the start, the paper's
+        // mover run for T / 2 (the ramp's integral).
+        let (tau, ease_in, dt) = (0.5f32, 0.3f32, 1e-4f32);
+        let mut p = vec![Vec3::ZERO];
+        let mut v = vec![Vec3::ZERO];
+        let mut speeds = Vec::new();
+        let n = (ease_in / dt).round() as usize;
+        for k in 0..n {
+            let t = (k as f32 + 0.5) * dt;
+            geometric_step(&mut p, &mut v, &[Vec3::X], tau, 0.0, ease(t, ease_in), dt);
+            speeds.push(v[0].x);
+        }
+        assert!(speeds[0] < 1e-3 * (1.0 / tau), "first speed {}", speeds[0]);
+        // It rises over the first half of the ease (later the shrinking distance wins).
+        let samples: Vec<f32> = (0..=4).map(|k| speeds[k * (n / 2 - 1) / 4]).collect();
+        assert!(
+            samples.windows(2).all(|w| w[1] > w[0]),
+            "speed rises: {samples:?}"
+        );
+        let rest = 1.0 - p[0].x;
+        let want = (-(ease_in / 2.0) / tau).exp();
+        assert!((rest - want).abs() < 1e-3, "{rest} vs {want}");
     }
 
     #[test]

@@ -5,7 +5,7 @@
 
 use crate::control::state::MorphState;
 use crate::messages::{MorphFinished, MorphRejected, MorphStarted, MorphTo};
-use crate::morph::mover::{MoverSpec, constant_speed_step, geometric_step, progress};
+use crate::morph::mover::{MoverSpec, constant_speed_step, ease, geometric_step, progress};
 use crate::particles::{SourceControlParticles, TargetControlParticles};
 use crate::resources::SimulationClock;
 use bevy::prelude::*;
@@ -77,6 +77,7 @@ pub fn morph_mover(
             MoverSpec::Geometric {
                 time_constant,
                 match_distance,
+                ease_in,
             } => {
                 geometric_step(
                     &mut cp.position,
@@ -84,6 +85,7 @@ pub fn morph_mover(
                     &st.matching.target,
                     time_constant,
                     match_distance,
+                    ease(st.time + 0.5 * dt, ease_in),
                     dt,
                 );
             }

@@ -490,6 +490,7 @@ fn control_settings(ui: &mut egui::Ui, spec: &ControlSpec, p: &mut ControlParams
         MoverSpec::Geometric {
             time_constant,
             match_distance,
+            ease_in,
         } => {
             slider(
                 ui,
@@ -498,6 +499,7 @@ fn control_settings(ui: &mut egui::Ui, spec: &ControlSpec, p: &mut ControlParams
                 "TS as time constant tau (s)",
             );
             slider(ui, match_distance, 1e-5..=0.1, "eps match distance (m)");
+            slider(ui, ease_in, 0.0..=2.0, "ease-in (s, not in the paper)");
         }
         MoverSpec::ConstantSpeed { duration } => {
             slider(ui, duration, 0.01..=60.0, "constant-speed duration (s)");
