@@ -98,6 +98,26 @@ fn register_font() {
     });
 }
 
+/// The value axis of a series: its range padded by 5 %; a flat series (a count that stays
+/// 0, say) gets `[0, 1]` at 0 and 10 % either side otherwise, so its labels differ (a pad of
+/// a rounding error labelled every tick "0.0").
+fn y_range(s: &Series) -> (f64, f64) {
+    let (lo, hi) = s
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.1), b.max(p.1))
+        });
+    if hi - lo > 1e-9 * hi.abs().max(lo.abs()).max(1e-30) {
+        let pad = (hi - lo) * 0.05;
+        (lo - pad, hi + pad)
+    } else if hi == 0.0 {
+        (0.0, 1.0)
+    } else {
+        let pad = 0.1 * hi.abs();
+        (hi - pad, hi + pad)
+    }
+}
+
 /// Draws one series as an RGB image of `width x height` pixels.
 pub fn plot_rgb(label: &str, s: &Series, width: u32, height: u32) -> Result<Vec<u8>, String> {
     register_font();
@@ -106,18 +126,13 @@ pub fn plot_rgb(label: &str, s: &Series, width: u32, height: u32) -> Result<Vec<
         let root = BitMapBackend::with_buffer(&mut buf, (width, height)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
         let (t0, t1) = (s[0].0, s[s.len() - 1].0.max(s[0].0 + 1e-9));
-        let (lo, hi) = s
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
-                (a.min(p.1), b.max(p.1))
-            });
-        let pad = ((hi - lo) * 0.05).max(1e-12 + hi.abs() * 1e-3);
+        let (lo, hi) = y_range(s);
         let mut chart = ChartBuilder::on(&root)
             .caption(label, ("sans-serif", 22))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(70)
-            .build_cartesian_2d(t0..t1, (lo - pad)..(hi + pad))
+            .build_cartesian_2d(t0..t1, lo..hi)
             .map_err(|e| e.to_string())?;
         chart
             .configure_mesh()
@@ -454,6 +469,16 @@ mod tests {
         assert!(e.contains("line 2") && e.contains("fill_ratio"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
+    #[test]
+    fn a_flat_series_gets_a_readable_axis() {
+        let flat = |v: f64| -> Series { vec![(0.0, v), (1.0, v), (2.0, v)] };
+        assert_eq!(y_range(&flat(0.0)), (0.0, 1.0));
+        let (lo, hi) = y_range(&flat(5.0));
+        assert!((lo - 4.5).abs() < 1e-12 && (hi - 5.5).abs() < 1e-12);
+        let (lo, hi) = y_range(&vec![(0.0, 1.0), (1.0, 3.0)]);
+        assert!((lo - 0.9).abs() < 1e-12 && (hi - 3.1).abs() < 1e-12);
+    }
+
     #[test]
     fn pareto_front_keeps_only_undominated_points() {
         let p = [
