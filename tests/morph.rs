@@ -352,6 +352,11 @@ fn control_errors_name_their_field() {
             "preset: FengLiu2018, release_after: inf,",
             "control.release_after",
         ),
+        (
+            "preset: FengLiu2018,",
+            "preset: FengLiu2018, mover: Geometric(ease_in: -0.1),",
+            "control.mover.ease_in",
+        ),
     ];
     for (from, to, field) in cases {
         let text = base.replacen(from, to, 1);
