@@ -20,32 +20,38 @@ pub fn threads() -> usize {
 /// Runs `f(i, &mut out[i])` for every element.
 #[inline]
 pub fn for_each_mut<T: Send>(out: &mut [T], f: impl Fn(usize, &mut T) + Sync + Send) {
-    #[cfg(feature = "parallel")]
-    {
-        use rayon::prelude::*;
-        out.par_iter_mut()
-            .with_min_len(256)
-            .enumerate()
-            .for_each(|(i, x)| f(i, x));
-    }
-    #[cfg(not(feature = "parallel"))]
-    out.iter_mut().enumerate().for_each(|(i, x)| f(i, x));
+    for_each_split(out, 256, usize::MAX, f);
 }
 
 /// Runs `f(i, &mut out[i])` for every element, each element a task of its own: for a few
 /// large jobs (a frame's surface mesh), which [`for_each_mut`]'s minimum chunk would run
 /// on one thread.
 pub fn for_each_task_mut<T: Send>(out: &mut [T], f: impl Fn(usize, &mut T) + Sync + Send) {
+    for_each_split(out, 1, 1, f);
+}
+
+/// `f(i, &mut out[i])` for every element, in rayon tasks of `min..=max` elements.
+#[inline]
+fn for_each_split<T: Send>(
+    out: &mut [T],
+    min: usize,
+    max: usize,
+    f: impl Fn(usize, &mut T) + Sync + Send,
+) {
     #[cfg(feature = "parallel")]
     {
         use rayon::prelude::*;
         out.par_iter_mut()
-            .with_max_len(1)
+            .with_min_len(min)
+            .with_max_len(max)
             .enumerate()
             .for_each(|(i, x)| f(i, x));
     }
     #[cfg(not(feature = "parallel"))]
-    out.iter_mut().enumerate().for_each(|(i, x)| f(i, x));
+    {
+        let _ = (min, max);
+        out.iter_mut().enumerate().for_each(|(i, x)| f(i, x));
+    }
 }
 
 /// Whether `f` holds for every element (a pure predicate: the answer does not depend on

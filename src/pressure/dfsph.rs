@@ -137,10 +137,12 @@ pub struct FactorSums {
 /// Jacobi relaxation of the stiffness increments.
 pub const RELAXATION: f32 = 0.5;
 
-/// The pressure solve also runs until no particle's predicted compression exceeds this
-/// many times the tolerance on the average (0.5 % at the default 0.05 %). The average
-/// alone let a few particles pressed hard into a wall close in: a handful move the average
-/// of thousands little. Bundled dam break (DFSPH, 1 s, implicit walls predicted at the
+/// The pressure solve also runs until no particle at a wall (within the support of a wall:
+/// a nonzero walls' gradient) has a predicted compression over this many times the
+/// tolerance on the average (0.5 % at the default 0.05 %). The average alone let a few
+/// particles pressed hard into a wall close in: a handful move the average of thousands
+/// little. Particles away from the walls are not bounded (they cross nothing, and the
+/// bound on them cost the Table 1 morphs 1.3-1.8 more iterations a step). Bundled dam break (DFSPH, 1 s, implicit walls predicted at the
 /// moved position): position guard corrections 64 with the average alone, 0 with this
 /// bound; without the moved-position prediction 105 and 35 (README, "SPH validation").
 pub const WORST_COMPRESSION: f32 = 10.0;
@@ -632,8 +634,8 @@ fn warm_start_then_rate<K: SphKernel>(
 }
 
 /// Constant-density solve: corrects `velocity` so the density predicted after a step of
-/// `dt` is at most `rho_0` within `settings.tolerance_percent` on average, and nowhere more
-/// than [`WORST_COMPRESSION`] times that over it. The implicit walls' share of the
+/// `dt` is at most `rho_0` within `settings.tolerance_percent` on average, and at no wall
+/// more than [`WORST_COMPRESSION`] times that over it. The implicit walls' share of the
 /// prediction is taken at the moved position, `psi(x_i + dt v_i)`, not extrapolated along
 /// the gradient: `psi` steepens towards a wall, and the tangent let a fast particle that the
 /// wall had not compressed yet cross it within one step (a particle thrown at 3 m/s against
@@ -694,7 +696,18 @@ pub fn pressure_solve<K: SphKernel>(
         PRESSURE_PLAIN_FIRST,
         |i, adv| RELAXATION * (predicted(i, adv) - 1.0) * factor[i] * inv_dt2,
         error,
-        Some(|adv: &[f32]| crate::parallel::max(adv.len(), |i| predicted(i, adv[i]) - 1.0)),
+        // Particles at a wall only (a nonzero walls' gradient): those are the ones that
+        // could cross it; the bound elsewhere cost 1.3-1.8 more iterations a step in
+        // the Table 1 morphs, which touch no wall.
+        Some(|adv: &[f32]| {
+            crate::parallel::max(adv.len(), |i| {
+                if grads.boundary[i] == Vec3::ZERO {
+                    0.0
+                } else {
+                    predicted(i, adv[i]) - 1.0
+                }
+            })
+        }),
     )
 }
 
