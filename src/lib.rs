@@ -30,7 +30,6 @@ pub mod parallel;
 pub mod particles;
 pub mod plugin;
 pub mod pressure;
-#[cfg(feature = "pictures")]
 pub mod preview;
 pub mod resources;
 pub mod run;

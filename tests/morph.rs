@@ -115,7 +115,7 @@ fn fig8_each_term_does_what_the_ablation_says() {
     let no_spring = fig8(Variant::NoSpring);
     let no_vc = fig8(Variant::NoVelocityConstraint);
     let thuerey_a = fig8(Variant::ThuereyScaling);
-    // Measured: 0 against 141 leaked at the end, Chamfer 4.4 against 9.2 mm.
+    // Measured: 0 against 141 leaked at the end, Chamfer 4.4 against 9.0 mm.
     assert_eq!(full.end.leaked, 0);
     assert!(
         no_spring.end.leaked >= 50,

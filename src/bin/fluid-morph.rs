@@ -16,6 +16,7 @@
 use bevy::prelude::*;
 use bevy_fluid_morph::io::ply;
 use bevy_fluid_morph::prelude::*;
+use bevy_fluid_morph::preview::RenderOptions;
 use bevy_fluid_morph::run::{Halted, OutputError, Run, RunEvent, RunFiles};
 use bevy_fluid_morph::surface::SurfaceSettings;
 use clap::{Args, Parser, Subcommand, ValueEnum};
@@ -232,16 +233,16 @@ struct RenderArgs {
     /// The run folder (from `fluid-morph run`).
     dir: PathBuf,
     /// Frame width in pixels.
-    #[arg(long, value_name = "W", default_value_t = 800)]
+    #[arg(long, value_name = "W", default_value_t = RenderOptions::default().width)]
     width: u32,
     /// Frame height in pixels.
-    #[arg(long, value_name = "H", default_value_t = 450)]
+    #[arg(long, value_name = "H", default_value_t = RenderOptions::default().height)]
     height: u32,
     /// Frames on the contact sheet, 4 across.
-    #[arg(long, value_name = "N", default_value_t = 8)]
+    #[arg(long, value_name = "N", default_value_t = RenderOptions::default().sheet_frames)]
     sheet_frames: u32,
     /// Width of morph.gif.
-    #[arg(long, value_name = "W", default_value_t = 400)]
+    #[arg(long, value_name = "W", default_value_t = RenderOptions::default().gif_width)]
     gif_width: u32,
     /// Also draw the source control particles (orange).
     #[arg(long)]
@@ -673,7 +674,7 @@ fn plot(_: &Path) -> Result<(), String> {
 }
 
 #[cfg(feature = "pictures")]
-use bevy_fluid_morph::preview::files::{RenderOptions, render_run};
+use bevy_fluid_morph::preview::files::render_run;
 
 #[cfg(feature = "pictures")]
 fn render(a: RenderArgs) -> Result<(), String> {

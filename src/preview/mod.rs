@@ -1,10 +1,17 @@
 //! Pictures without a GPU: particles splatted on the CPU as shaded discs with a depth
 //! buffer, from a camera fixed by the scene's container. `fluid-morph render` turns the
 //! PLY frames of a run into PNG images, a contact sheet and an animated GIF
-//! ([`crate::preview::files`]); `fluid-morph plot` draws metrics.csv ([`plot`]).
+//! ([`crate::preview::files`]); `fluid-morph plot` draws metrics.csv ([`plot`]). The
+//! rasteriser and [`RenderOptions`] are always built; the files and plots need the
+//! `pictures` feature (png, gif, plotters).
 
+#[cfg(feature = "pictures")]
 pub mod files;
+mod options;
+#[cfg(feature = "pictures")]
 pub mod plot;
+
+pub use options::RenderOptions;
 
 use glam::{Mat3, Vec3};
 
