@@ -268,15 +268,40 @@ fn sync_surface(
     }
 }
 
-/// Frames the container whenever a simulation is (re)built.
-fn frame_camera(params: Option<Res<FluidParams>>, mut cams: Query<&mut OrbitCamera>) {
+/// Frames the fluid and every target of the morph sequence (the container where there is
+/// no fluid) whenever a simulation is (re)built, so the shapes fill the view.
+fn frame_camera(
+    params: Option<Res<FluidParams>>,
+    fluid: Option<Res<FluidParticles>>,
+    morph: Option<Res<crate::control::state::MorphState>>,
+    mut cams: Query<&mut OrbitCamera>,
+) {
     let Some(p) = params else { return };
     if !p.is_changed() {
         return;
     }
+    let (lo, hi) = view_box(
+        fluid.as_ref().map_or(&[][..], |f| &f.position),
+        morph.as_ref().map_or(&[][..], |m| &m.sequence),
+    )
+    .unwrap_or(p.container);
     for mut c in &mut cams {
-        *c = OrbitCamera::framing(p.container.0, p.container.1);
+        *c = OrbitCamera::framing(lo, hi);
     }
+}
+
+/// The box around `fluid` and every point of `targets` (finite ones only), or `None` when
+/// there is none.
+pub fn view_box(fluid: &[Vec3], targets: &[Vec<Vec3>]) -> Option<(Vec3, Vec3)> {
+    let (lo, hi) = fluid
+        .iter()
+        .chain(targets.iter().flatten())
+        .filter(|x| x.is_finite())
+        .fold(
+            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+            |(lo, hi), x| (lo.min(*x), hi.max(*x)),
+        );
+    (lo.x <= hi.x).then_some((lo, hi))
 }
 
 fn orbit_camera(
@@ -515,5 +540,25 @@ fn sync_dots(
             0.5 * cp,
             palette.target.clone(),
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_view_box_holds_the_fluid_and_every_target() {
+        let fluid = [Vec3::ZERO, Vec3::new(0.1, 0.2, 0.0), Vec3::NAN];
+        let targets = vec![
+            vec![Vec3::new(0.5, 0.0, -0.1)],
+            vec![Vec3::new(0.0, -0.3, 0.0)],
+        ];
+        assert_eq!(
+            view_box(&fluid, &targets),
+            Some((Vec3::new(0.0, -0.3, -0.1), Vec3::new(0.5, 0.2, 0.0)))
+        );
+        assert_eq!(view_box(&[], &[]), None);
+        assert_eq!(view_box(&[Vec3::NAN], &[]), None);
     }
 }
