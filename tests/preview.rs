@@ -58,24 +58,31 @@ fn centroid_x(w: u32, rgb: &[u8]) -> f64 {
     s / n
 }
 
-#[test]
-fn run_with_preview_draws_the_fluid_moving_to_the_target() {
-    let dir = temp("run");
+/// `fluid-morph run` of [`SCENE`] in a fresh folder `temp(name)` with `--quiet` and
+/// `extra`; returns the folder and the run's output folder in it.
+fn run_scene(name: &str, extra: &[&str]) -> (PathBuf, PathBuf) {
+    let dir = temp(name);
     let scene = dir.join("scene.fluid.ron");
     std::fs::write(&scene, SCENE).unwrap();
     let out = dir.join("out");
-    let status = Command::new(env!("CARGO_BIN_EXE_fluid-morph"))
+    let o = Command::new(env!("CARGO_BIN_EXE_fluid-morph"))
         .args([
             "run",
             scene.to_str().unwrap(),
             "--out",
             out.to_str().unwrap(),
+            "--quiet",
         ])
-        .args(["--quiet", "--preview"])
-        .stdout(std::process::Stdio::null())
-        .status()
+        .args(extra)
+        .output()
         .unwrap();
-    assert!(status.success());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    (dir, out)
+}
+
+#[test]
+fn run_with_preview_draws_the_fluid_moving_to_the_target() {
+    let (dir, out) = run_scene("run", &["--preview"]);
     let info = read_run_info(&out).unwrap();
     assert_eq!(info.spacing, 0.016);
     // 7 frames (0..=6), each a PNG that shows particles.
@@ -200,21 +207,7 @@ fn bad_run_folders_name_the_file_and_field() {
 /// run, not the container).
 #[test]
 fn render_draws_surfaces_as_water_framed_on_the_fluid() {
-    let dir = temp("surface");
-    let scene = dir.join("scene.fluid.ron");
-    std::fs::write(&scene, SCENE).unwrap();
-    let out = dir.join("out");
-    let o = Command::new(env!("CARGO_BIN_EXE_fluid-morph"))
-        .args([
-            "run",
-            scene.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .args(["--quiet", "--surface", "--preview"])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (dir, out) = run_scene("surface", &["--surface", "--preview"]);
     let (w, h, rgb) = decode(&out.join("png/frame_00006.png"));
     // Water: blue well above red and green (the shading keeps the hue; foam is whiter and
     // not counted).

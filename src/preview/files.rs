@@ -112,7 +112,7 @@ pub fn view_box(info: &RunInfo, frames: &[PathBuf]) -> Result<(Vec3, Vec3), Prev
     };
     for f in frames {
         take(&read_ply(f)?.0);
-        if let Some(cp) = control_file(f).filter(|c| c.exists()) {
+        if let Some(cp) = beside(f, "control") {
             take(&read_ply(&cp)?.0);
         }
     }
@@ -124,16 +124,11 @@ pub fn view_box(info: &RunInfo, frames: &[PathBuf]) -> Result<(Vec3, Vec3), Prev
     Ok(((lo - pad).max(clo), (hi + pad).min(chi)))
 }
 
-/// `DIR/control/frame_NNNNN.ply` beside `DIR/frames/frame_NNNNN.ply`.
-fn control_file(frame: &Path) -> Option<PathBuf> {
+/// `DIR/<folder>/frame_NNNNN.ply` beside `DIR/frames/frame_NNNNN.ply` (`control`,
+/// `surface`), where it exists.
+fn beside(frame: &Path, folder: &str) -> Option<PathBuf> {
     let dir = frame.parent()?.parent()?;
-    Some(dir.join("control").join(frame.file_name()?))
-}
-
-/// `DIR/surface/frame_NNNNN.ply` beside `DIR/frames/frame_NNNNN.ply`.
-fn surface_file(frame: &Path) -> Option<PathBuf> {
-    let dir = frame.parent()?.parent()?;
-    Some(dir.join("surface").join(frame.file_name()?))
+    Some(dir.join(folder).join(frame.file_name()?)).filter(|f| f.exists())
 }
 
 /// Foam per surface vertex: the speed of the nearest particle within two spacings over
@@ -206,7 +201,7 @@ pub fn render_frame(
         *speeds.select_nth_unstable_by(k, f32::total_cmp).1
     };
     let max = max.max(0.05);
-    match surface_file(frame).filter(|s| s.exists()) {
+    match beside(frame, "surface") {
         Some(sf) => {
             let bytes = std::fs::read(&sf).map_err(io(&sf))?;
             let (mp, mn, mt) =
@@ -236,7 +231,7 @@ pub fn render_frame(
             },
         ),
     }
-    if control && let Some(cp) = control_file(frame).filter(|c| c.exists()) {
+    if control && let Some(cp) = beside(frame, "control") {
         let (q, w) = read_ply(&cp)?;
         img.splat(
             &cam,
