@@ -273,7 +273,7 @@ impl SimulationResources {
         let rho0 = scene.fluid.rest_density;
         let kernel = scene.fluid.kernel;
         let mass = with_kernel!(kernel, h, |k| lattice_mass(&k, d, rho0));
-        let solids: Vec<Solid> = scene.obstacles.clone();
+        let solids = obstacle_solids(scene, h)?;
         let (cmin, cmax) = (scene.container.min, scene.container.max);
 
         // Fluid lattice, centred in each block, minus sites inside obstacles.
@@ -480,6 +480,36 @@ impl SimulationResources {
     }
 }
 
+/// The obstacles as solids: boxes and spheres as they are, shapes by their signed
+/// distance sampled near the surface (its exact form, or the mesh's nearest triangle with
+/// the winding number's sign).
+fn obstacle_solids(scene: &FluidScene, h: f32) -> Result<Vec<Solid>, FieldError> {
+    let mut out = Vec::with_capacity(scene.obstacles.len());
+    for (i, o) in scene.obstacles.iter().enumerate() {
+        if let Some(s) = o.analytic() {
+            out.push(s);
+            continue;
+        }
+        let ObstacleSpec::Shape { shape } = o else {
+            unreachable!("every other obstacle is analytic")
+        };
+        let prepared = shape.prepare_with(scene.meshes.of(shape)).ok_or_else(|| {
+            FieldError::new(
+                format!("obstacles[{i}].shape.kind.path"),
+                "the mesh has not been loaded",
+            )
+        })?;
+        let bounds = prepared.bounds();
+        let exact: crate::boundary::sdf_field::ExactDistance =
+            std::sync::Arc::new(move |p| prepared.signed_distance(p));
+        use crate::boundary::sdf_field::{band_for, cell_for};
+        out.push(Solid::Field(std::sync::Arc::new(
+            crate::boundary::SdfField::new(exact, bounds, cell_for(h), band_for(h)),
+        )));
+    }
+    Ok(out)
+}
+
 /// Container walls and obstacle surfaces sampled with boundary particles (Akinci et al.
 /// 2012), sorted by cell.
 fn akinci_boundary(scene: &FluidScene, counts: &SceneCounts, mass: f32) -> BoundaryParticles {
@@ -518,6 +548,8 @@ fn akinci_boundary(scene: &FluidScene, counts: &SceneCounts, mass: f32) -> Bound
             ObstacleSpec::Sphere { center, radius } => {
                 sample_sphere_surface(center, (radius - r).max(0.25 * d), d, &mut bpos)
             }
+            // Validation refuses shape obstacles with Akinci's particles.
+            ObstacleSpec::Shape { .. } => {}
         }
     }
     let mut bgrid = NeighbourGrid::new(gmin, gmax, h);

@@ -152,7 +152,7 @@ fn obstacle_keeps_fluid_out() {
     );
     let mut app = app_with(&s);
     let n = app.world().resource::<FluidParticles>().len();
-    let solid = s.obstacles[0];
+    let solid = s.obstacles[0].analytic().expect("a box");
     let mut inside = 0usize;
     run_until(&mut app, 0.4, |w| {
         inside += w

@@ -21,8 +21,10 @@
 //! inclusion-exclusion needs it.
 
 use crate::boundary::Solid;
+use crate::boundary::sdf_field::{Located, SdfField};
 use crate::kernel::SphKernel;
 use glam::Vec3;
+use std::sync::Arc;
 
 /// Cells per axis of the half- and quarter-space tables over `s / h` in `[-1, 1]`.
 const M2: usize = 128;
@@ -468,6 +470,105 @@ impl SphereTable {
     }
 }
 
+/// Quadrature points per support radius of a shape's kernel integrals (8: a torus whose
+/// tube is 1.25 supports thick within 2.5e-3 of the exact integral, against 4.4e-3 at 6,
+/// `a_shape_s_walls_are_the_kernel_integral_over_it`; the build's cost grows as its cube).
+const FIELD_QUADRATURE: usize = 8;
+
+/// The walls of a shape given by its signed distance `s` ([`SdfField`]): `psi(x) =
+/// psi_1(s(x) + shift) + c(x)`, the half-space table at the (shifted) distance plus a
+/// correction `c` stored per node of the field. `c` is the kernel's integral over the
+/// solid less that over the tangent half-space at the node, both by the same quadrature
+/// (points `h / 8` apart, the solid's edge smoothed over one point spacing), so it is
+/// zero on flat faces to rounding and small and smooth on curved ones; only the
+/// curvature and the edges are interpolated, never the steep profile across the wall.
+#[derive(Debug, Clone)]
+struct FieldTable {
+    field: Arc<SdfField>,
+    /// Per node of the field: `c` and its gradient (1/m).
+    correction: Vec<[f32; 4]>,
+}
+
+impl FieldTable {
+    fn new<K: SphKernel>(k: &K, field: Arc<SdfField>, shift: f32) -> Self {
+        let h = k.support();
+        let delta = h / FIELD_QUADRATURE as f32;
+        // Points of a lattice of spacing delta within the support, with the kernel's
+        // weights (normalised to integrate to one) and its gradient's.
+        let mut points: Vec<(Vec3, f32, Vec3)> = Vec::new();
+        let n = 2 * FIELD_QUADRATURE;
+        for k3 in 0..n {
+            for j in 0..n {
+                for i in 0..n {
+                    let r = (Vec3::new(i as f32, j as f32, k3 as f32) + Vec3::splat(0.5)) * delta
+                        - Vec3::splat(h);
+                    let l = r.length();
+                    if l < h {
+                        let v = delta * delta * delta;
+                        points.push((r, k.w(l) * v, k.grad_w(r, l) * v));
+                    }
+                }
+            }
+        }
+        let total: f32 = points.iter().map(|p| p.1).sum();
+        for p in &mut points {
+            p.1 /= total;
+            p.2 /= total;
+        }
+        let cover = |phi: f32| (0.5 - phi / delta).clamp(0.0, 1.0);
+        let sdf = |x: Vec3| match field.locate(x) {
+            Located::Near { base, frac } => field.distance_at(base, frac).0,
+            Located::Inside => f32::NEG_INFINITY,
+            Located::Outside => f32::INFINITY,
+        };
+        let positions = field.node_positions();
+        let mut correction = vec![[0.0f32; 4]; positions.len()];
+        crate::parallel::for_each_mut(&mut correction, |node, out| {
+            let x = positions[node];
+            let [s0, gx, gy, gz] = field.nodes()[node];
+            if (s0 + shift).abs() >= h + delta {
+                return;
+            }
+            let normal = Vec3::new(gx, gy, gz).try_normalize().unwrap_or(Vec3::Y);
+            let (mut c, mut g) = (0.0f32, Vec3::ZERO);
+            for &(r, w, gw) in &points {
+                let solid = cover(sdf(x + r) + shift);
+                let plane = cover(s0 + shift + normal.dot(r));
+                let diff = solid - plane;
+                if diff != 0.0 {
+                    c += w * diff;
+                    g -= gw * diff;
+                }
+            }
+            *out = [c, g.x, g.y, g.z];
+        });
+        Self { field, correction }
+    }
+
+    #[inline]
+    fn sample<const GRADIENT: bool>(&self, t: &WallTables, shift: f32, x: Vec3) -> WallSample {
+        match self.field.locate(x) {
+            Located::Near { base, frac } => {
+                let (s, g) = self.field.distance_at(base, frac);
+                let [c, cx, cy, cz] = SdfField::interpolate(&self.correction, base, frac);
+                let u = (s + shift) / t.h;
+                let psi = WallTables::lerp1(&t.half, u) + c;
+                let gradient = if GRADIENT {
+                    Vec3::new(cx, cy, cz) - WallTables::lerp1(&t.half_slope, u) / t.h * g
+                } else {
+                    Vec3::ZERO
+                };
+                WallSample { psi, gradient }
+            }
+            Located::Inside => WallSample {
+                psi: 1.0,
+                gradient: Vec3::ZERO,
+            },
+            Located::Outside => WallSample::default(),
+        }
+    }
+}
+
 /// A point of a wall near a fluid particle, for the wall's friction: the nearest point of
 /// one wall surface, the unit normal there (towards the fluid), and the wall volume
 /// within the particle's support (the spherical cap of a flat wall at that distance).
@@ -489,6 +590,7 @@ pub struct DensityMap {
     container: Option<(Vec3, Vec3)>,
     boxes: Vec<(Vec3, Vec3)>,
     spheres: Vec<SphereTable>,
+    fields: Vec<FieldTable>,
     shift: f32,
 }
 
@@ -503,6 +605,7 @@ impl DensityMap {
             container: None,
             boxes: Vec::new(),
             spheres: Vec::new(),
+            fields: Vec::new(),
             shift: 0.0,
         }
     }
@@ -543,6 +646,7 @@ impl DensityMap {
     ) -> Self {
         let mut boxes = Vec::new();
         let mut spheres = Vec::new();
+        let mut fields = Vec::new();
         for s in solids {
             match *s {
                 Solid::Box {
@@ -555,6 +659,12 @@ impl DensityMap {
                 Solid::Sphere { center, radius } => {
                     spheres.push(SphereTable::new(kernel, center, (radius - shift).max(1e-6)))
                 }
+                Solid::Field(ref f) => {
+                    // The field's band must hold every point whose support reaches the
+                    // shifted solid.
+                    debug_assert!(f.band() >= kernel.support() + shift.abs());
+                    fields.push(FieldTable::new(kernel, f.clone(), shift))
+                }
             }
         }
         Self {
@@ -563,6 +673,7 @@ impl DensityMap {
                 .map(|(min, max)| (min - Vec3::splat(shift), max + Vec3::splat(shift))),
             boxes,
             spheres,
+            fields,
             shift,
         }
     }
@@ -577,7 +688,10 @@ impl DensityMap {
 
     /// Whether the map holds no wall.
     pub fn is_empty(&self) -> bool {
-        self.container.is_none() && self.boxes.is_empty() && self.spheres.is_empty()
+        self.container.is_none()
+            && self.boxes.is_empty()
+            && self.spheres.is_empty()
+            && self.fields.is_empty()
     }
 
     /// The support radius the map was built for (0 for an empty map).
@@ -626,6 +740,11 @@ impl DensityMap {
             out.psi += w1 * o.psi;
             out.gradient += w1 * o.gradient;
         }
+        for f in &self.fields {
+            let o = f.sample::<GRADIENT>(t, self.shift, x);
+            out.psi += w1 * o.psi;
+            out.gradient += w1 * o.gradient;
+        }
         out
     }
 
@@ -656,6 +775,18 @@ impl DensityMap {
                             volume: volume(s),
                         });
                     }
+                }
+            }
+        }
+        for t in &self.fields {
+            if let Located::Near { .. } = t.field.locate(x) {
+                let (s, normal) = t.field.distance_and_normal(x);
+                if s < h {
+                    f(WallPoint {
+                        point: x - s * normal,
+                        normal,
+                        volume: volume(s),
+                    });
                 }
             }
         }
@@ -725,6 +856,11 @@ impl DensityMap {
                 .map(|s| {
                     std::mem::size_of::<SphereTable>() + 4 * (s.psi.capacity() + s.slope.capacity())
                 })
+                .sum::<usize>()
+            + self
+                .fields
+                .iter()
+                .map(|f| f.field.heap_bytes() + 16 * f.correction.capacity())
                 .sum::<usize>()
     }
 }
@@ -801,11 +937,13 @@ mod tests {
                 "cubic" => DensityMap::exact(
                     &CubicSpline::new(h),
                     Some((cmin, cmax)),
-                    &[sphere, obstacle],
+                    &[sphere.clone(), obstacle.clone()],
                 ),
-                _ => {
-                    DensityMap::exact(&WendlandC2::new(h), Some((cmin, cmax)), &[sphere, obstacle])
-                }
+                _ => DensityMap::exact(
+                    &WendlandC2::new(h),
+                    Some((cmin, cmax)),
+                    &[sphere.clone(), obstacle.clone()],
+                ),
             };
             let outside_container = |p: Vec3| !(p.cmpge(cmin).all() && p.cmple(cmax).all());
             let solid = |p: Vec3| {
@@ -829,6 +967,100 @@ mod tests {
                 check(&map, x, &solid);
             }
         }
+    }
+
+    #[test]
+    fn a_shape_s_walls_are_the_kernel_integral_over_it() {
+        use crate::boundary::sdf_field::{ExactDistance, band_for, cell_for};
+        let h = 0.04;
+        let k = CubicSpline::new(h);
+        // A torus about y (no box or sphere table can give it) and a box as a field.
+        let (c, big, small) = (Vec3::new(0.3, 0.25, 0.2), 0.12, 0.05);
+        let torus = move |p: Vec3| {
+            let q = p - c;
+            let ring = Vec3::new(q.x, 0.0, q.z).length() - big;
+            (ring * ring + q.y * q.y).sqrt() - small
+        };
+        let (bc, be) = (Vec3::new(0.3, 0.25, 0.2), Vec3::new(0.1, 0.06, 0.08));
+        let block = move |p: Vec3| {
+            let q = (p - bc).abs() - be;
+            q.max(Vec3::ZERO).length() + q.max_element().min(0.0)
+        };
+        let field = |f: ExactDistance, lo: Vec3, hi: Vec3| {
+            Solid::Field(Arc::new(SdfField::new(
+                f,
+                (lo, hi),
+                cell_for(h),
+                band_for(h),
+            )))
+        };
+        let e = Vec3::new(big + small, small, big + small);
+        let torus_map = DensityMap::exact(&k, None, &[field(Arc::new(torus), c - e, c + e)]);
+        for x in [
+            c + Vec3::new(big + small + 0.01, 0.0, 0.0),
+            c + Vec3::new(0.0, small - 0.005, big),
+            c + Vec3::new(-big, 0.0, 0.0),
+            c + Vec3::new(0.0, 0.0, big - small - 0.02),
+            c + Vec3::new(0.09, 0.04, 0.09),
+            c + Vec3::new(big + small + 0.05, 0.0, 0.0),
+        ] {
+            let got = torus_map.sample(x);
+            let want = brute(&k, x, 96, |p| torus(p) < 0.0);
+            assert!(
+                (got.psi as f64 - want).abs() < 3e-3,
+                "torus at {x}: psi {} against {want}",
+                got.psi
+            );
+            let e = 1e-4;
+            for a in 0..3 {
+                let mut dx = Vec3::ZERO;
+                dx[a] = e;
+                let fd = (torus_map.psi(x + dx) - torus_map.psi(x - dx)) / (2.0 * e);
+                assert!(
+                    (fd - got.gradient[a]).abs() < 0.05 / h,
+                    "torus at {x}, axis {a}: gradient {} against {fd}",
+                    got.gradient[a]
+                );
+            }
+        }
+        // A box as a field agrees with the box's exact tables, on its faces to rounding.
+        let as_field = DensityMap::exact(&k, None, &[field(Arc::new(block), bc - be, bc + be)]);
+        let as_box = DensityMap::exact(
+            &k,
+            None,
+            &[Solid::Box {
+                center: bc,
+                half_extents: be,
+            }],
+        );
+        // At its edges and corners to the field's cell: a sharp edge is rounded over
+        // about a cell (h / 4), where the sampled distance is curved.
+        for (x, tol) in [
+            (bc + Vec3::new(0.0, be.y + 0.01, 0.0), 2e-4),
+            (bc + Vec3::new(be.x - 0.01, 0.0, 0.0), 2e-4),
+            (bc + Vec3::new(be.x + 0.01, be.y + 0.01, 0.0), 0.01),
+            (bc + Vec3::new(be.x + 0.005, be.y + 0.005, 0.0), 0.04),
+            (bc + be + Vec3::splat(0.004), 0.04),
+        ] {
+            let (f, b) = (as_field.sample(x), as_box.sample(x));
+            assert!(
+                (f.psi - b.psi).abs() < tol,
+                "{x}: {} against {}",
+                f.psi,
+                b.psi
+            );
+            assert!(
+                (f.gradient - b.gradient).length() < 2000.0 * tol,
+                "{x}: {} against {}",
+                f.gradient,
+                b.gradient
+            );
+        }
+        assert_eq!(
+            as_field.sample(bc + Vec3::splat(0.5)),
+            WallSample::default()
+        );
+        assert!((as_field.sample(bc).psi - 1.0).abs() < 1e-5);
     }
 
     #[test]

@@ -3,8 +3,10 @@
 //! to detect (and count) any particle that still gets through.
 
 pub mod density_map;
+pub mod sdf_field;
 
 pub use density_map::{DensityMap, WallPoint, WallSample};
+pub use sdf_field::SdfField;
 
 use crate::grid::NeighbourGrid;
 use crate::kernel::SphKernel;
@@ -140,9 +142,8 @@ pub fn offset_box_surface(points: &mut [Vec3], min: Vec3, max: Vec3, by: f32) {
 pub const WALL_VOLUME_SCALE: f32 = 1.2;
 
 /// A solid the fluid must stay out of: a scene's static obstacle
-/// ([`crate::scene::ObstacleSpec`]), sampled with boundary particles on its surface.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
+/// ([`crate::scene::ObstacleSpec`]).
+#[derive(Debug, Clone, PartialEq)]
 pub enum Solid {
     /// Axis-aligned box.
     Box {
@@ -158,6 +159,8 @@ pub enum Solid {
         /// Radius (m).
         radius: f32,
     },
+    /// Any shape, by its signed distance sampled near the surface (implicit walls only).
+    Field(std::sync::Arc<SdfField>),
 }
 
 impl Solid {
@@ -172,6 +175,7 @@ impl Solid {
                 q.max(Vec3::ZERO).length() + q.max_element().min(0.0)
             }
             Solid::Sphere { center, radius } => (p - center).length() - radius,
+            Solid::Field(ref f) => f.signed_distance(p),
         }
     }
 
@@ -190,6 +194,10 @@ impl Solid {
                 } else {
                     center + l * (radius / r)
                 }
+            }
+            Solid::Field(ref f) => {
+                let (s, n) = f.distance_and_normal(p);
+                if s <= 0.0 { p } else { p - s * n }
             }
         }
     }
@@ -228,6 +236,13 @@ impl Solid {
                 }
                 let n = if r > 1e-12 { l / r } else { Vec3::Y };
                 Some((center + n * radius, n))
+            }
+            Solid::Field(ref f) => {
+                if matches!(f.locate(p), sdf_field::Located::Outside) {
+                    return None;
+                }
+                let (s, n) = f.distance_and_normal(p);
+                (s < 0.0).then(|| (p - s * n, n))
             }
         }
     }

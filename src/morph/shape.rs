@@ -314,6 +314,38 @@ impl Shape {
         }
     }
 
+    /// Signed distance from the world point `p` to the surface (m, negative inside):
+    /// exact for the analytic shapes; for a mesh the distance to its nearest triangle,
+    /// negative where the winding number says inside ([`Shape::contains`]).
+    pub fn signed_distance(&self, p: Vec3) -> f32 {
+        let q = self.to_local(p);
+        let local = match &self.kind {
+            Prepared::Sphere(r) => q.length() - r,
+            Prepared::Box(e) => {
+                let d = q.abs() - *e;
+                d.max(Vec3::ZERO).length() + d.max_element().min(0.0)
+            }
+            Prepared::Torus(big, small) => {
+                let ring = Vec3::new(q.x, 0.0, q.z).length() - big;
+                (ring * ring + q.y * q.y).sqrt() - small
+            }
+            Prepared::Capsule(half, r) => {
+                let y = q.y.clamp(-half, *half);
+                (q - Vec3::new(0.0, y, 0.0)).length() - r
+            }
+            Prepared::Mesh {
+                winding,
+                offset,
+                factor,
+            } => {
+                let m = (q / *factor + *offset).as_dvec3();
+                let d = (winding.distance(m) * *factor as f64) as f32;
+                if winding.at(m).abs() > 0.5 { -d } else { d }
+            }
+        };
+        local * self.scale
+    }
+
     /// World-space axis-aligned bounds (of the rotated local bounds).
     pub fn bounds(&self) -> (Vec3, Vec3) {
         placed_bounds(self.local, self.rotation, self.translation, self.scale)
@@ -334,5 +366,79 @@ impl Shape {
             Prepared::Mesh { .. } => return None,
         };
         Some(v * s3)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(kind: ShapeKind) -> ShapeSpec {
+        ShapeSpec {
+            kind,
+            translation: Vec3::new(0.3, 0.2, 0.1),
+            rotation_degrees: Vec3::new(10.0, 20.0, 30.0),
+            scale: 0.5,
+        }
+    }
+
+    #[test]
+    fn signed_distances_agree_with_the_inside_test_and_the_mesh_with_its_solid() {
+        let mesh = crate::morph::winding::tests_support::uv_sphere(32, 64);
+        let ball = spec(ShapeKind::Sphere { radius: 1.0 })
+            .prepare_with(None)
+            .unwrap();
+        let mesh_ball = ShapeSpec::mesh_shape(
+            &spec(ShapeKind::Box {
+                half_extents: Vec3::ONE,
+            }),
+            &mesh,
+            None,
+        );
+        let shapes = [
+            ball.clone(),
+            spec(ShapeKind::Box {
+                half_extents: Vec3::new(0.3, 0.5, 0.2),
+            })
+            .prepare_with(None)
+            .unwrap(),
+            spec(ShapeKind::Torus {
+                major_radius: 0.6,
+                minor_radius: 0.2,
+            })
+            .prepare_with(None)
+            .unwrap(),
+            spec(ShapeKind::Capsule {
+                half_length: 0.4,
+                radius: 0.25,
+            })
+            .prepare_with(None)
+            .unwrap(),
+            mesh_ball.clone(),
+        ];
+        let mut state = 7u32;
+        let mut rand = || {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (state >> 8) as f32 / (1 << 24) as f32 - 0.5
+        };
+        for _ in 0..400 {
+            let p = Vec3::new(0.3, 0.2, 0.1) + 1.6 * Vec3::new(rand(), rand(), rand());
+            for (i, s) in shapes.iter().enumerate() {
+                let d = s.signed_distance(p);
+                if d.abs() > 1e-3 {
+                    assert_eq!(d < 0.0, s.contains(p), "shape {i} at {p}: {d}");
+                }
+            }
+            // The tessellated ball is within its chord error of the ball (scale 0.5).
+            let (exact, meshed) = (ball.signed_distance(p), mesh_ball.signed_distance(p));
+            assert!(
+                (exact - meshed).abs() < 2e-3,
+                "{p}: {exact} against {meshed}"
+            );
+        }
+        // Scale and placement: the ball of radius 0.5 about the translation.
+        let c = Vec3::new(0.3, 0.2, 0.1);
+        assert!((ball.signed_distance(c + Vec3::new(0.0, 0.8, 0.0)) - 0.3).abs() < 1e-6);
+        assert!((ball.signed_distance(c) + 0.5).abs() < 1e-6);
     }
 }

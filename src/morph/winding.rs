@@ -84,10 +84,93 @@ impl WindingNumber {
         sum / (4.0 * std::f64::consts::PI)
     }
 
+    /// Distance from `q` to the nearest triangle (branch and bound over the hierarchy:
+    /// a node is opened only if its bounding sphere can hold a triangle nearer than the
+    /// nearest found so far). Infinite for a mesh without triangles.
+    pub fn distance(&self, q: DVec3) -> f64 {
+        let mut best = f64::INFINITY;
+        if self.nodes.is_empty() {
+            return best;
+        }
+        let mut stack = [0u32; 64];
+        let mut top = 1;
+        while top > 0 {
+            top -= 1;
+            let node = &self.nodes[stack[top] as usize];
+            if (node.center - q).length() - node.radius >= best {
+                continue;
+            }
+            match node.kind {
+                NodeKind::Leaf(a, b) => {
+                    for t in &self.tris[a as usize..b as usize] {
+                        best = best.min((closest_on_triangle(t, q) - q).length());
+                    }
+                }
+                NodeKind::Inner(l, r) => {
+                    // The nearer child last, so that it is opened first.
+                    let dl = (self.nodes[l as usize].center - q).length_squared();
+                    let dr = (self.nodes[r as usize].center - q).length_squared();
+                    let (near, far) = if dl <= dr { (l, r) } else { (r, l) };
+                    stack[top] = far;
+                    stack[top + 1] = near;
+                    top += 2;
+                }
+            }
+        }
+        best
+    }
+
     /// Exact winding number by summing every triangle (for tests and checks).
     pub fn exact(&self, q: DVec3) -> f64 {
         self.tris.iter().map(|t| solid_angle(t, q)).sum::<f64>() / (2.0 * std::f64::consts::PI)
     }
+}
+
+/// The point of triangle `t` nearest to `q` (Ericson, "Real-Time Collision Detection",
+/// 5.1.5: the Voronoi regions of the vertices, edges and face).
+fn closest_on_triangle(t: &[DVec3; 3], q: DVec3) -> DVec3 {
+    let (a, b, c) = (t[0], t[1], t[2]);
+    let (ab, ac, ap) = (b - a, c - a, q - a);
+    let (d1, d2) = (ab.dot(ap), ac.dot(ap));
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return a;
+    }
+    let bp = q - b;
+    let (d3, d4) = (ab.dot(bp), ac.dot(bp));
+    if d3 >= 0.0 && d4 <= d3 {
+        return b;
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        return a + ab * (d1 / (d1 - d3));
+    }
+    let cp = q - c;
+    let (d5, d6) = (ab.dot(cp), ac.dot(cp));
+    if d6 >= 0.0 && d5 <= d6 {
+        return c;
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        return a + ac * (d2 / (d2 - d6));
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+    }
+    let den = va + vb + vc;
+    if den.abs() < 1e-300 {
+        // A degenerate (zero-area) triangle: its nearest vertex.
+        return [a, b, c]
+            .into_iter()
+            .min_by(|x, y| {
+                (*x - q)
+                    .length_squared()
+                    .total_cmp(&(*y - q).length_squared())
+            })
+            .expect("three vertices");
+    }
+    let (v, w) = (vb / den, vc / den);
+    a + ab * v + ac * w
 }
 
 /// Half the solid angle of triangle `t` seen from `q` (Van Oosterom & Strackee 1983), signed
@@ -214,6 +297,44 @@ mod tests {
             let inside = q.length() < 0.99;
             assert_eq!(exact > 0.5, inside, "{q}: {exact}");
         }
+    }
+
+    #[test]
+    fn the_distance_is_the_nearest_triangle_s() {
+        let m = uv_sphere(24, 48);
+        let w = WindingNumber::new(&m);
+        let brute = |q: DVec3| {
+            w.tris
+                .iter()
+                .map(|t| (closest_on_triangle(t, q) - q).length())
+                .fold(f64::INFINITY, f64::min)
+        };
+        for q in [
+            DVec3::ZERO,
+            DVec3::new(0.5, 0.2, -0.3),
+            DVec3::new(0.99, 0.0, 0.01),
+            DVec3::new(1.2, 0.3, 0.0),
+            DVec3::new(3.0, -2.0, 1.0),
+        ] {
+            let (fast, slow) = (w.distance(q), brute(q));
+            assert_eq!(fast, slow, "{q}");
+            // A fine UV sphere: within its chord error of | |q| - 1 |.
+            assert!(
+                (fast - (q.length() - 1.0).abs()).abs() < 0.01,
+                "{q}: {fast}"
+            );
+        }
+        // Vertex, edge and face regions of one triangle.
+        let t = [DVec3::ZERO, DVec3::X, DVec3::Y];
+        assert_eq!(closest_on_triangle(&t, DVec3::new(-1.0, -1.0, 0.5)), t[0]);
+        assert_eq!(
+            closest_on_triangle(&t, DVec3::new(0.5, -1.0, 0.0)),
+            DVec3::new(0.5, 0.0, 0.0)
+        );
+        assert_eq!(
+            closest_on_triangle(&t, DVec3::new(0.25, 0.25, 2.0)),
+            DVec3::new(0.25, 0.25, 0.0)
+        );
     }
 
     #[test]

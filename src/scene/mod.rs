@@ -68,8 +68,8 @@ pub struct FluidScene {
     /// The axis-aligned box that contains everything (m). Its walls act as `boundary`
     /// says.
     pub container: ContainerSpec,
-    /// Static obstacles inside the container (default: none). A scene without obstacles
-    /// allocates no obstacle particles.
+    /// Static obstacles inside the container (default: none): boxes, spheres and placed
+    /// shapes (meshes). A scene without obstacles allocates nothing for them.
     #[serde(default)]
     pub obstacles: Vec<ObstacleSpec>,
     /// Speed/accuracy shorthand (default: none): sets the solver and the CFL factor to
@@ -165,6 +165,14 @@ impl FluidScene {
                 && !out.iter().any(|(_, p)| p == path)
             {
                 out.push((format!("fluid.shapes[{i}].shape.kind.path"), path.clone()));
+            }
+        }
+        for (i, o) in self.obstacles.iter().enumerate() {
+            if let ObstacleSpec::Shape { shape } = o
+                && let ShapeKind::Mesh { path, .. } = &shape.kind
+                && !out.iter().any(|(_, p)| p == path)
+            {
+                out.push((format!("obstacles[{i}].shape.kind.path"), path.clone()));
             }
         }
         if let Some(c) = &self.control {

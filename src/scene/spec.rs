@@ -109,9 +109,51 @@ pub struct ContainerSpec {
     pub max: Vec3,
 }
 
-/// A static obstacle, sampled with boundary particles on its surface (the boundary
-/// stage's own type: `Box { center, half_extents }` or `Sphere { center, radius }`).
-pub type ObstacleSpec = crate::boundary::Solid;
+/// A static obstacle inside the container: the fluid flows around it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum ObstacleSpec {
+    /// Axis-aligned box.
+    Box {
+        /// Centre (m).
+        center: Vec3,
+        /// Half edge lengths (m).
+        half_extents: Vec3,
+    },
+    /// Sphere.
+    Sphere {
+        /// Centre (m).
+        center: Vec3,
+        /// Radius (m).
+        radius: f32,
+    },
+    /// Any placed shape: a triangle mesh (`kind: Mesh(path, size)`), or a rotated box, a
+    /// torus, a capsule. Its signed distance is sampled near its surface
+    /// ([`crate::boundary::SdfField`]) and the kernel integrated over it; implicit walls
+    /// (`boundary.method: DensityMap`) only.
+    Shape {
+        /// The shape and its placement, as a fluid shape is written.
+        shape: ShapeSpec,
+    },
+}
+
+impl ObstacleSpec {
+    /// The analytic solid of a box or sphere obstacle (`None` for a shape).
+    pub fn analytic(&self) -> Option<crate::boundary::Solid> {
+        use crate::boundary::Solid;
+        match *self {
+            ObstacleSpec::Box {
+                center,
+                half_extents,
+            } => Some(Solid::Box {
+                center,
+                half_extents,
+            }),
+            ObstacleSpec::Sphere { center, radius } => Some(Solid::Sphere { center, radius }),
+            ObstacleSpec::Shape { .. } => None,
+        }
+    }
+}
 
 /// The pressure solver.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -321,6 +321,7 @@ impl FluidScene {
             surface_intervals(ce.z, d),
         ]);
         let mut obstacle_boundary = 0u64;
+        let mut field_bytes = 0u64;
         for (i, o) in self.obstacles.iter().enumerate() {
             let field = format!("obstacles[{i}]");
             let c = match o {
@@ -347,6 +348,40 @@ impl FluidScene {
                     finite3(&format!("{field}.center"), *center)?;
                     positive(&format!("{field}.radius"), *radius)?;
                     sphere_surface_count(*radius, d)
+                }
+                ObstacleSpec::Shape { shape } => {
+                    let shape_field = format!("{field}.shape");
+                    shape.check().map_err(|e| e.within(&shape_field))?;
+                    if self.boundary.method == crate::scene::BoundaryMethod::Akinci {
+                        return Err(FieldError::new(
+                            field,
+                            "a shape obstacle needs the implicit walls (`boundary: (method: \
+                             DensityMap)`); Akinci's boundary particles sample boxes and \
+                             spheres only",
+                        ));
+                    }
+                    let Some((lo, hi)) = shape.world_bounds(self.meshes.of(shape)) else {
+                        return Err(FieldError::new(
+                            format!("{shape_field}.kind.path"),
+                            "the mesh has not been loaded (build scenes with `FluidScene::load`, `from_ron_str` or the asset loader)",
+                        ));
+                    };
+                    let (cells, bytes) = crate::boundary::sdf_field::budget(
+                        (lo, hi),
+                        crate::boundary::sdf_field::cell_for(h),
+                        crate::boundary::sdf_field::band_for(h),
+                    );
+                    if cells > limits.max_grid_cells {
+                        return Err(FieldError::new(
+                            field,
+                            format!(
+                                "its distance field at support radius {h} m spans {cells} cells, over the grid budget of {}",
+                                limits.max_grid_cells
+                            ),
+                        ));
+                    }
+                    field_bytes = field_bytes.saturating_add(bytes);
+                    0
                 }
             };
             obstacle_boundary = obstacle_boundary.saturating_add(c);
@@ -464,7 +499,8 @@ impl FluidScene {
         }
         positive("time.duration", t.duration)?;
         positive("time.frame_rate", t.frame_rate)?;
-        let estimated_bytes = estimate_bytes(self, fluid, boundary, control, grid_cells);
+        let estimated_bytes =
+            estimate_bytes(self, fluid, boundary, control, grid_cells).saturating_add(field_bytes);
         if estimated_bytes > limits.max_memory_bytes {
             return Err(FieldError::new(
                 "fluid.spacing",

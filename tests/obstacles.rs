@@ -1,0 +1,174 @@
+//! Obstacles of any shape: a placed shape or a triangle mesh as an implicit wall
+//! (`obstacles: [Shape(shape: ...)]`, `boundary::SdfField`), against its analytic twin and
+//! in the bundled dam break against the Stanford bunny.
+
+mod common;
+use bevy::prelude::Vec3;
+use bevy_fluid_morph::prelude::*;
+use bevy_fluid_morph::resources::FluidParams;
+use common::*;
+
+/// A small dam break against a ball on the floor, written as `obstacle`.
+fn ball_scene(obstacle: &str) -> FluidScene {
+    scene(&format!(
+        "(
+            fluid: (spacing: 0.02, blocks: [(min: (0, 0, 0), max: (0.2, 0.3, 0.2))]),
+            container: (min: (0, 0, 0), max: (0.8, 0.4, 0.2)),
+            obstacles: [{obstacle}],
+        )"
+    ))
+}
+
+/// Centre of mass, the front, the guard's corrections and the particle-steps after `t`
+/// seconds.
+fn run_ball(s: &FluidScene, t: f64) -> (Vec3, f32, u64, u64) {
+    let mut app = app_with(s);
+    let n = app.world().resource::<FluidParticles>().len();
+    let mut particle_steps = 0u64;
+    run_until(&mut app, t, |_| particle_steps += n as u64);
+    assert_invariants(app.world(), n);
+    let f = app.world().resource::<FluidParticles>();
+    let mean = f.position.iter().copied().sum::<Vec3>() / n as f32;
+    let front = f.position.iter().map(|p| p.x).fold(f32::MIN, f32::max);
+    let corrections = app.world().resource::<StepStats>().boundary_corrections;
+    (mean, front, corrections, particle_steps)
+}
+
+#[test]
+fn a_shape_obstacle_holds_the_fluid_as_its_analytic_twin_does() {
+    // One change: the ball as the sphere's exact table, then as a placed shape whose
+    // signed distance is sampled on the field's grid and whose kernel integral is
+    // the half-space table plus the quadrature's correction.
+    let analytic = ball_scene("Sphere(center: (0.45, 0.0, 0.1), radius: 0.08)");
+    let shape =
+        ball_scene("Shape(shape: (kind: Sphere(radius: 0.08), translation: (0.45, 0.0, 0.1)))");
+    let t = 0.6;
+    let (ma, fa, ca, na) = run_ball(&analytic, t);
+    let (ms, fs, cs, ns) = run_ball(&shape, t);
+    eprintln!(
+        "analytic: mean {ma}, front {fa}, guard {ca} of {na}; shape: mean {ms}, front {fs}, guard {cs} of {ns}"
+    );
+    // The surge went over the ball (it reaches the far wall within 0.6 s).
+    assert!(fa > 0.7 && fs > 0.7, "fronts {fa} / {fs}");
+    // The walls hold the fluid nearly alone: measured 6 (exact table) and 28 (field)
+    // guard corrections in about 450,000 particle-steps, particles thrown over the ball's
+    // top. Bound at 1e-4 of the particle-steps.
+    assert!(ca * 10_000 < na && cs * 10_000 < ns, "guard {ca} / {cs}");
+    // The same flow: centres of mass within 3 mm (0.15 spacing; measured 1.7 mm) and the
+    // fronts within a spacing.
+    assert!((ma - ms).length() < 0.003, "{ma} against {ms}");
+    assert!((fa - fs).abs() < 0.02, "{fa} against {fs}");
+}
+
+#[test]
+fn the_bunny_dam_break_flows_around_the_mesh() {
+    let s = FluidScene::load(
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/scenes/dam_break_bunny.fluid.ron"
+        ),
+        &SimulationLimits::default(),
+    )
+    .unwrap()
+    .into_scene();
+    let built = std::time::Instant::now();
+    let mut app = app_with(&s);
+    eprintln!(
+        "built in {:.2} s, walls {} B",
+        built.elapsed().as_secs_f64(),
+        app.world()
+            .resource::<bevy_fluid_morph::particles::BoundaryParticles>()
+            .walls
+            .heap_bytes()
+    );
+    let n = app.world().resource::<FluidParticles>().len();
+    let solid = app.world().resource::<FluidParams>().solids[0].clone();
+    let mut steps = 0u64;
+    let mut worst_error = 0.0f32;
+    run_until(&mut app, 0.5, |w| {
+        steps += 1;
+        worst_error = worst_error.max(w.resource::<StepStats>().density_error_avg);
+    });
+    assert_invariants(app.world(), n);
+    let f = app.world().resource::<FluidParticles>();
+    // The wave has passed the bunny (its far side is at x = 0.75) and none of the fluid is
+    // inside it.
+    let beyond = f.position.iter().filter(|p| p.x > 0.8).count();
+    assert!(beyond > n / 50, "{beyond} particles past the bunny");
+    let inside = f
+        .position
+        .iter()
+        .filter(|p| solid.signed_distance(**p) < -1e-4)
+        .count();
+    assert_eq!(inside, 0, "fluid inside the bunny");
+    // The guard puts back a few particles, most where the mesh is thinner than a support
+    // (the ears, 0.018 m against h = 0.025 m): measured 486 in 438 steps, 5e-5 of the
+    // particle-steps. Bound at four times that.
+    let corrections = app.world().resource::<StepStats>().boundary_corrections;
+    let share = corrections as f64 / (n as f64 * steps as f64);
+    eprintln!(
+        "{corrections} guard corrections over {steps} steps ({share:.5} of particle-steps), worst average density error {worst_error} %"
+    );
+    assert!(share < 2e-4, "guard share {share}");
+    // Measured 0.080 % at worst (the solve's tolerance is 0.05 %).
+    assert!(worst_error < 0.15, "average density error {worst_error} %");
+}
+
+#[test]
+fn shape_obstacles_need_the_implicit_walls_and_their_mesh() {
+    let text = |method: &str, path: &str| {
+        format!(
+            "(
+                fluid: (spacing: 0.02, blocks: [(min: (0, 0, 0), max: (0.2, 0.3, 0.2))]),
+                container: (min: (0, 0, 0), max: (0.8, 0.4, 0.2)),
+                obstacles: [
+                    Sphere(center: (0.6, 0.1, 0.1), radius: 0.05),
+                    Shape(shape: (kind: Mesh(path: \"{path}\", size: 0.1), translation: (0.45, 0.1, 0.1))),
+                ],
+                boundary: (method: {method}),
+            )"
+        )
+    };
+    let limits = SimulationLimits::default();
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/x.fluid.ron");
+    let err = FluidScene::from_ron_str_in(
+        &text("Akinci", "../assets/meshes/bunny.obj"),
+        dir,
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")),
+        &limits,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("x.fluid.ron") && err.contains("obstacles[1]") && err.contains("DensityMap"),
+        "{err}"
+    );
+    let err = FluidScene::from_ron_str_in(
+        &text("DensityMap", "../assets/meshes/no_such.obj"),
+        dir,
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")),
+        &limits,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("obstacles[1].shape.kind.path") && err.contains("no_such.obj"),
+        "{err}"
+    );
+    // A bad placement is named at the shape's field.
+    let err = FluidScene::from_ron_str(
+        "(
+            fluid: (spacing: 0.02, blocks: [(min: (0, 0, 0), max: (0.2, 0.3, 0.2))]),
+            container: (min: (0, 0, 0), max: (0.8, 0.4, 0.2)),
+            obstacles: [Shape(shape: (kind: Torus(major_radius: 0.1, minor_radius: -0.02)))],
+        )",
+        "t.fluid.ron",
+        &limits,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("obstacles[0].shape.kind.minor_radius"),
+        "{err}"
+    );
+}
