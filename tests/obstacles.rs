@@ -83,6 +83,9 @@ fn the_bunny_dam_break_flows_around_the_mesh() {
     );
     let n = app.world().resource::<FluidParticles>().len();
     let solid = app.world().resource::<FluidParams>().solids[0].clone();
+    if let bevy_fluid_morph::boundary::Solid::Field(f) = &solid {
+        eprintln!("{} bricks stored, band {} m", f.stored_bricks(), f.band());
+    }
     let mut steps = 0u64;
     let mut worst_error = 0.0f32;
     run_until(&mut app, 0.5, |w| {
@@ -171,4 +174,19 @@ fn shape_obstacles_need_the_implicit_walls_and_their_mesh() {
         err.contains("obstacles[0].shape.kind.minor_radius"),
         "{err}"
     );
+}
+
+#[test]
+fn the_plugin_loads_a_mesh_obstacle_through_the_asset_server() {
+    let mut app = create_app(1);
+    load_active_scene(&mut app, "scenes/dam_break_bunny.fluid.ron");
+    let params = app.world().resource::<FluidParams>();
+    let bevy_fluid_morph::boundary::Solid::Field(field) = &params.solids[0] else {
+        panic!("the bunny is not a distance field: {:?}", params.solids[0]);
+    };
+    // The bunny stands on the floor at x = 0.65 m: inside at its body's centre, outside
+    // next to it, with the container's floor beneath.
+    assert!(field.signed_distance(Vec3::new(0.65, 0.08, 0.2)) < 0.0);
+    assert!(field.signed_distance(Vec3::new(0.4, 0.08, 0.2)) > 0.1);
+    assert!(field.stored_bricks() > 0);
 }
