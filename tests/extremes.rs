@@ -321,15 +321,30 @@ fn all_particles_in_one_cell_and_coincident_particles_keep_the_invariants() {
         assert!(r.clock().time >= 0.3 - 1e-9);
         // Counted, all in the first step.
         assert_eq!(r.stats().coincident_separated, 62, "{solver}");
+        // Each stacked pair has parted (their ids are 2k and 2k + 1), and no two
+        // particles share a position. (Any two particles may pass close later: the
+        // block expands into a spray below the rest density, where the clamped pressure
+        // is zero and particles do not interact; the closest pair at 0.3 s was 0.045 d
+        // apart with WCSPH once the walls got their contact force, in the middle of the
+        // tank.)
         let f = r.app.world().resource::<FluidParticles>();
+        let mut by_id = vec![Vec3::ZERO; f.len()];
+        for (k, &id) in f.id.iter().enumerate() {
+            by_id[id as usize] = f.position[k];
+        }
+        let parted = by_id
+            .chunks_exact(2)
+            .map(|p| p[0].distance(p[1]))
+            .fold(f32::INFINITY, f32::min);
+        assert!(
+            parted > 0.1 * 0.02,
+            "{solver}: a stacked pair is still {parted} m apart"
+        );
         let closest = (0..f.len())
             .flat_map(|i| (i + 1..f.len()).map(move |j| (i, j)))
             .map(|(i, j)| f.position[i].distance(f.position[j]))
             .fold(f32::INFINITY, f32::min);
-        assert!(
-            closest > 0.1 * 0.02,
-            "{solver}: two particles still {closest} m apart"
-        );
+        assert!(closest > 1e-5, "{solver}: two particles {closest} m apart");
     }
 }
 

@@ -180,41 +180,50 @@ fn fresh_tank_starts_at_rest_density_on_the_walls() {
     assert!(checked > 100, "only {checked} wall particles checked");
 }
 
-/// A lone particle thrown at the ceiling (no gravity, DFSPH, implicit walls): nothing but
-/// the walls' density can stop it, and the pressure solve takes that density at the moved
+/// A lone particle thrown at the ceiling (no gravity, implicit walls): nothing but the
+/// walls can stop it. DFSPH: the pressure solve takes the walls' density at the moved
 /// position, so it stops short of the wall without the guard at every speed up to 6 m/s
-/// (0.4 spacing per step at the CFL limit). With the tangent instead (before) the particle
-/// at 3 m/s crossed in one step from 0.3 spacings.
+/// (0.4 spacing per step at the CFL limit); with the tangent instead (before) the
+/// particle at 3 m/s crossed in one step from 0.3 spacings. WCSPH: a lone particle has no
+/// pressure however close it comes (0.9 `rho_0` on the wall's surface); the walls'
+/// contact force turns it back more than a tenth of a spacing from the wall (0.18,
+/// measured), and it leaves no faster than it came.
 #[test]
 fn a_lone_particle_thrown_at_a_wall_stops_short_of_it() {
-    for speed in [1.0, 3.0, 6.0] {
-        let s = scene(&format!(
-            "(name: \"lone\", fluid: (spacing: 0.01, rest_density: 1000.0,
-                blocks: [(min: (0.1, 0.1, 0.1), max: (0.11, 0.11, 0.11),
-                          velocity: (0.0, {speed:?}, 0.0))]),
-              container: (min: (0.0, 0.0, 0.0), max: (0.2, 0.2, 0.2)),
-              solver: Dfsph(), gravity: (0.0, 0.0, 0.0),
-              time: (duration: 0.2))"
-        ));
-        let mut app = app_with(&s);
-        let mut closest = f32::MAX;
-        run_until(&mut app, 0.2, |w| {
-            let y = w.resource::<FluidParticles>().position[0].y;
-            closest = closest.min(0.2 - y);
-        });
-        let w = app.world();
-        let v = w.resource::<FluidParticles>().velocity[0];
-        assert_eq!(
-            w.resource::<StepStats>().boundary_corrections,
-            0,
-            "{speed} m/s"
-        );
-        assert!(closest > 0.0, "{speed} m/s: reached the wall");
-        // Stopped: what is left of the speed towards the wall is gone (it may drift back).
-        assert!(
-            v.y <= 0.01 * speed,
-            "{speed} m/s: still moving in at {}",
-            v.y
-        );
+    for solver in ["Dfsph()", "Wcsph()"] {
+        for speed in [1.0, 3.0, 6.0] {
+            let s = scene(&format!(
+                "(name: \"lone\", fluid: (spacing: 0.01, rest_density: 1000.0,
+                    blocks: [(min: (0.1, 0.1, 0.1), max: (0.11, 0.11, 0.11),
+                              velocity: (0.0, {speed:?}, 0.0))]),
+                  container: (min: (0.0, 0.0, 0.0), max: (0.2, 0.2, 0.2)),
+                  solver: {solver}, gravity: (0.0, 0.0, 0.0),
+                  time: (duration: 0.2))"
+            ));
+            let mut app = app_with(&s);
+            let mut closest = f32::MAX;
+            run_until(&mut app, 0.2, |w| {
+                // The ceiling, and the floor for a particle that bounces back.
+                let y = w.resource::<FluidParticles>().position[0].y;
+                closest = closest.min(0.2 - y).min(y);
+            });
+            let w = app.world();
+            let v = w.resource::<FluidParticles>().velocity[0];
+            let at = format!("{solver} {speed} m/s");
+            eprintln!("{at}: closest {:.3} d, velocity {v}", closest / 0.01);
+            assert_eq!(w.resource::<StepStats>().boundary_corrections, 0, "{at}");
+            assert!(closest > 0.0, "{at}: reached the wall");
+            if solver == "Dfsph()" {
+                // Stopped: what is left of the speed towards the wall is gone (it may
+                // drift back).
+                assert!(v.y <= 0.01 * speed, "{at}: still moving in at {}", v.y);
+            } else {
+                assert!(closest > 0.1 * 0.01, "{at}: {closest} m from the wall");
+                // Bounced (off the ceiling, and at 6 m/s off the floor as well within
+                // the 0.2 s), no faster than it came: measured 0.97, 0.95 and 0.93 of it.
+                assert!(v.length() <= speed * 1.001, "{at}: leaves at {v}");
+                assert!(v.length() > 0.5 * speed, "{at}: stuck at {v}");
+            }
+        }
     }
 }

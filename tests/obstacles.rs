@@ -133,27 +133,22 @@ fn shape_obstacles_need_the_implicit_walls_and_their_mesh() {
         )
     };
     let limits = SimulationLimits::default();
-    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/x.fluid.ron");
-    let err = FluidScene::from_ron_str_in(
-        &text("Akinci", "../assets/meshes/bunny.obj"),
-        dir,
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")),
-        &limits,
-    )
-    .unwrap_err()
-    .to_string();
+    let refusal = |method: &str, path: &str| {
+        FluidScene::from_ron_str_in(
+            &text(method, path),
+            concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/x.fluid.ron"),
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")),
+            &limits,
+        )
+        .unwrap_err()
+        .to_string()
+    };
+    let err = refusal("Akinci", "../assets/meshes/bunny.obj");
     assert!(
         err.contains("x.fluid.ron") && err.contains("obstacles[1]") && err.contains("DensityMap"),
         "{err}"
     );
-    let err = FluidScene::from_ron_str_in(
-        &text("DensityMap", "../assets/meshes/no_such.obj"),
-        dir,
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")),
-        &limits,
-    )
-    .unwrap_err()
-    .to_string();
+    let err = refusal("DensityMap", "../assets/meshes/no_such.obj");
     assert!(
         err.contains("obstacles[1].shape.kind.path") && err.contains("no_such.obj"),
         "{err}"

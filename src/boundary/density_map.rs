@@ -45,6 +45,22 @@ const NL: usize = 2048;
 /// ([`crate::boundary::WALL_VOLUME_SCALE`]).
 pub const WALL_DENSITY_SCALE: f32 = 3.0;
 
+/// Where the walls' contact force starts (WCSPH, [`DensityMap::contact_excess`]), in
+/// fluid spacings from a wall's surface. Fluid at rest keeps half a spacing from a wall,
+/// and the hydrostatic tanks came no closer than 0.22 spacings without it, so it acts on
+/// particles that approach closer than any resting or pressed fluid does: lone splashes,
+/// whose density (their own share and the wall's, 0.9 `rho_0` for a lone particle on the
+/// surface) never gives them a pressure to push with. Measured on WCSPH (the bundled dam
+/// break, 1 s; Martin & Moyce at a/24): without it 87 guard corrections and a closest
+/// approach of 0.10 spacings; from 0.25 spacings 0 corrections, 0.24 spacings, the
+/// surge front unchanged (7.3 % from T = 1.4 on). From 0.5, two particles dropped on the
+/// floor still bounced after a second (`one_and_two_particles_fall_and_rest_on_the_floor`).
+/// An earlier form, the wall pushing with the larger of the particle's pressure and the
+/// contact pressure, was not the gradient of a potential and gained energy (the two
+/// particles rose from 2.16 to 2.56 J/kg); from 0.5 it also put the front 12.3 % ahead
+/// (closest approach 0.39), from 0.35 9.8 % (0.32).
+pub const CONTACT_DISTANCE: f32 = 0.25;
+
 /// The integral of the kernel over a solid near `x`, and its gradient.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct WallSample {
@@ -592,6 +608,9 @@ pub struct DensityMap {
     spheres: Vec<SphereTable>,
     fields: Vec<FieldTable>,
     shift: f32,
+    /// `psi_1` of a flat wall at the distance of fluid resting on it (half a spacing from
+    /// the surface, plus the shift), unscaled; 0 for a map without calibration.
+    rest_psi: f32,
 }
 
 /// The map of no wall.
@@ -607,6 +626,7 @@ impl DensityMap {
             spheres: Vec::new(),
             fields: Vec::new(),
             shift: 0.0,
+            rest_psi: 0.0,
         }
     }
 
@@ -633,7 +653,13 @@ impl DensityMap {
         let shift = tables.calibration_shift(kernel, spacing, rest_volume / w1);
         tables.weights =
             tables.edge_weights(kernel, spacing, rest_volume, 0.5 * spacing + shift, w1);
-        Self::with_shift(kernel, tables, shift, container, solids)
+        let rest_psi = WallTables::lerp1(
+            &tables.half,
+            (CONTACT_DISTANCE * spacing + shift) / kernel.support(),
+        );
+        let mut map = Self::with_shift(kernel, tables, shift, container, solids);
+        map.rest_psi = rest_psi;
+        map
     }
 
     /// The map with every wall acting `shift` behind its surface.
@@ -675,6 +701,7 @@ impl DensityMap {
             spheres,
             fields,
             shift,
+            rest_psi: 0.0,
         }
     }
 
@@ -780,7 +807,9 @@ impl DensityMap {
         }
         for t in &self.fields {
             if let Located::Near { .. } = t.field.locate(x) {
+                // From the surface the wall acts from, as for the boxes and spheres.
                 let (s, normal) = t.field.distance_and_normal(x);
+                let s = s + self.shift;
                 if s < h {
                     f(WallPoint {
                         point: x - s * normal,
@@ -830,6 +859,28 @@ impl DensityMap {
         }
     }
 
+    /// How much more the nearest wall surface adds to the density at `x` than it adds to
+    /// fluid resting close to it, in units of `rho_0`, and its gradient (1/m): the largest
+    /// over the walls within reach of `e = w (psi_1(s) - psi_1(s_c))`, with `s` the distance
+    /// to the surface the wall acts from and `s_c` the contact distance, or 0. A function
+    /// of the position alone (see [`crate::pressure::wcsph`] for the force it gives).
+    pub fn contact_excess(&self, x: Vec3) -> (f32, Vec3) {
+        let Some(t) = self.tables.as_deref() else {
+            return (0.0, Vec3::ZERO);
+        };
+        let (mut worst, mut gradient) = (0.0f32, Vec3::ZERO);
+        self.for_each_wall_point(x, |p| {
+            let s = (x - p.point).dot(p.normal);
+            let e = WallTables::lerp1(&t.half, s / t.h) - self.rest_psi;
+            if e > worst {
+                worst = e;
+                gradient = -WallTables::lerp1(&t.half_slope, s / t.h) / t.h * p.normal;
+            }
+        });
+        let w = t.weights[0];
+        (w * worst, w * gradient)
+    }
+
     /// Wall volume within the support of `x` over every wall (m^3), as
     /// [`DensityMap::for_each_wall_point`] counts it.
     pub fn volume_near(&self, x: Vec3) -> f32 {
@@ -877,6 +928,23 @@ mod tests {
         }
     }
 
+    /// The map's gradient at `x` is the derivative of its `psi` (central differences)
+    /// within `tol` on every axis.
+    fn gradient_is_the_derivative(map: &DensityMap, x: Vec3, tol: f32, what: &str) {
+        let g = map.sample(x).gradient;
+        let e = 1e-4;
+        for a in 0..3 {
+            let mut dx = Vec3::ZERO;
+            dx[a] = e;
+            let fd = (map.psi(x + dx) - map.psi(x - dx)) / (2.0 * e);
+            assert!(
+                (fd - g[a]).abs() < tol,
+                "{what} at {x}, axis {a}: gradient {} against {fd}",
+                g[a]
+            );
+        }
+    }
+
     /// `int_B W(x - x') dx'` by brute force: midpoint sums over the support's cube at
     /// `cells` per axis, `inside(x')` telling the solid.
     fn brute<K: SphKernel>(k: &K, x: Vec3, cells: usize, inside: impl Fn(Vec3) -> bool) -> f64 {
@@ -911,18 +979,7 @@ mod tests {
                     "{kind} at {x}: psi {} against {want}",
                     s.psi
                 );
-                // The gradient is the derivative of psi (central differences of the map).
-                let e = 1e-4;
-                for a in 0..3 {
-                    let mut dx = Vec3::ZERO;
-                    dx[a] = e;
-                    let fd = (map.sample(x + dx).psi - map.sample(x - dx).psi) / (2.0 * e);
-                    assert!(
-                        (fd - s.gradient[a]).abs() < 0.02 / h,
-                        "{kind} at {x}, axis {a}: gradient {} against {fd}",
-                        s.gradient[a]
-                    );
-                }
+                gradient_is_the_derivative(map, x, 0.02 / h, kind);
             };
             let (cmin, cmax) = (Vec3::ZERO, Vec3::new(0.5, 0.3, 0.4));
             let sphere = Solid::Sphere {
@@ -1011,17 +1068,7 @@ mod tests {
                 "torus at {x}: psi {} against {want}",
                 got.psi
             );
-            let e = 1e-4;
-            for a in 0..3 {
-                let mut dx = Vec3::ZERO;
-                dx[a] = e;
-                let fd = (torus_map.psi(x + dx) - torus_map.psi(x - dx)) / (2.0 * e);
-                assert!(
-                    (fd - got.gradient[a]).abs() < 0.05 / h,
-                    "torus at {x}, axis {a}: gradient {} against {fd}",
-                    got.gradient[a]
-                );
-            }
+            gradient_is_the_derivative(&torus_map, x, 0.05 / h, "torus");
         }
         // A box as a field agrees with the box's exact tables, on its faces to rounding.
         let as_field = DensityMap::exact(&k, None, &[field(Arc::new(block), bc - be, bc + be)]);

@@ -31,10 +31,20 @@ pub fn compute_pressure(
 /// density term, without the mirror: see [`crate::boundary::density_map`]) to
 /// `acceleration`. Each fluid pair once ([`crate::parallel::scatter_pairs`]): its term is
 /// subtracted at `i` and added at `j` (`grad W_ji = -grad W_ij`).
+///
+/// With `eos` (the Tait stiffness and exponent), a particle closer to an implicit wall
+/// than [`crate::boundary::density_map::CONTACT_DISTANCE`] also gets the walls' contact
+/// force `-(p(e) / rho_0) grad e`, `e` the wall's excess density over its value at that
+/// distance ([`crate::boundary::DensityMap::contact_excess`]) and `p(e)` the Tait
+/// pressure of `rho_0 (1 + e)`: a force of the position alone, the gradient of a potential
+/// (so it gives back what it takes), that does not depend on the particle's own density.
+/// Density alone cannot hold a lone particle: on the wall's surface it has 0.9 `rho_0`
+/// and no pressure, and it crossed the wall (87 times in the bundled dam break).
 pub fn add_pressure_acceleration<K: SphKernel>(
     ctx: &SphContext<K>,
     density: &[f32],
     pressure: &[f32],
+    eos: Option<(f32, f32)>,
     acceleration: &mut [Vec3],
 ) {
     let k = ctx.kernel;
@@ -48,7 +58,18 @@ pub fn add_pressure_acceleration<K: SphKernel>(
         ctx.for_boundary(i, |_, x, r, v| g += v * k.grad_w(x, r));
         let mut acc = (2.0 * c) * g;
         if !ctx.walls.is_empty() {
-            acc += c * ctx.walls.sample(ctx.position[i]).gradient;
+            let s = ctx.walls.sample(ctx.position[i]);
+            acc += c * s.gradient;
+            if let Some((stiffness, gamma)) = eos
+                && s.gradient != Vec3::ZERO
+            {
+                let (excess, g) = ctx.walls.contact_excess(ctx.position[i]);
+                if excess > 0.0 {
+                    let rho0 = ctx.rest_density;
+                    let p = tait_pressure(rho0 * (1.0 + excess), rho0, stiffness, gamma);
+                    acc += (p / rho0) * g;
+                }
+            }
         }
         *a -= acc;
     });
@@ -87,7 +108,7 @@ mod tests {
         compute_pressure(&density, 1000.0, 5e4, 7.0, &mut pressure);
         assert!(pressure.iter().filter(|&&p| p > 0.0).count() > pos.len() / 2);
         let mut acc = vec![Vec3::ZERO; pos.len()];
-        add_pressure_acceleration(&ctx, &density, &pressure, &mut acc);
+        add_pressure_acceleration(&ctx, &density, &pressure, None, &mut acc);
         let full_ctx = lattice.context(k, mass, true);
         let dp = |i: usize| (pressure[i] / (density[i] * density[i])) as f64;
         for (i, a) in acc.iter().enumerate() {

@@ -333,7 +333,8 @@ pub fn wcsph_pressure(
     );
     with_kernel!(params.kernel, params.support_radius, |k| {
         let ctx = ctx!(k, params, position, nb, boundary);
-        wcsph::add_pressure_acceleration(&ctx, density, pressure, acceleration);
+        let eos = Some((wc.stiffness, wc.gamma));
+        wcsph::add_pressure_acceleration(&ctx, density, pressure, eos, acceleration);
     });
 }
 
