@@ -133,6 +133,7 @@ impl Plugin for FluidMorphPlugin {
                 choose_time_step,
                 dfsph_divergence.run_if(resource_exists::<DfsphState>.and_then(divergence_enabled)),
                 apply_viscosity.run_if(viscosity_enabled),
+                dfsph_wall_contact.run_if(resource_exists::<DfsphState>),
                 wcsph_pressure.run_if(resource_exists::<WcsphParams>),
                 advance_velocities,
                 dfsph_pressure.run_if(resource_exists::<DfsphState>),

@@ -41,6 +41,10 @@ pub struct FluidParams {
     pub solids: Vec<Solid>,
     /// Numerical sound speed for WCSPH (m/s); 0 for DFSPH.
     pub sound_speed: f32,
+    /// The Tait stiffness `B` (Pa) and exponent of the implicit walls' contact force
+    /// ([`crate::boundary::DensityMap::contact_excess`]): WCSPH's own; for DFSPH those
+    /// WCSPH would take by default (`c = 10 sqrt(2 |g| H)`, `gamma = 7`).
+    pub contact_eos: (f32, f32),
     /// Neighbour count below which DFSPH's divergence solve leaves a particle alone
     /// (60 % of a full neighbourhood).
     pub min_neighbours_divergence: usize,
@@ -367,6 +371,23 @@ impl SimulationResources {
             ..default()
         };
         let g = scene.gravity.length();
+        // WCSPH's default sound speed: 10 sqrt(2 |g| H) of the initial fluid height.
+        let default_sound_speed = || {
+            let dir = if g > 0.0 { scene.gravity / g } else { Vec3::Y };
+            let height = scene
+                .fluid
+                .blocks
+                .iter()
+                .map(|b| (b.max - b.min).abs().dot(dir.abs()))
+                .fold(0.0, f32::max);
+            let speed = scene
+                .fluid
+                .blocks
+                .iter()
+                .map(|b| b.velocity.length())
+                .fold(0.0, f32::max);
+            10.0 * (2.0 * g * height).sqrt().max(speed).max(0.1)
+        };
         let (dfsph, wcsph, sound_speed) = match &scene.solver_in_force() {
             SolverSpec::Dfsph { .. } => {
                 let mut s = DfsphState::default();
@@ -377,22 +398,7 @@ impl SimulationResources {
                 stiffness_exponent,
                 speed_of_sound,
             } => {
-                let c = speed_of_sound.unwrap_or_else(|| {
-                    let dir = if g > 0.0 { scene.gravity / g } else { Vec3::Y };
-                    let height = scene
-                        .fluid
-                        .blocks
-                        .iter()
-                        .map(|b| (b.max - b.min).abs().dot(dir.abs()))
-                        .fold(0.0, f32::max);
-                    let speed = scene
-                        .fluid
-                        .blocks
-                        .iter()
-                        .map(|b| b.velocity.length())
-                        .fold(0.0, f32::max);
-                    10.0 * (2.0 * g * height).sqrt().max(speed).max(0.1)
-                });
+                let c = speed_of_sound.unwrap_or_else(default_sound_speed);
                 let gamma = *stiffness_exponent;
                 (
                     None,
@@ -414,6 +420,13 @@ impl SimulationResources {
             container: (cmin, cmax),
             solids,
             sound_speed,
+            contact_eos: match &wcsph {
+                Some(w) => (w.stiffness, w.gamma),
+                None => {
+                    let c = default_sound_speed();
+                    (rho0 * c * c / 7.0, 7.0)
+                }
+            },
             min_neighbours_divergence: (0.6 * full) as usize,
             performance: scene.performance.clone(),
         };

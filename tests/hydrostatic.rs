@@ -181,13 +181,14 @@ fn fresh_tank_starts_at_rest_density_on_the_walls() {
 }
 
 /// A lone particle thrown at the ceiling (no gravity, implicit walls): nothing but the
-/// walls can stop it. DFSPH: the pressure solve takes the walls' density at the moved
-/// position, so it stops short of the wall without the guard at every speed up to 6 m/s
-/// (0.4 spacing per step at the CFL limit); with the tangent instead (before) the
-/// particle at 3 m/s crossed in one step from 0.3 spacings. WCSPH: a lone particle has no
-/// pressure however close it comes (0.9 `rho_0` on the wall's surface); the walls'
-/// contact force turns it back more than a tenth of a spacing from the wall (0.18,
-/// measured), and it leaves no faster than it came.
+/// walls can stop it, and it has no pressure however close it comes (0.9 `rho_0` on the
+/// wall's surface). The walls' contact force turns it back more than a tenth of a spacing
+/// from the wall without the guard at every speed up to 6 m/s (0.4 spacing per step at
+/// DFSPH's CFL limit). Measured: DFSPH 0.18 / 0.14 / 0.14 spacings at 1 / 3 / 6 m/s (0.018
+/// without the contact force, where the pressure solve's walls at the moved position
+/// stopped it; with the tangent instead, before that, the particle at 3 m/s crossed in
+/// one step from 0.3 spacings), WCSPH 0.18; WCSPH's leaves no faster than it came, DFSPH's
+/// contact (backward Euler) takes the normal speed out.
 #[test]
 fn a_lone_particle_thrown_at_a_wall_stops_short_of_it() {
     for solver in ["Dfsph()", "Wcsph()"] {
@@ -212,13 +213,12 @@ fn a_lone_particle_thrown_at_a_wall_stops_short_of_it() {
             let at = format!("{solver} {speed} m/s");
             eprintln!("{at}: closest {:.3} d, velocity {v}", closest / 0.01);
             assert_eq!(w.resource::<StepStats>().boundary_corrections, 0, "{at}");
-            assert!(closest > 0.0, "{at}: reached the wall");
+            assert!(closest > 0.1 * 0.01, "{at}: {closest} m from the wall");
             if solver == "Dfsph()" {
                 // Stopped: what is left of the speed towards the wall is gone (it may
                 // drift back).
                 assert!(v.y <= 0.01 * speed, "{at}: still moving in at {}", v.y);
             } else {
-                assert!(closest > 0.1 * 0.01, "{at}: {closest} m from the wall");
                 // Bounced (off the ceiling, and at 6 m/s off the floor as well within
                 // the 0.2 s), no faster than it came: measured 0.97, 0.95 and 0.93 of it.
                 assert!(v.length() <= speed * 1.001, "{at}: leaves at {v}");

@@ -50,11 +50,15 @@ fn a_shape_obstacle_holds_the_fluid_as_its_analytic_twin_does() {
     );
     // The surge went over the ball (it reaches the far wall within 0.6 s).
     assert!(fa > 0.7 && fs > 0.7, "fronts {fa} / {fs}");
-    // The walls hold the fluid nearly alone: measured 6 (exact table) and 28 (field)
-    // guard corrections in about 450,000 particle-steps, particles thrown over the ball's
-    // top. Bound at 1e-4 of the particle-steps.
-    assert!(ca * 10_000 < na && cs * 10_000 < ns, "guard {ca} / {cs}");
-    // The same flow: centres of mass within 3 mm (0.15 spacing; measured 1.7 mm) and the
+    // The walls hold the fluid alone, with their contact force: no guard correction in
+    // about 295,000 particle-steps (6 and 28 before the contact force, splashes thrown
+    // over the ball's top).
+    assert_eq!(
+        (ca, cs),
+        (0, 0),
+        "guard corrections of {na} / {ns} particle-steps"
+    );
+    // The same flow: centres of mass within 3 mm (0.15 spacing; measured 0.9 mm) and the
     // fronts within a spacing.
     assert!((ma - ms).length() < 0.003, "{ma} against {ms}");
     assert!((fa - fs).abs() < 0.02, "{fa} against {fs}");
@@ -104,16 +108,15 @@ fn the_bunny_dam_break_flows_around_the_mesh() {
         .filter(|p| solid.signed_distance(**p) < -1e-4)
         .count();
     assert_eq!(inside, 0, "fluid inside the bunny");
-    // The guard puts back a few particles, most where the mesh is thinner than a support
-    // (the ears, 0.018 m against h = 0.025 m): measured 486 in 438 steps, 5e-5 of the
-    // particle-steps. Bound at four times that.
+    // The walls hold the fluid without the guard (before DFSPH's contact force: 486 put
+    // back in the first 0.5 s, most where the mesh is thinner than a support, the ears,
+    // 0.018 m against h = 0.025 m).
     let corrections = app.world().resource::<StepStats>().boundary_corrections;
-    let share = corrections as f64 / (n as f64 * steps as f64);
     eprintln!(
-        "{corrections} guard corrections over {steps} steps ({share:.5} of particle-steps), worst average density error {worst_error} %"
+        "{corrections} guard corrections in {steps} steps, worst average density error {worst_error} %"
     );
-    assert!(share < 2e-4, "guard share {share}");
-    // Measured 0.080 % at worst (the solve's tolerance is 0.05 %).
+    assert_eq!(corrections, 0, "guard corrections");
+    // Measured 0.084 % at worst (the solve's tolerance is 0.05 %).
     assert!(worst_error < 0.15, "average density error {worst_error} %");
 }
 

@@ -45,9 +45,9 @@ const NL: usize = 2048;
 /// ([`crate::boundary::WALL_VOLUME_SCALE`]).
 pub const WALL_DENSITY_SCALE: f32 = 3.0;
 
-/// Where the walls' contact force starts (WCSPH, [`DensityMap::contact_excess`]), in
-/// fluid spacings from a wall's surface. Fluid at rest keeps half a spacing from a wall,
-/// and the hydrostatic tanks came no closer than 0.22 spacings without it, so it acts on
+/// Where WCSPH's contact force starts ([`DensityMap::contact_excess`]), in fluid
+/// spacings from a wall's surface. Fluid at rest keeps half a spacing from a wall, and the
+/// hydrostatic tanks came no closer than 0.22 spacings without it, so it acts on
 /// particles that approach closer than any resting or pressed fluid does: lone splashes,
 /// whose density (their own share and the wall's, 0.9 `rho_0` for a lone particle on the
 /// surface) never gives them a pressure to push with. Measured on WCSPH (the bundled dam
@@ -59,7 +59,19 @@ pub const WALL_DENSITY_SCALE: f32 = 3.0;
 /// contact pressure, was not the gradient of a potential and gained energy (the two
 /// particles rose from 2.16 to 2.56 J/kg); from 0.5 it also put the front 12.3 % ahead
 /// (closest approach 0.39), from 0.35 9.8 % (0.32).
-pub const CONTACT_DISTANCE: f32 = 0.25;
+pub const WCSPH_CONTACT_DISTANCE: f32 = 0.25;
+
+/// Where DFSPH's contact force starts ([`crate::integrate::add_wall_contact`]), in fluid
+/// spacings. Measured (DFSPH; the bundled dam break, Martin & Moyce at a/24, the bunny dam
+/// break, 1 s each): without it 0 / 0 / 1,513 guard corrections, closest approach in the
+/// column 0.03 spacings, a lone particle thrown at a wall 0.018; from 0.2 0 / 0 / 0, 0.19
+/// and 0.14 spacings, the front the same from T = 1.4 on (9.8 %), the late front speed
+/// 1.204 (1.212 without; experiment 1.319), the dam break's worst density error 9.8 %
+/// (8.8 %); from 0.15 the lone particle came to 0.093 spacings (and the bunny needed 13
+/// corrections with the force taken at the start of the step instead of where the step
+/// goes). With that earlier form, from 0.25: the front 10.6 % ahead, 1 correction in the
+/// dam break.
+pub const DFSPH_CONTACT_DISTANCE: f32 = 0.2;
 
 /// The integral of the kernel over a solid near `x`, and its gradient.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -608,9 +620,8 @@ pub struct DensityMap {
     spheres: Vec<SphereTable>,
     fields: Vec<FieldTable>,
     shift: f32,
-    /// `psi_1` of a flat wall at the distance of fluid resting on it (half a spacing from
-    /// the surface, plus the shift), unscaled; 0 for a map without calibration.
-    rest_psi: f32,
+    /// The fluid spacing the map was calibrated for (m; 0 without calibration).
+    spacing: f32,
 }
 
 /// The map of no wall.
@@ -626,7 +637,7 @@ impl DensityMap {
             spheres: Vec::new(),
             fields: Vec::new(),
             shift: 0.0,
-            rest_psi: 0.0,
+            spacing: 0.0,
         }
     }
 
@@ -653,12 +664,8 @@ impl DensityMap {
         let shift = tables.calibration_shift(kernel, spacing, rest_volume / w1);
         tables.weights =
             tables.edge_weights(kernel, spacing, rest_volume, 0.5 * spacing + shift, w1);
-        let rest_psi = WallTables::lerp1(
-            &tables.half,
-            (CONTACT_DISTANCE * spacing + shift) / kernel.support(),
-        );
         let mut map = Self::with_shift(kernel, tables, shift, container, solids);
-        map.rest_psi = rest_psi;
+        map.spacing = spacing;
         map
     }
 
@@ -701,7 +708,7 @@ impl DensityMap {
             spheres,
             fields,
             shift,
-            rest_psi: 0.0,
+            spacing: 0.0,
         }
     }
 
@@ -859,19 +866,21 @@ impl DensityMap {
         }
     }
 
-    /// How much more the nearest wall surface adds to the density at `x` than it adds to
-    /// fluid resting close to it, in units of `rho_0`, and its gradient (1/m): the largest
-    /// over the walls within reach of `e = w (psi_1(s) - psi_1(s_c))`, with `s` the distance
-    /// to the surface the wall acts from and `s_c` the contact distance, or 0. A function
-    /// of the position alone (see [`crate::pressure::wcsph`] for the force it gives).
-    pub fn contact_excess(&self, x: Vec3) -> (f32, Vec3) {
+    /// How much more the nearest wall surface adds to the density at `x` than it adds at
+    /// the contact distance `at` (in spacings from the surface), in units of `rho_0`, and
+    /// its gradient (1/m): the largest over the walls within reach of `e = w (psi_1(s) -
+    /// psi_1(s_c))`, with `s` the distance to the surface the wall acts from and `s_c` the
+    /// contact distance there, or 0. A function of the position alone (the contact
+    /// forces: [`crate::pressure::wcsph`], [`crate::integrate::add_wall_contact`]).
+    pub fn contact_excess(&self, x: Vec3, at: f32) -> (f32, Vec3) {
         let Some(t) = self.tables.as_deref() else {
             return (0.0, Vec3::ZERO);
         };
+        let rest = WallTables::lerp1(&t.half, (at * self.spacing + self.shift) / t.h);
         let (mut worst, mut gradient) = (0.0f32, Vec3::ZERO);
         self.for_each_wall_point(x, |p| {
             let s = (x - p.point).dot(p.normal);
-            let e = WallTables::lerp1(&t.half, s / t.h) - self.rest_psi;
+            let e = WallTables::lerp1(&t.half, s / t.h) - rest;
             if e > worst {
                 worst = e;
                 gradient = -WallTables::lerp1(&t.half_slope, s / t.h) / t.h * p.normal;

@@ -236,6 +236,67 @@ pub fn add_wall_friction<K: SphKernel>(
     });
 }
 
+/// Newton iterations of [`add_wall_contact`]'s backward Euler step.
+const CONTACT_NEWTON: usize = 4;
+
+/// The implicit walls' contact force for a solver with long steps (DFSPH): the force of
+/// [`crate::pressure::wcsph::add_pressure_acceleration`]'s contact term, `-(p(e) / rho_0)
+/// grad e` within [`crate::boundary::density_map::DFSPH_CONTACT_DISTANCE`] of a wall, `p` the
+/// Tait pressure of `(stiffness, gamma)`, taken implicitly along the wall's normal `n`:
+/// the normal velocity after the step is the `u` with `u = v_n + dt a_n(x + dt v')`
+/// (backward Euler, `v` with the other accelerations already in `acceleration`, `v'` the
+/// velocity after the step), solved by a few Newton steps. Stable at any step, and a
+/// particle that the step would carry into the contact is turned within the step. Acts
+/// where the step would take a particle within the contact distance. Returns how many
+/// particles it acted on.
+pub fn add_wall_contact(
+    walls: &crate::boundary::DensityMap,
+    position: &[Vec3],
+    velocity: &[Vec3],
+    (rest_density, stiffness, gamma): (f32, f32, f32),
+    dt: f32,
+    acceleration: &mut [Vec3],
+) -> u32 {
+    let acted = std::sync::atomic::AtomicU32::new(0);
+    let force = |x: Vec3| {
+        let (e, g) = walls.contact_excess(x, crate::boundary::density_map::DFSPH_CONTACT_DISTANCE);
+        let p = crate::pressure::wcsph::tait_pressure(
+            rest_density * (1.0 + e),
+            rest_density,
+            stiffness,
+            gamma,
+        );
+        (e, -(p / rest_density) * g)
+    };
+    // The force along `n` (away from the wall) at `x`, and its stiffness `-d/dq` there.
+    let along = |x: Vec3, n: Vec3| {
+        let eps = 1e-3 * walls.support();
+        let (f1, f2) = (force(x).1.dot(n), force(x - eps * n).1.dot(n));
+        (f1, ((f2 - f1) / eps).max(0.0))
+    };
+    crate::parallel::for_each_mut(acceleration, |i, a| {
+        // Where the step would take the particle without the contact.
+        let v = velocity[i] + dt * *a;
+        let (x0, x) = (position[i], position[i] + dt * velocity[i] + dt * dt * *a);
+        let (e, f) = force(x);
+        if e <= 0.0 || f == Vec3::ZERO {
+            return;
+        }
+        let n = f.normalize();
+        // Backward Euler along n, solved by Newton's method: the normal velocity u after
+        // the step with u = v_n + dt a_n(x0 + dt u).
+        let vn = v.dot(n);
+        let mut u = vn;
+        for _ in 0..CONTACT_NEWTON {
+            let (fa, k) = along(x0 + dt * (v + (u - vn) * n), n);
+            u -= (u - vn - dt * fa) / (1.0 + dt * dt * k);
+        }
+        *a += n * ((u - vn) / dt);
+        acted.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    });
+    acted.into_inner()
+}
+
 /// `v += dt a`.
 pub fn advance_velocity(velocity: &mut [Vec3], acceleration: &[Vec3], dt: f32) {
     crate::parallel::for_each_mut(velocity, |i, v| *v += dt * acceleration[i]);

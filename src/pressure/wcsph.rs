@@ -33,7 +33,7 @@ pub fn compute_pressure(
 /// subtracted at `i` and added at `j` (`grad W_ji = -grad W_ij`).
 ///
 /// With `eos` (the Tait stiffness and exponent), a particle closer to an implicit wall
-/// than [`crate::boundary::density_map::CONTACT_DISTANCE`] also gets the walls' contact
+/// than [`crate::boundary::density_map::WCSPH_CONTACT_DISTANCE`] also gets the walls' contact
 /// force `-(p(e) / rho_0) grad e`, `e` the wall's excess density over its value at that
 /// distance ([`crate::boundary::DensityMap::contact_excess`]) and `p(e)` the Tait
 /// pressure of `rho_0 (1 + e)`: a force of the position alone, the gradient of a potential
@@ -63,7 +63,10 @@ pub fn add_pressure_acceleration<K: SphKernel>(
             if let Some((stiffness, gamma)) = eos
                 && s.gradient != Vec3::ZERO
             {
-                let (excess, g) = ctx.walls.contact_excess(ctx.position[i]);
+                let (excess, g) = ctx.walls.contact_excess(
+                    ctx.position[i],
+                    crate::boundary::density_map::WCSPH_CONTACT_DISTANCE,
+                );
                 if excess > 0.0 {
                     let rho0 = ctx.rest_density;
                     let p = tait_pressure(rho0 * (1.0 + excess), rho0, stiffness, gamma);

@@ -258,6 +258,34 @@ pub fn dfsph_divergence(
     stats.divergence_error = r.error_percent;
 }
 
+/// Integrate: the implicit walls' contact force for DFSPH (WCSPH takes it with its
+/// pressure), before the velocities are advanced and the pressure solve.
+pub fn dfsph_wall_contact(
+    params: Res<FluidParams>,
+    clock: Res<SimulationClock>,
+    mut fluid: ResMut<FluidParticles>,
+    boundary: Res<BoundaryParticles>,
+) {
+    if boundary.walls.is_empty() {
+        return;
+    }
+    let FluidParticles {
+        position,
+        velocity,
+        acceleration,
+        ..
+    } = &mut *fluid;
+    let (stiffness, gamma) = params.contact_eos;
+    crate::integrate::add_wall_contact(
+        &boundary.walls,
+        position,
+        velocity,
+        (params.rest_density, stiffness, gamma),
+        clock.dt,
+        acceleration,
+    );
+}
+
 /// Integrate: viscosity and wall friction (scenes with either only).
 pub fn apply_viscosity(
     params: Res<FluidParams>,
