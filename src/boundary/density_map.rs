@@ -813,9 +813,9 @@ impl DensityMap {
             }
         }
         for t in &self.fields {
-            if let Located::Near { .. } = t.field.locate(x) {
+            if let Some((s, g)) = t.field.near(x) {
                 // From the surface the wall acts from, as for the boxes and spheres.
-                let (s, normal) = t.field.distance_and_normal(x);
+                let normal = g.try_normalize().unwrap_or(Vec3::Y);
                 let s = s + self.shift;
                 if s < h {
                     f(WallPoint {

@@ -247,8 +247,7 @@ const CONTACT_NEWTON: usize = 4;
 /// (backward Euler, `v` with the other accelerations already in `acceleration`, `v'` the
 /// velocity after the step), solved by a few Newton steps. Stable at any step, and a
 /// particle that the step would carry into the contact is turned within the step. Acts
-/// where the step would take a particle within the contact distance. Returns how many
-/// particles it acted on.
+/// where the step would take a particle within the contact distance.
 pub fn add_wall_contact(
     walls: &crate::boundary::DensityMap,
     position: &[Vec3],
@@ -256,17 +255,15 @@ pub fn add_wall_contact(
     (rest_density, stiffness, gamma): (f32, f32, f32),
     dt: f32,
     acceleration: &mut [Vec3],
-) -> u32 {
-    let acted = std::sync::atomic::AtomicU32::new(0);
+) {
     let force = |x: Vec3| {
-        let (e, g) = walls.contact_excess(x, crate::boundary::density_map::DFSPH_CONTACT_DISTANCE);
-        let p = crate::pressure::wcsph::tait_pressure(
-            rest_density * (1.0 + e),
+        crate::pressure::wcsph::wall_contact_force(
+            walls,
+            x,
+            crate::boundary::density_map::DFSPH_CONTACT_DISTANCE,
             rest_density,
-            stiffness,
-            gamma,
-        );
-        (e, -(p / rest_density) * g)
+            (stiffness, gamma),
+        )
     };
     // The force along `n` (away from the wall) at `x`, and its stiffness `-d/dq` there.
     let along = |x: Vec3, n: Vec3| {
@@ -292,9 +289,7 @@ pub fn add_wall_contact(
             u -= (u - vn - dt * fa) / (1.0 + dt * dt * k);
         }
         *a += n * ((u - vn) / dt);
-        acted.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     });
-    acted.into_inner()
 }
 
 /// `v += dt a`.

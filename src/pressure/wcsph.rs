@@ -11,6 +11,23 @@ pub fn tait_pressure(rho: f32, rest_density: f32, stiffness: f32, gamma: f32) ->
     (stiffness * ((rho / rest_density).powf(gamma) - 1.0)).max(0.0)
 }
 
+/// The implicit walls' contact force at `x` (per unit mass): `-(p(e) / rho_0) grad e`,
+/// `e` the walls' excess density over its value at the contact distance `at` (spacings,
+/// [`crate::boundary::DensityMap::contact_excess`]) and `p(e)` the Tait pressure of `rho_0
+/// (1 + e)` with `(stiffness, gamma)`; with `e` (no force where `e <= 0`).
+#[inline]
+pub fn wall_contact_force(
+    walls: &crate::boundary::DensityMap,
+    x: Vec3,
+    at: f32,
+    rest_density: f32,
+    (stiffness, gamma): (f32, f32),
+) -> (f32, Vec3) {
+    let (e, g) = walls.contact_excess(x, at);
+    let p = tait_pressure(rest_density * (1.0 + e), rest_density, stiffness, gamma);
+    (e, -(p / rest_density) * g)
+}
+
 /// Pressure of every particle from its density.
 pub fn compute_pressure(
     density: &[f32],
@@ -60,17 +77,18 @@ pub fn add_pressure_acceleration<K: SphKernel>(
         if !ctx.walls.is_empty() {
             let s = ctx.walls.sample(ctx.position[i]);
             acc += c * s.gradient;
-            if let Some((stiffness, gamma)) = eos
+            if let Some(eos) = eos
                 && s.gradient != Vec3::ZERO
             {
-                let (excess, g) = ctx.walls.contact_excess(
+                let (excess, f) = wall_contact_force(
+                    ctx.walls,
                     ctx.position[i],
                     crate::boundary::density_map::WCSPH_CONTACT_DISTANCE,
+                    ctx.rest_density,
+                    eos,
                 );
                 if excess > 0.0 {
-                    let rho0 = ctx.rest_density;
-                    let p = tait_pressure(rho0 * (1.0 + excess), rho0, stiffness, gamma);
-                    acc += (p / rho0) * g;
+                    acc -= f;
                 }
             }
         }

@@ -163,6 +163,20 @@ fn ordered_box(field: &str, min: Vec3, max: Vec3) -> Result<(), FieldError> {
     }
 }
 
+/// World bounds of a scene shape (its mesh must be loaded).
+fn loaded_bounds(
+    field: &str,
+    shape: &ShapeSpec,
+    meshes: &MeshLibrary,
+) -> Result<(Vec3, Vec3), FieldError> {
+    shape.world_bounds(meshes.of(shape)).ok_or_else(|| {
+        FieldError::new(
+            format!("{field}.kind.path"),
+            "the mesh has not been loaded (build scenes with `FluidScene::load`, `from_ron_str` or the asset loader)",
+        )
+    })
+}
+
 /// World bounds of a scene shape, which must lie inside the container.
 fn shape_bounds(
     field: &str,
@@ -170,12 +184,7 @@ fn shape_bounds(
     meshes: &MeshLibrary,
     (cmin, cmax): (Vec3, Vec3),
 ) -> Result<(Vec3, Vec3), FieldError> {
-    let Some((lo, hi)) = shape.world_bounds(meshes.of(shape)) else {
-        return Err(FieldError::new(
-            format!("{field}.kind.path"),
-            "the mesh has not been loaded (build scenes with `FluidScene::load`, `from_ron_str` or the asset loader)",
-        ));
-    };
+    let (lo, hi) = loaded_bounds(field, shape, meshes)?;
     if !(lo.cmpge(cmin).all() && hi.cmple(cmax).all()) {
         return Err(FieldError::new(
             field,
@@ -360,12 +369,7 @@ impl FluidScene {
                              spheres only",
                         ));
                     }
-                    let Some((lo, hi)) = shape.world_bounds(self.meshes.of(shape)) else {
-                        return Err(FieldError::new(
-                            format!("{shape_field}.kind.path"),
-                            "the mesh has not been loaded (build scenes with `FluidScene::load`, `from_ron_str` or the asset loader)",
-                        ));
-                    };
+                    let (lo, hi) = loaded_bounds(&shape_field, shape, &self.meshes)?;
                     let (cells, bytes) = crate::boundary::sdf_field::budget(
                         (lo, hi),
                         crate::boundary::sdf_field::cell_for(h),
