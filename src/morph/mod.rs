@@ -5,5 +5,6 @@
 pub mod correspond;
 pub mod mover;
 pub mod shape;
+pub mod tessellate;
 pub mod voxelize;
 pub mod winding;

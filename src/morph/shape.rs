@@ -242,6 +242,13 @@ impl ShapeSpec {
     }
 }
 
+/// How a mesh file is fitted into its shape's local frame: `local = (v - offset) * factor`
+/// (`size` fits its largest extent; without it the file's coordinates are kept).
+pub(crate) fn mesh_fit(mesh: &TriMesh, size: Option<f32>) -> (Vec3, f32) {
+    let (_, offset, factor) = mesh_local_bounds(mesh, size);
+    (offset, factor)
+}
+
 /// Local bounds of a mesh after the optional `size` fit, and the fit (`offset`, `factor`).
 fn mesh_local_bounds(mesh: &TriMesh, size: Option<f32>) -> ((Vec3, Vec3), Vec3, f32) {
     let (lo, hi) = mesh.bounds();

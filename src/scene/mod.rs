@@ -157,6 +157,22 @@ impl FluidScene {
         }
     }
 
+    /// The obstacles' surfaces as one triangle mesh in the simulation's coordinates, for
+    /// drawing them ([`crate::morph::tessellate`]); `None` for a scene without obstacles.
+    /// A mesh obstacle whose file is not in [`FluidScene::meshes`] is left out (a loaded
+    /// or validated scene has every one).
+    pub fn obstacle_surface(&self) -> Option<crate::surface::SurfaceMesh> {
+        if self.obstacles.is_empty() {
+            return None;
+        }
+        Some(crate::morph::tessellate::merge(
+            self.obstacles.iter().filter_map(|o| {
+                let spec = o.shape_spec();
+                crate::morph::tessellate::shape_surface(&spec, self.meshes.of(&spec))
+            }),
+        ))
+    }
+
     /// The mesh files the scene names, each once, with the field that first names it.
     pub fn mesh_paths(&self) -> Vec<(String, String)> {
         let mut out: Vec<(String, String)> = Vec::new();

@@ -153,6 +153,31 @@ impl ObstacleSpec {
             ObstacleSpec::Shape { .. } => None,
         }
     }
+
+    /// The obstacle as a placed shape: a box or a sphere at its centre, unrotated.
+    pub fn shape_spec(&self) -> ShapeSpec {
+        let at = |kind, translation| ShapeSpec {
+            kind,
+            translation,
+            rotation_degrees: Vec3::ZERO,
+            scale: 1.0,
+        };
+        match self {
+            ObstacleSpec::Box {
+                center,
+                half_extents,
+            } => at(
+                ShapeKind::Box {
+                    half_extents: *half_extents,
+                },
+                *center,
+            ),
+            ObstacleSpec::Sphere { center, radius } => {
+                at(ShapeKind::Sphere { radius: *radius }, *center)
+            }
+            ObstacleSpec::Shape { shape } => shape.clone(),
+        }
+    }
 }
 
 /// The pressure solver.
