@@ -236,3 +236,78 @@ fn render_draws_surfaces_as_water_framed_on_the_fluid() {
     assert_ne!(rgb, discs, "the surface and the discs look the same");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A small dam break against `obstacles`.
+fn dam_with(obstacles: &str) -> String {
+    format!(
+        r#"(
+    name: "obstacles test",
+    fluid: (spacing: 0.02, blocks: [(min: (0.0, 0.0, 0.0), max: (0.12, 0.2, 0.3))]),
+    container: (min: (0.0, 0.0, 0.0), max: (0.6, 0.3, 0.3)),
+    obstacles: [{obstacles}],
+    time: (duration: 0.2, frame_rate: 10.0),
+)"#
+    )
+}
+
+/// A ball and a torus lying on the floor.
+const OBSTACLES: &str = "Sphere(center: (0.3, 0.05, 0.08), radius: 0.05), \
+    Shape(shape: (kind: Torus(major_radius: 0.06, minor_radius: 0.025), translation: (0.45, 0.025, 0.2)))";
+
+/// Obstacles in the pictures and beside the frames: `run` writes their surfaces once,
+/// `obstacles.{ply,obj}` (the ball's and the torus's volumes, to the tessellation's
+/// 0.5 %), `render` draws them as matt warm-grey solids (red above blue, which neither the
+/// blue-to-white fluid nor the grey container lines are), and without the file the same
+/// frame has no such pixel (one change); a later run of a scene without obstacles into
+/// the same folder removes them.
+#[test]
+fn runs_write_their_obstacles_and_render_draws_them() {
+    let dir = temp("obstacles");
+    let scene = dir.join("scene.fluid.ron");
+    std::fs::write(&scene, dam_with(OBSTACLES)).unwrap();
+    let out = dir.join("out");
+    let run = |scene: &Path| {
+        let o = Command::new(env!("CARGO_BIN_EXE_fluid-morph"))
+            .args(["run", scene.to_str().unwrap(), "--out"])
+            .arg(&out)
+            .args(["--quiet", "--preview"])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    run(&scene);
+    let bytes = std::fs::read(out.join("obstacles.ply")).unwrap();
+    let (p, n, t) = bevy_fluid_morph::io::ply::read_mesh(&bytes).unwrap();
+    let volume = bevy_fluid_morph::io::mesh::signed_volume(&p, &t);
+    let pi = std::f64::consts::PI;
+    let exact = 4.0 / 3.0 * pi * 0.05f64.powi(3) + 2.0 * pi * pi * 0.06 * 0.025f64.powi(2);
+    assert!(
+        (volume - exact).abs() < 5e-3 * exact,
+        "obstacles.ply encloses {volume} m^3 against {exact}"
+    );
+    assert_eq!(n.len(), p.len());
+    let obj = std::fs::read_to_string(out.join("obstacles.obj")).unwrap();
+    assert_eq!(obj.lines().filter(|l| l.starts_with("f ")).count(), t.len());
+    let stone = |rgb: &[u8]| {
+        rgb.chunks_exact(3)
+            .filter(|p| p[0] as i32 > p[2] as i32 + 5 && p[0] >= p[1])
+            .count()
+    };
+    let (w, h, with) = decode(&out.join("png/frame_00002.png"));
+    let share = stone(&with) as f64 / (w * h) as f64;
+    assert!(
+        share > 0.01,
+        "obstacles cover {:.2} % of the frame",
+        share * 100.0
+    );
+    std::fs::remove_file(out.join("obstacles.ply")).unwrap();
+    render_run(&out, &RenderOptions::default()).unwrap();
+    let (_, _, without) = decode(&out.join("png/frame_00002.png"));
+    assert_eq!(stone(&without), 0, "obstacle pixels without obstacles.ply");
+    // The same folder, a scene without obstacles: no stale obstacle files.
+    std::fs::write(&scene, dam_with("")).unwrap();
+    run(&scene);
+    assert!(!out.join("obstacles.obj").exists());
+    assert!(!out.join("obstacles.ply").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

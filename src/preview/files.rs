@@ -2,7 +2,8 @@
 //! animated GIF. Every file is written to a temporary name and renamed, so a failed render
 //! leaves no half-written picture.
 
-use super::{Camera, Colouring, Image, Layer, MeshLayer, RunInfo};
+use super::{Camera, Colouring, Image, Layer, MeshLayer, MeshLook, RunInfo};
+use crate::io::ply::MeshParts;
 use glam::Vec3;
 use std::path::{Path, PathBuf};
 
@@ -172,17 +173,34 @@ fn foam(vertices: &[Vec3], p: &[Vec3], v: &[Vec3], spacing: f32, max: f32) -> Ve
 /// (or of the frame's 99th-percentile speed, where that is higher).
 pub const FOAM_SPEED: f32 = 1.5;
 
+/// Reads `DIR/obstacles.ply` where the run wrote one (a scene with obstacles).
+pub fn read_obstacles(dir: &Path) -> Result<Option<MeshParts>, PreviewError> {
+    let path = dir.join(crate::run::OBSTACLE_FILES[0]);
+    if !path.exists() {
+        return Ok(None);
+    }
+    let bytes = std::fs::read(&path).map_err(io(&path))?;
+    crate::io::ply::read_mesh(&bytes)
+        .map(Some)
+        .map_err(|e| PreviewError::Invalid {
+            path,
+            message: e.to_string(),
+        })
+}
+
 /// Renders one frame (and its control particles when asked and present), framing `view`
 /// ([`view_box`]): the surface mesh from `DIR/surface/` where the run has one (lit water,
-/// foam where the fluid is fast), else the particles as discs.
+/// foam where the fluid is fast), else the particles as discs; the obstacles
+/// ([`read_obstacles`]) as matt solids.
 pub fn render_frame(
     info: &RunInfo,
     frame: &Path,
     view: (Vec3, Vec3),
-    width: u32,
-    height: u32,
+    size: (u32, u32),
     control: bool,
+    obstacles: Option<&MeshParts>,
 ) -> Result<Image, PreviewError> {
+    let (width, height) = size;
     let (p, v) = read_ply(frame)?;
     let (lo, hi) = info.container;
     let cam = Camera::fitting(view.0, view.1, width as f32 / height as f32);
@@ -218,6 +236,7 @@ pub fn render_frame(
                     normals: &mn,
                     triangles: &mt,
                     foam: &f,
+                    look: MeshLook::Water,
                 },
             );
         }
@@ -230,6 +249,18 @@ pub fn render_frame(
                 colouring: Colouring::Speed { max },
             },
         ),
+    }
+    if let Some((op, on, ot)) = obstacles {
+        img.draw_mesh(
+            &cam,
+            &MeshLayer {
+                positions: op,
+                normals: on,
+                triangles: ot,
+                foam: &[],
+                look: MeshLook::Solid(super::OBSTACLE),
+            },
+        );
     }
     if control && let Some(cp) = beside(frame, "control") {
         let (q, w) = read_ply(&cp)?;
@@ -269,8 +300,17 @@ pub fn render_run(dir: &Path, opts: &RenderOptions) -> Result<RenderSummary, Pre
     let png_dir = dir.join("png");
     std::fs::create_dir_all(&png_dir).map_err(io(&png_dir))?;
     let view = view_box(&info, &frames)?;
+    let obstacles = read_obstacles(dir)?;
+    let obstacles = obstacles.as_ref();
     for f in &frames {
-        let img = render_frame(&info, f, view, opts.width, opts.height, opts.control)?;
+        let img = render_frame(
+            &info,
+            f,
+            view,
+            (opts.width, opts.height),
+            opts.control,
+            obstacles,
+        )?;
         let name = f.with_extension("png");
         let out = png_dir.join(name.file_name().unwrap_or_default());
         write_atomic(&out, &png_bytes(&img))?;
@@ -289,7 +329,14 @@ pub fn render_run(dir: &Path, opts: &RenderOptions) -> Result<RenderSummary, Pre
     let (tw, th) = (opts.width / 2, opts.height / 2);
     let mut sheet = Image::new(cols * tw, rows * th);
     for k in 0..n {
-        let tile = render_frame(&info, &frames[pick(k, n)], view, tw, th, opts.control)?;
+        let tile = render_frame(
+            &info,
+            &frames[pick(k, n)],
+            view,
+            (tw, th),
+            opts.control,
+            obstacles,
+        )?;
         sheet.blit(&tile, (k as u32 % cols) * tw, (k as u32 / cols) * th);
     }
     let sheet_path = dir.join("contact_sheet.png");
@@ -310,7 +357,7 @@ pub fn render_run(dir: &Path, opts: &RenderOptions) -> Result<RenderSummary, Pre
             gif::Encoder::new(&mut gif_bytes, gw as u16, gh as u16, &[]).map_err(gif_err)?;
         enc.set_repeat(gif::Repeat::Infinite).map_err(gif_err)?;
         for f in frames.iter().step_by(stride) {
-            let img = render_frame(&info, f, view, gw, gh, opts.control)?;
+            let img = render_frame(&info, f, view, (gw, gh), opts.control, obstacles)?;
             let mut frame = gif::Frame::from_rgb_speed(gw as u16, gh as u16, &img.rgb, 10);
             frame.delay = delay;
             enc.write_frame(&frame).map_err(gif_err)?;

@@ -270,7 +270,7 @@ impl Image {
     }
 }
 
-/// A triangle mesh to draw ([`Image::draw_mesh`]): the fluid's surface.
+/// A triangle mesh to draw ([`Image::draw_mesh`]): the fluid's surface or an obstacle.
 #[derive(Debug, Clone, Copy)]
 pub struct MeshLayer<'a> {
     /// Vertex positions (m).
@@ -281,17 +281,33 @@ pub struct MeshLayer<'a> {
     pub triangles: &'a [[u32; 3]],
     /// Foam per vertex, 0 (clear water) to 1 (white), or empty for none.
     pub foam: &'a [f32],
+    /// How the surface looks.
+    pub look: MeshLook,
+}
+
+/// How [`Image::draw_mesh`] shades a mesh.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MeshLook {
+    /// Glossy water ([`WATER`], the sky reflected at grazing angles, a sharp highlight),
+    /// back faces culled.
+    Water,
+    /// A matt solid of this colour (RGB, 0-255), drawn from both sides (a mesh file's
+    /// faces may be wound either way).
+    Solid([f32; 3]),
 }
 
 /// The water's colour where it is deep and still, and its foam.
 pub const WATER: [f32; 3] = [28.0, 96.0, 176.0];
+/// The obstacles' colour in `fluid-morph render`.
+pub const OBSTACLE: [f32; 3] = [150.0, 140.0, 128.0];
 const FOAM: [f32; 3] = [232.0, 242.0, 250.0];
 const SKY: [f32; 3] = [150.0, 185.0, 215.0];
 
 impl Image {
-    /// Draws `mesh` as lit water: a water colour with a diffuse and a specular light from
-    /// the upper left, the sky reflected at grazing angles (Schlick's Fresnel term), foam
-    /// tinted towards white; back faces culled, nearest in front.
+    /// Draws `mesh`, nearest in front: as lit water ([`MeshLook::Water`]: a water colour
+    /// with a diffuse and a specular light from the upper left, the sky reflected at
+    /// grazing angles (Schlick's Fresnel term), foam tinted towards white; back faces
+    /// culled) or as a matt solid ([`MeshLook::Solid`], both sides).
     pub fn draw_mesh(&mut self, cam: &Camera, mesh: &MeshLayer) {
         let b = cam.basis().transpose();
         let focal = 0.5 * self.height as f32 / (0.5 * cam.fov_y).tan();
@@ -315,7 +331,7 @@ impl Image {
             // Signed area on screen (y down): a counter-clockwise face seen from outside
             // has a negative area here; others face away.
             let area = (bb.x - a.x) * (c.y - a.y) - (bb.y - a.y) * (c.x - a.x);
-            if area >= 0.0 {
+            if area == 0.0 || (area > 0.0 && mesh.look == MeshLook::Water) {
                 continue;
             }
             let x0 = a.x.min(bb.x).min(c.x).floor().max(0.0) as u32;
@@ -347,6 +363,15 @@ impl Image {
                     let p =
                         wa * mesh.positions[ia] + wb * mesh.positions[ib] + wc * mesh.positions[ic];
                     let view = (cam.eye - p).normalize_or_zero();
+                    if let MeshLook::Solid(colour) = mesh.look {
+                        // Lit from whichever side faces the camera.
+                        let n = if n.dot(view) < 0.0 { -n } else { n };
+                        let diffuse = n.dot(light).max(0.0);
+                        for (out, c) in self.rgb[3 * k..3 * k + 3].iter_mut().zip(colour) {
+                            *out = (c * (0.35 + 0.65 * diffuse)).clamp(0.0, 255.0) as u8;
+                        }
+                        continue;
+                    }
                     let diffuse = n.dot(light).max(0.0);
                     let half = (light + view).normalize_or_zero();
                     let specular = n.dot(half).max(0.0).powi(48);

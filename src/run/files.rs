@@ -2,7 +2,9 @@
 //! whatever order the cell sort left the arrays in), `control/frame_NNNNN.ply` (the source
 //! control particles, control scenes only), `metrics.csv` (a row a step), `run.ron` for
 //! `fluid-morph render` / `surface`, and where asked for ([`RunFiles::enable_surfaces`],
-//! feature `surface`) `surface/frame_NNNNN.{ply,obj}`, the fluid's surface mesh per frame.
+//! feature `surface`) `surface/frame_NNNNN.{ply,obj}`, the fluid's surface mesh per frame;
+//! for a scene with obstacles, `obstacles.{ply,obj}`, their surfaces once
+//! ([`FluidScene::obstacle_surface`]), in the frames' coordinates.
 
 use super::driver::RunEvent;
 use super::metrics_csv;
@@ -33,6 +35,10 @@ fn at(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_ {
         source,
     }
 }
+
+/// The obstacles' surface files a run writes beside `run.ron` (binary PLY with normals,
+/// which `fluid-morph render` draws, and OBJ).
+pub const OBSTACLE_FILES: [&str; 2] = ["obstacles.ply", "obstacles.obj"];
 
 /// The output folder of a run, written as the run goes (see the module doc).
 pub struct RunFiles {
@@ -72,6 +78,22 @@ impl RunFiles {
         let frames = out.join("frames");
         std::fs::create_dir_all(&frames).map_err(at(&frames))?;
         write_run_info(out, scene, scene_file)?;
+        let obstacles = scene.obstacle_surface();
+        let comment = format!("obstacles of {}", scene_file.display());
+        for name in OBSTACLE_FILES {
+            let path = out.join(name);
+            match &obstacles {
+                Some(m) => m.write_file(&path, &comment).map_err(at(&path))?,
+                // An earlier run's obstacles in the same folder would be drawn with these
+                // frames.
+                None => match std::fs::remove_file(&path) {
+                    Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                        return Err(at(&path)(e));
+                    }
+                    _ => {}
+                },
+            }
+        }
         let metrics_path = out.join("metrics.csv");
         let mut metrics = std::io::BufWriter::new(
             std::fs::File::create(&metrics_path).map_err(at(&metrics_path))?,

@@ -9,7 +9,7 @@ pub mod metrics_csv;
 pub mod surfaces;
 
 pub use driver::{Halted, Run, RunEvent, run_until, step};
-pub use files::{OutputError, RunFiles};
+pub use files::{OBSTACLE_FILES, OutputError, RunFiles};
 pub use info::{RunFolderError, RunInfo};
 
 /// The morph measures ([`crate::metrics::MorphMetrics`]) of a world that holds a control
