@@ -34,24 +34,38 @@ fn missing_display() -> Option<String> {
 /// arguments and returns its 640 x 360 screenshot as RGB, or `None` (the reason printed)
 /// where no X server or Vulkan driver can be had.
 fn screenshot(test: &str, extra: &[&str]) -> Option<(u32, u32, Vec<u8>)> {
+    screenshot_of(test, "scenes/morph_quick.fluid.ron", extra)
+}
+
+/// [`screenshot`] of `scene`.
+fn screenshot_of(test: &str, scene: &str, extra: &[&str]) -> Option<(u32, u32, Vec<u8>)> {
     if let Some(why) = missing_display() {
         eprintln!("SKIPPED {test}: {why}");
         return None;
     }
-    let display = format!(":{}", 90 + (std::process::id() + extra.len() as u32) % 100);
+    // Xvfb picks a free display and writes its number to stdout (`-displayfd`): the tests
+    // of this file run at the same time, each under its own server.
     let mut xvfb = Command::new("Xvfb")
         .args([
-            display.as_str(),
+            "-displayfd",
+            "1",
             "-screen",
             "0",
             "1024x768x24",
             "-nolisten",
             "tcp",
         ])
-        .stdout(Stdio::null())
+        .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
         .expect("Xvfb starts");
+    let mut number = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(xvfb.stdout.take().expect("Xvfb's stdout")),
+        &mut number,
+    )
+    .expect("Xvfb names its display");
+    let display = format!(":{}", number.trim());
     std::thread::sleep(Duration::from_millis(1500));
     let shot = std::env::temp_dir().join(format!("fm_{test}_{}.png", std::process::id()));
     let _ = std::fs::remove_file(&shot);
@@ -60,13 +74,7 @@ fn screenshot(test: &str, extra: &[&str]) -> Option<(u32, u32, Vec<u8>)> {
         .current_dir(root)
         .env("DISPLAY", &display)
         .env_remove("WAYLAND_DISPLAY")
-        .args([
-            "scenes/morph_quick.fluid.ron",
-            "--size",
-            "640x360",
-            "--frames",
-            "20",
-        ])
+        .args([scene, "--size", "640x360", "--frames", "20"])
         .args(extra)
         .arg("--screenshot")
         .arg(&shot)
@@ -117,6 +125,48 @@ fn the_viewer_draws_particles_in_a_screenshot() {
     assert!(
         particles > 300,
         "{particles} particle pixels in the screenshot"
+    );
+}
+
+/// Warm-grey pixels right of the side panel: red above blue, which neither the blue
+/// fluid, the grey container lines nor the dark background are.
+fn stone_pixels(w: u32, h: u32, rgb: &[u8]) -> usize {
+    let mut n = 0;
+    for y in 0..h {
+        for x in 320..w {
+            let p = &rgb[((y * w + x) * 3) as usize..][..3];
+            if p[0] as i32 > p[2] as i32 + 8 && p[0] >= p[1] && p[0] > 40 {
+                n += 1;
+            }
+        }
+    }
+    n
+}
+
+/// The bunny dam break draws its obstacle (the Stanford bunny) as a matt warm-grey solid;
+/// the same scene without the obstacle (one change) has no such pixel.
+#[test]
+fn the_viewer_draws_the_obstacles() {
+    let test = "the_viewer_draws_the_obstacles";
+    let Some((w, h, rgb)) = screenshot_of(test, "scenes/dam_break_bunny.fluid.ron", &[]) else {
+        return;
+    };
+    let stone = stone_pixels(w, h, &rgb);
+    assert!(stone > 300, "{stone} obstacle pixels in the screenshot");
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/dam_break_bunny.fluid.ron"),
+    )
+    .unwrap();
+    let (head, rest) = text.split_once("    obstacles: [").unwrap();
+    let (_, tail) = rest.split_once("    ],\n").unwrap();
+    let bare = std::env::temp_dir().join(format!("fm_{test}_{}.fluid.ron", std::process::id()));
+    std::fs::write(&bare, format!("{head}{tail}")).unwrap();
+    let (w, h, rgb) = screenshot_of(test, bare.to_str().unwrap(), &[]).unwrap();
+    let _ = std::fs::remove_file(&bare);
+    assert_eq!(
+        stone_pixels(w, h, &rgb),
+        0,
+        "obstacle pixels without obstacles"
     );
 }
 

@@ -1,8 +1,8 @@
 //! The interactive viewer (feature `viewer`): particles drawn as instanced low-poly spheres
 //! coloured by speed, density or owning control particle, or the fluid's surface as water
-//! ([`crate::FluidSurfacePlugin`], rebuilt in the background), the container, the control
-//! particles, an orbit camera, and a bevy_egui side panel that edits the running scene
-//! live ([`panel`], through [`requests`]). Used by `fluid-morph-viewer` and `examples/embed_in_game.rs`.
+//! ([`crate::FluidSurfacePlugin`], rebuilt in the background), the container, the
+//! obstacles, the control particles, an orbit camera, and a bevy_egui side panel that
+//! edits the running scene live ([`panel`], through [`requests`]). Used by `fluid-morph-viewer` and `examples/embed_in_game.rs`.
 
 pub mod panel;
 pub mod requests;
@@ -45,6 +45,8 @@ pub struct ViewerSettings {
     pub show_source: bool,
     /// Draw the target control particles (green).
     pub show_target: bool,
+    /// Draw the scene's obstacles (grey solids).
+    pub show_obstacles: bool,
 }
 
 impl Default for ViewerSettings {
@@ -55,6 +57,7 @@ impl Default for ViewerSettings {
             show_surface: false,
             show_source: false,
             show_target: false,
+            show_obstacles: true,
         }
     }
 }
@@ -66,6 +69,58 @@ pub const SURFACE_EVERY_FRAMES: u32 = 3;
 /// quarter of the default's triangles, so a rebuild keeps up with the simulation (README,
 /// "The viewer").
 pub const SURFACE_CUBE_SIZE: f32 = 0.75;
+
+/// Marks the entity that draws the scene's obstacles.
+#[derive(Component, Debug)]
+pub struct ObstacleSurface;
+
+/// Rebuilds the obstacles' mesh whenever a simulation is (re)built
+/// ([`crate::FluidScene::obstacle_surface`]: grey, drawn from both sides) and shows it
+/// when [`ViewerSettings::show_obstacles`] is set.
+fn sync_obstacles(
+    mut commands: Commands,
+    scene: Option<Res<crate::resources::SimulationScene>>,
+    settings: Res<ViewerSettings>,
+    mut meshes: ResMut<Assets<Mesh>>,
+    mut materials: ResMut<Assets<StandardMaterial>>,
+    mut drawn: Query<(Entity, &mut Visibility), With<ObstacleSurface>>,
+) {
+    let want = if settings.show_obstacles {
+        Visibility::Inherited
+    } else {
+        Visibility::Hidden
+    };
+    if let Some(scene) = scene.filter(|s| s.is_changed()) {
+        for (e, _) in &drawn {
+            commands.entity(e).despawn();
+        }
+        if let Some(m) = scene.0.obstacle_surface() {
+            commands.spawn((
+                ObstacleSurface,
+                Mesh3d(meshes.add(crate::systems::surface::to_mesh(&m))),
+                MeshMaterial3d(materials.add(obstacle_material())),
+                Transform::IDENTITY,
+                want,
+            ));
+        }
+        return;
+    }
+    for (_, mut v) in &mut drawn {
+        v.set_if_neq(want);
+    }
+}
+
+/// The obstacles: a matt warm grey, both sides lit (a mesh file may wind its faces either
+/// way).
+pub fn obstacle_material() -> StandardMaterial {
+    StandardMaterial {
+        base_color: Color::srgb(0.59, 0.55, 0.5),
+        perceptual_roughness: 0.85,
+        cull_mode: None,
+        double_sided: true,
+        ..default()
+    }
+}
 
 /// Marks the entity that draws [`FluidSurface::mesh`].
 #[derive(Component, Debug, Clone, Copy)]
@@ -167,6 +222,7 @@ impl Plugin for FluidViewerPlugin {
                     fit_viewport,
                     sync_dots,
                     sync_surface,
+                    sync_obstacles,
                     draw_container,
                 )
                     .chain(),
@@ -268,21 +324,25 @@ fn sync_surface(
     }
 }
 
-/// Frames the fluid and every target of the morph sequence (the container where there is
-/// no fluid) whenever a simulation is (re)built, so the shapes fill the view.
+/// Frames the fluid, every target of the morph sequence and the obstacles (the container
+/// where there is none of them) whenever a simulation is (re)built, so the shapes fill
+/// the view.
 fn frame_camera(
     params: Option<Res<FluidParams>>,
     fluid: Option<Res<FluidParticles>>,
     morph: Option<Res<crate::control::state::MorphState>>,
+    scene: Option<Res<crate::resources::SimulationScene>>,
     mut cams: Query<&mut OrbitCamera>,
 ) {
     let Some(p) = params else { return };
     if !p.is_changed() {
         return;
     }
+    let obstacles = scene.and_then(|s| s.0.obstacle_surface());
     let (lo, hi) = view_box(
         fluid.as_ref().map_or(&[][..], |f| &f.position),
         morph.as_ref().map_or(&[][..], |m| &m.sequence),
+        obstacles.as_ref().map_or(&[][..], |m| &m.positions),
     )
     .unwrap_or(p.container);
     for mut c in &mut cams {
@@ -290,12 +350,13 @@ fn frame_camera(
     }
 }
 
-/// The box around `fluid` and every point of `targets` (finite ones only), or `None` when
-/// there is none.
-pub fn view_box(fluid: &[Vec3], targets: &[Vec<Vec3>]) -> Option<(Vec3, Vec3)> {
+/// The box around `fluid`, every point of `targets` and the `obstacles`' vertices (finite
+/// ones only), or `None` when there is none.
+pub fn view_box(fluid: &[Vec3], targets: &[Vec<Vec3>], obstacles: &[Vec3]) -> Option<(Vec3, Vec3)> {
     let (lo, hi) = fluid
         .iter()
         .chain(targets.iter().flatten())
+        .chain(obstacles)
         .filter(|x| x.is_finite())
         .fold(
             (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
@@ -548,17 +609,21 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_view_box_holds_the_fluid_and_every_target() {
+    fn the_view_box_holds_the_fluid_every_target_and_the_obstacles() {
         let fluid = [Vec3::ZERO, Vec3::new(0.1, 0.2, 0.0), Vec3::NAN];
         let targets = vec![
             vec![Vec3::new(0.5, 0.0, -0.1)],
             vec![Vec3::new(0.0, -0.3, 0.0)],
         ];
         assert_eq!(
-            view_box(&fluid, &targets),
+            view_box(&fluid, &targets, &[]),
             Some((Vec3::new(0.0, -0.3, -0.1), Vec3::new(0.5, 0.2, 0.0)))
         );
-        assert_eq!(view_box(&[], &[]), None);
-        assert_eq!(view_box(&[Vec3::NAN], &[]), None);
+        assert_eq!(
+            view_box(&fluid, &targets, &[Vec3::new(0.0, 0.0, 0.7)]),
+            Some((Vec3::new(0.0, -0.3, -0.1), Vec3::new(0.5, 0.2, 0.7)))
+        );
+        assert_eq!(view_box(&[], &[], &[]), None);
+        assert_eq!(view_box(&[Vec3::NAN], &[], &[]), None);
     }
 }

@@ -357,6 +357,7 @@ fn view_options(
 fn view_particles(ui: &mut egui::Ui, view: &mut ViewerSettings) {
     ui.checkbox(&mut view.show_source, "source control particles");
     ui.checkbox(&mut view.show_target, "target control particles");
+    ui.checkbox(&mut view.show_obstacles, "obstacles");
 }
 
 /// The solver's tolerances (or the quality presets), viscosity, wall friction, gravity and
