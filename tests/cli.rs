@@ -121,6 +121,27 @@ fn asset_root_bounds_the_mesh_paths() {
     assert_eq!(missing.status.code(), Some(2));
 }
 
+/// `check` says what the implicit walls hold: the bundled bunny dam break has the
+/// container and one mesh obstacle through a distance field, whose bricks it counts.
+#[test]
+fn check_reports_the_walls() {
+    let o = fluid_morph(&["check", "scenes/dam_break_bunny.fluid.ron"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8_lossy(&o.stdout);
+    let walls = out
+        .lines()
+        .find(|l| l.starts_with("walls: implicit"))
+        .unwrap_or_else(|| panic!("no walls line in {out}"));
+    assert!(walls.contains("the container"), "{walls}");
+    let fields = walls
+        .split("1 distance-field obstacle (")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no field obstacle in {walls}"));
+    let bricks: usize = fields.split(' ').next().unwrap().parse().unwrap();
+    assert!(bricks > 0, "{walls}");
+    assert!(!walls.contains("box obstacle"), "{walls}");
+}
+
 fn fluid_morph(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_fluid-morph"))
         .args(args)

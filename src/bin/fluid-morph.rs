@@ -309,8 +309,13 @@ fn check(args: &SceneArgs) -> Result<(), String> {
         limits.max_memory_bytes as f64 / (1 << 20) as f64
     );
     let walls = match scene.boundary.method {
-        bevy_fluid_morph::scene::BoundaryMethod::DensityMap => "implicit (density maps)",
-        bevy_fluid_morph::scene::BoundaryMethod::Akinci => "Akinci boundary particles",
+        bevy_fluid_morph::scene::BoundaryMethod::DensityMap => {
+            format!(
+                "implicit (density maps: {})",
+                wall_summary(&sim.boundary.walls.counts())
+            )
+        }
+        bevy_fluid_morph::scene::BoundaryMethod::Akinci => "Akinci boundary particles".into(),
     };
     println!(
         "walls: {walls}, wall friction {} m^2/s",
@@ -327,6 +332,37 @@ fn check(args: &SceneArgs) -> Result<(), String> {
         );
     }
     Ok(())
+}
+
+/// `check`'s line on the implicit walls: what the map holds and its bytes.
+fn wall_summary(c: &bevy_fluid_morph::boundary::WallCounts) -> String {
+    let plural = |n: usize, one: &str| format!("{n} {one}{}", if n == 1 { "" } else { "s" });
+    let mut parts = Vec::new();
+    if c.container {
+        parts.push("the container".to_string());
+    }
+    if c.boxes > 0 {
+        parts.push(plural(c.boxes, "box obstacle"));
+    }
+    if c.spheres > 0 {
+        parts.push(plural(c.spheres, "sphere obstacle"));
+    }
+    if c.fields > 0 {
+        parts.push(format!(
+            "{} ({} bricks, {} nodes)",
+            plural(c.fields, "distance-field obstacle"),
+            c.field_bricks,
+            c.field_nodes
+        ));
+    }
+    if parts.is_empty() {
+        parts.push("no wall".into());
+    }
+    format!(
+        "{}; {:.2} MiB",
+        parts.join(", "),
+        c.heap_bytes as f64 / (1 << 20) as f64
+    )
 }
 
 fn voxelize(a: VoxelizeArgs) -> Result<(), String> {

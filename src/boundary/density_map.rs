@@ -610,6 +610,25 @@ pub struct WallPoint {
     pub volume: f32,
 }
 
+/// What a [`DensityMap`] holds ([`DensityMap::counts`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct WallCounts {
+    /// Whether the container's walls are in the map.
+    pub container: bool,
+    /// Box obstacles (closed form).
+    pub boxes: usize,
+    /// Sphere obstacles (a radial table each).
+    pub spheres: usize,
+    /// Obstacles through a signed-distance field (capsules, tori, meshes).
+    pub fields: usize,
+    /// Bricks the fields store (only those near a surface).
+    pub field_bricks: usize,
+    /// Nodes the fields store.
+    pub field_nodes: usize,
+    /// Bytes the map holds (capacity), tables and fields together.
+    pub heap_bytes: usize,
+}
+
 /// The implicit walls of a scene: the container's walls and its obstacles, evaluated per
 /// fluid particle. Empty (and free) where a scene's walls are boundary particles.
 #[derive(Debug, Clone, Default)]
@@ -896,6 +915,19 @@ impl DensityMap {
         let mut v = 0.0;
         self.for_each_wall_point(x, |p| v += p.volume);
         v
+    }
+
+    /// What the map holds, for reports (`fluid-morph check`).
+    pub fn counts(&self) -> WallCounts {
+        WallCounts {
+            container: self.container.is_some(),
+            boxes: self.boxes.len(),
+            spheres: self.spheres.len(),
+            fields: self.fields.len(),
+            field_bricks: self.fields.iter().map(|f| f.field.stored_bricks()).sum(),
+            field_nodes: self.fields.iter().map(|f| f.field.nodes().len()).sum(),
+            heap_bytes: self.heap_bytes(),
+        }
     }
 
     /// Bytes held (capacity).

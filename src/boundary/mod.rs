@@ -5,7 +5,7 @@
 pub mod density_map;
 pub mod sdf_field;
 
-pub use density_map::{DensityMap, WallPoint, WallSample};
+pub use density_map::{DensityMap, WallCounts, WallPoint, WallSample};
 pub use sdf_field::SdfField;
 
 use crate::grid::NeighbourGrid;
