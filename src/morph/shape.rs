@@ -377,10 +377,11 @@ impl Shape {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn spec(kind: ShapeKind) -> ShapeSpec {
+    /// `kind` moved, turned about all three axes and scaled: every placement at once.
+    pub(crate) fn spec(kind: ShapeKind) -> ShapeSpec {
         ShapeSpec {
             kind,
             translation: Vec3::new(0.3, 0.2, 0.1),

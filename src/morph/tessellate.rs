@@ -194,15 +194,7 @@ fn place(mut m: SurfaceMesh, spec: &ShapeSpec) -> SurfaceMesh {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn spec(kind: ShapeKind) -> ShapeSpec {
-        ShapeSpec {
-            kind,
-            translation: Vec3::new(0.3, 0.2, 0.1),
-            rotation_degrees: Vec3::new(10.0, 20.0, 30.0),
-            scale: 0.5,
-        }
-    }
+    use crate::morph::shape::tests::spec;
 
     /// Closed, wound outwards (volume within `tol` of the exact one), every vertex on the
     /// surface, every normal the distance's gradient there.
