@@ -1,7 +1,8 @@
 //! Morph benchmarks.
 //!
 //! `cargo bench --bench morph -- table1`: the paper's Table 1 scenes (Fig. 6, 7, 8 at the
-//! paper's particle counts): ms per step, steps/s and the time split over the stages, with
+//! paper's particle counts): ms per step, steps/s, simulated seconds per wall second (what
+//! a larger time step buys, which a per-step figure hides) and the time split over the stages, with
 //! all cores; 5 warm-up steps after 0.1 s of morph, then 10 timed steps, and the mean
 //! solver iterations of the timed steps below the table. Scene names
 //! after `table1` (e.g. `fig7_transfer`) run only those; `preview`, `balanced` or
@@ -77,10 +78,10 @@ fn app(s: &FluidScene) -> App {
 fn table1(only: &[String], quality: Option<Quality>) {
     let stages: Vec<String> = FluidSystems::ALL.iter().map(|s| format!("{s:?}")).collect();
     println!(
-        "| scene | fluid | source CPs | target CPs | ms/step | steps/s | paper (GTX 745) | {} |",
+        "| scene | fluid | source CPs | target CPs | ms/step | steps/s | sim s / wall s | paper (GTX 745) | {} |",
         stages.join(" | ")
     );
-    println!("|---|---|---|---|---|---|---|{}", "---|".repeat(6));
+    println!("|---|---|---|---|---|---|---|---|{}", "---|".repeat(6));
     let mut iteration_lines = Vec::new();
     for (name, paper) in [
         ("fig6_bunny_to_star", 16.235),
@@ -117,6 +118,7 @@ fn table1(only: &[String], quality: Option<Quality>) {
             step::step(w);
         }
         *w.resource_mut::<Stamps>() = Stamps::default();
+        let sim0 = w.resource::<SimulationClock>().time;
         let t0 = Instant::now();
         let mut iterations = (0u32, 0u32);
         for _ in 0..10 {
@@ -126,6 +128,9 @@ fn table1(only: &[String], quality: Option<Quality>) {
             iterations.1 += st.pressure_iterations;
         }
         let ms = t0.elapsed().as_secs_f64() * 100.0;
+        // Simulated seconds per wall second over the timed steps: what a larger time step
+        // (`quality: Preview`'s CFL) buys, which ms per step does not show.
+        let sim_rate = (w.resource::<SimulationClock>().time - sim0) / (10.0 * ms * 1e-3);
         let st = w.resource::<Stamps>();
         let sum: f64 = st.total.iter().sum();
         let split: Vec<String> = st
@@ -134,7 +139,7 @@ fn table1(only: &[String], quality: Option<Quality>) {
             .map(|t| format!("{:.0} %", 100.0 * t / sum))
             .collect();
         println!(
-            "| {name}{} | {} | {} | {} | {ms:.0} | {:.2} | {paper} frames/s | {} |",
+            "| {name}{} | {} | {} | {} | {ms:.0} | {:.2} | {sim_rate:.3} | {paper} frames/s | {} |",
             quality.map_or(String::new(), |q| format!(" ({q:?})")),
             w.resource::<FluidParticles>().len(),
             w.resource::<SourceControlParticles>().0.position.len(),
