@@ -74,13 +74,20 @@ pub const SURFACE_CUBE_SIZE: f32 = 0.75;
 #[derive(Component, Debug)]
 pub struct ObstacleSurface;
 
+/// The box around the obstacles' mesh as [`sync_obstacles`] last built it (`None`: no
+/// obstacle), for [`frame_camera`], so the mesh is built once per scene.
+#[derive(Resource, Debug, Default, Clone, Copy)]
+struct ObstacleBounds(Option<(Vec3, Vec3)>);
+
 /// Rebuilds the obstacles' mesh whenever a simulation is (re)built
-/// ([`crate::FluidScene::obstacle_surface`]: grey, drawn from both sides) and shows it
-/// when [`ViewerSettings::show_obstacles`] is set.
+/// ([`crate::FluidScene::obstacle_surface`]: grey, drawn from both sides), keeps its
+/// bounds in [`ObstacleBounds`] and shows it when [`ViewerSettings::show_obstacles`] is
+/// set.
 fn sync_obstacles(
     mut commands: Commands,
     scene: Option<Res<crate::resources::SimulationScene>>,
     settings: Res<ViewerSettings>,
+    mut bounds: ResMut<ObstacleBounds>,
     mut meshes: ResMut<Assets<Mesh>>,
     mut materials: ResMut<Assets<StandardMaterial>>,
     mut drawn: Query<(Entity, &mut Visibility), With<ObstacleSurface>>,
@@ -94,7 +101,11 @@ fn sync_obstacles(
         for (e, _) in &drawn {
             commands.entity(e).despawn();
         }
-        if let Some(m) = scene.0.obstacle_surface() {
+        let surface = scene.0.obstacle_surface();
+        bounds.0 = surface
+            .as_ref()
+            .and_then(|m| view_box(&m.positions, &[], &[]));
+        if let Some(m) = surface {
             commands.spawn((
                 ObstacleSurface,
                 Mesh3d(meshes.add(crate::systems::surface::to_mesh(&m))),
@@ -211,18 +222,20 @@ impl Plugin for FluidViewerPlugin {
         app.init_resource::<ViewerSettings>()
             .init_resource::<PointerOverPanel>()
             .init_resource::<PanelWidth>()
+            .init_resource::<ObstacleBounds>()
             .init_resource::<panel::ViewerHistory>()
             .add_plugins(requests::ViewerRequestsPlugin)
             .add_systems(Startup, setup)
             .add_systems(
                 Update,
                 (
+                    // Before the camera: it frames the obstacles' bounds.
+                    sync_obstacles,
                     frame_camera,
                     orbit_camera,
                     fit_viewport,
                     sync_dots,
                     sync_surface,
-                    sync_obstacles,
                     draw_container,
                 )
                     .chain(),
@@ -331,18 +344,18 @@ fn frame_camera(
     params: Option<Res<FluidParams>>,
     fluid: Option<Res<FluidParticles>>,
     morph: Option<Res<crate::control::state::MorphState>>,
-    scene: Option<Res<crate::resources::SimulationScene>>,
+    obstacles: Res<ObstacleBounds>,
     mut cams: Query<&mut OrbitCamera>,
 ) {
     let Some(p) = params else { return };
     if !p.is_changed() {
         return;
     }
-    let obstacles = scene.and_then(|s| s.0.obstacle_surface());
+    let corners = obstacles.0.map(|(lo, hi)| [lo, hi]);
     let (lo, hi) = view_box(
         fluid.as_ref().map_or(&[][..], |f| &f.position),
         morph.as_ref().map_or(&[][..], |m| &m.sequence),
-        obstacles.as_ref().map_or(&[][..], |m| &m.positions),
+        corners.as_ref().map_or(&[][..], |c| &c[..]),
     )
     .unwrap_or(p.container);
     for mut c in &mut cams {
