@@ -101,19 +101,22 @@ fn screenshot_of(test: &str, scene: &str, extra: &[&str]) -> Option<(u32, u32, V
     Some(out)
 }
 
+/// The pixels right of the side panel (320 pixels wide), row by row.
+fn right_of_panel(w: u32, h: u32, rgb: &[u8]) -> impl Iterator<Item = [u8; 3]> + '_ {
+    (0..h).flat_map(move |y| {
+        (320..w).map(move |x| {
+            let p = &rgb[((y * w + x) * 3) as usize..][..3];
+            [p[0], p[1], p[2]]
+        })
+    })
+}
+
 /// Pixels right of the side panel that are blue (the fluid's colours; the background is
 /// Bevy's dark grey clear colour, the container a light grey).
 fn blue_pixels(w: u32, h: u32, rgb: &[u8]) -> Vec<[u8; 3]> {
-    let mut out = Vec::new();
-    for y in 0..h {
-        for x in 320..w {
-            let p = &rgb[((y * w + x) * 3) as usize..][..3];
-            if p[2] as i32 > p[0] as i32 + 40 && p[2] > 90 {
-                out.push([p[0], p[1], p[2]]);
-            }
-        }
-    }
-    out
+    right_of_panel(w, h, rgb)
+        .filter(|p| p[2] as i32 > p[0] as i32 + 40 && p[2] > 90)
+        .collect()
 }
 
 #[test]
@@ -131,16 +134,9 @@ fn the_viewer_draws_particles_in_a_screenshot() {
 /// Warm-grey pixels right of the side panel: red above blue, which neither the blue
 /// fluid, the grey container lines nor the dark background are.
 fn stone_pixels(w: u32, h: u32, rgb: &[u8]) -> usize {
-    let mut n = 0;
-    for y in 0..h {
-        for x in 320..w {
-            let p = &rgb[((y * w + x) * 3) as usize..][..3];
-            if p[0] as i32 > p[2] as i32 + 8 && p[0] >= p[1] && p[0] > 40 {
-                n += 1;
-            }
-        }
-    }
-    n
+    right_of_panel(w, h, rgb)
+        .filter(|p| p[0] as i32 > p[2] as i32 + 8 && p[0] >= p[1] && p[0] > 40)
+        .count()
 }
 
 /// The bunny dam break draws its obstacle (the Stanford bunny) as a matt warm-grey solid;
