@@ -12,7 +12,7 @@
 use crate::control::spec::Spring;
 use crate::grid::NeighbourGrid;
 use crate::kernel::SphKernel;
-use crate::simd::{Cluster, LANES, lane_weights};
+use crate::simd::{Cluster, LANES, SoaPoints, lane_weights};
 use glam::Vec3;
 
 /// One control particle set as the terms read it: a grid with cells of `H / SET_REACH`
@@ -29,7 +29,7 @@ pub struct ControlSet {
     hi: Vec3,
     /// The centroids of the set's points in cells of `FAR_CELLS` control radii, for the
     /// spring's pull of splashed fluid ([`ControlSet::prepare_far`]; empty until then).
-    far: Vec<Vec3>,
+    far: SoaPoints,
     /// Scratch of [`ControlSet::prepare_far`]: each point with its cell.
     far_keyed: Vec<([i32; 3], Vec3)>,
 }
@@ -63,7 +63,7 @@ impl ControlSet {
             .extend(order.iter().map(|&i| velocity[i as usize]));
         self.scale.clear();
         self.scale.resize(position.len(), 1.0);
-        self.far.clear();
+        self.far.resize(0);
         (self.lo, self.hi) = position
             .iter()
             .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(a, b), p| {
@@ -107,17 +107,13 @@ impl ControlSet {
                 .map(|p| ((*p / cell).floor().as_ivec3().to_array(), *p)),
         );
         keyed.sort_by_key(|(k, _)| *k);
-        self.far.clear();
-        let mut k = 0;
-        while k < keyed.len() {
-            let key = keyed[k].0;
-            let (mut sum, mut n) = (Vec3::ZERO, 0u32);
-            while k < keyed.len() && keyed[k].0 == key {
-                sum += keyed[k].1;
-                n += 1;
-                k += 1;
-            }
-            self.far.push(sum / n as f32);
+        let cells = keyed.chunk_by(|a, b| a.0 == b.0).count();
+        let far = &mut self.far;
+        far.resize(cells);
+        for (c, group) in keyed.chunk_by(|a, b| a.0 == b.0).enumerate() {
+            let sum = group.iter().fold(Vec3::ZERO, |s, (_, p)| s + *p);
+            let m = sum / group.len() as f32;
+            (far.x[c], far.y[c], far.z[c]) = (m.x, m.y, m.z);
         }
     }
 
@@ -126,19 +122,13 @@ impl ControlSet {
         !self.far.is_empty() || self.position.is_empty()
     }
 
-    /// The nearest of the [`ControlSet::prepare_far`] centroids to `p`: (distance squared,
-    /// point); `(0, p)` (no pull) if they were not prepared.
+    /// The nearest of the [`ControlSet::prepare_far`] centroids to `p` (ties to the
+    /// first): (distance squared, point); `(0, p)` (no pull) if they were not prepared.
     fn nearest_far(&self, p: Vec3) -> (f32, Vec3) {
-        self.far
-            .iter()
-            .map(|c| (c.distance_squared(p), *c))
-            .fold((0.0, p), |best, c| {
-                if best.0 == 0.0 || c.0 < best.0 {
-                    c
-                } else {
-                    best
-                }
-            })
+        match nearest_point(&self.far, p) {
+            Some((d2, c)) => (d2, Vec3::new(self.far.x[c], self.far.y[c], self.far.z[c])),
+            None => (0.0, p),
+        }
     }
 
     /// Whether `p` lies within `margin` of the set's bounding box.
@@ -148,14 +138,45 @@ impl ControlSet {
     }
 }
 
+crate::wide_fn! {
+    /// The point of `pts` nearest to `p` (distance squared, index; ties to the lower
+    /// index), `None` for no points: `LANES` points at a time, each lane keeping its own
+    /// nearest, the lanes compared at the end (a scan: the spring's far pull asks a few
+    /// hundred centroids, and the scalar fold cost the Fig. 7 step about 4 ms).
+    fn nearest_point(pts: &SoaPoints, p: Vec3) -> Option<(f32, usize)> {
+        let n = pts.len();
+        let mut best = [f32::INFINITY; LANES];
+        let mut slot = [u32::MAX; LANES];
+        let mut k = 0;
+        while k < n {
+            // The padding lies at `FAR`: its distance overflows to infinity and never wins.
+            let (d2, _) = pts.block(k, n, p, 0.0);
+            for l in 0..LANES {
+                let lower = d2[l] < best[l];
+                let m = (lower as u32).wrapping_neg();
+                best[l] = if lower { d2[l] } else { best[l] };
+                slot[l] = ((k + l) as u32 & m) | (slot[l] & !m);
+            }
+            k += LANES;
+        }
+        let mut near = (f32::INFINITY, u32::MAX);
+        for l in 0..LANES {
+            if best[l] < near.0 || (best[l] == near.0 && slot[l] < near.1) {
+                near = (best[l], slot[l]);
+            }
+        }
+        (near.1 != u32::MAX).then_some((near.0, near.1 as usize))
+    }
+}
+
 /// The control sets' own grids have cells of `H / SET_REACH`; a tile of fluid particles
 /// (a bounding box at most `H` wide) searches the rows of the cells within `H` of its box.
 /// Control sets are sparse (about one particle per cell of `H / 2`), so with cells of
 /// `H / 2` the rows of a search held about two candidates each and the walk cost more than
 /// the candidates; cells of `H` give 9-16 rows of a few blocks of `LANES`. The spring's
 /// nearest control particle is found exactly up to `2 H`: when none lies within `H` (the
-/// distance the tile's candidates guarantee), a ball search up to the nearest candidate
-/// seen, at most `2 H`, follows. (Cells of `H / 2` with a search cut to `H` once doubled
+/// distance the tile's candidates guarantee) for some lane, the tile searches the set's
+/// points within `2 H` of its box for every lane at once. (Cells of `H / 2` with a search cut to `H` once doubled
 /// the leaked particles of the Fig. 7 quick scene, 50 to 95.)
 pub const SET_REACH: u32 = 1;
 
@@ -417,39 +438,21 @@ fn fused<K: SphKernel, const C: bool, const S: bool, const V: bool>(args: Args<K
     });
 }
 
-/// The nearest control particle of `set` to `p` among those in the cells of the ball of
-/// radius `r` around `p` (distance squared, slot; ties to the lower slot; infinity if
-/// none), tested `LANES` at a time.
+/// Lowers each lane's nearest candidate (distance squared, slot) to `d2[l]` at `slot`
+/// where that is nearer (strictly: ties keep the earlier slot). Selects on bits, which
+/// vectorise.
 #[inline(always)]
-fn nearest_in_ball(set: &ControlSet, p: Vec3, r: f32) -> (f32, u32) {
-    let pts = set.grid.points();
-    let mut best = [f32::INFINITY; LANES];
-    let mut slot = [u32::MAX; LANES];
-    for row in set.grid.ball_rows(p, r) {
-        let mut k = row.start;
-        while k < row.end {
-            // Every live lane counts (the radius only chose the cells).
-            let (d2, live) = pts.block(k, row.end, p, f32::INFINITY);
-            for l in 0..LANES {
-                let d = if live & (1 << l) != 0 {
-                    d2[l]
-                } else {
-                    f32::INFINITY
-                };
-                let lower = ((d < best[l]) as u32).wrapping_neg();
-                best[l] = if d < best[l] { d } else { best[l] };
-                slot[l] = ((k + l) as u32 & lower) | (slot[l] & !lower);
-            }
-            k += LANES;
-        }
-    }
-    let mut near = (f32::INFINITY, u32::MAX);
+fn lower_nearest(
+    best: &mut [f32; LANES],
+    best_slot: &mut [u32; LANES],
+    d2: &[f32; LANES],
+    slot: u32,
+) {
     for l in 0..LANES {
-        if best[l] < near.0 || (best[l] == near.0 && slot[l] < near.1) {
-            near = (best[l], slot[l]);
-        }
+        let lower = ((d2[l] < best[l]) as u32).wrapping_neg();
+        best[l] = if d2[l] < best[l] { d2[l] } else { best[l] };
+        best_slot[l] = (slot & lower) | (best_slot[l] & !lower);
     }
-    near
 }
 
 /// Up to `LANES` fluid particles (indices into `position` and `velocity`) whose control
@@ -533,12 +536,7 @@ crate::wide_fn! {
                 let d2: [f32; LANES] =
                     std::array::from_fn(|l| dx[l] * dx[l] + dy[l] * dy[l] + dz[l] * dz[l]);
                 if S {
-                    for l in 0..LANES {
-                        // All ones where lower: a select on bits, which vectorises.
-                        let lower = ((d2[l] < best[l]) as u32).wrapping_neg();
-                        best[l] = if d2[l] < best[l] { d2[l] } else { best[l] };
-                        best_slot[l] = (i & lower) | (best_slot[l] & !lower);
-                    }
+                    lower_nearest(&mut best, &mut best_slot, &d2, i);
                 }
                 if C || V {
                     let r: [f32; LANES] = std::array::from_fn(|l| d2[l].sqrt());
@@ -565,6 +563,47 @@ crate::wide_fn! {
                 break;
             }
         }
+        if S && best[..tile.lanes.len()].iter().any(|&b| b >= h2) {
+            // A lane with no control particle within H (every one within H of it was a
+            // candidate): its nearest within 2 H is among the set's points within 2 H of
+            // the tile's box, tested against every lane at once, one search for the tile
+            // (a ball search per such lane cost the Fig. 7 step about 2 ms).
+            const FAR_ROWS: usize =
+                (5 * SET_REACH as usize + 2) * (5 * SET_REACH as usize + 2);
+            let reach = Vec3::splat(2.0 * h);
+            let block = set.grid.box_block(lo - reach, hi + reach);
+            let rows = set.grid.block_rows::<FAR_ROWS>(&block);
+            let mut wide = [f32::INFINITY; LANES];
+            let mut wide_slot = [u32::MAX; LANES];
+            let mut cursor = (0, 0);
+            loop {
+                let done = cluster.fill_from::<WIDE>(
+                    set.grid.points(),
+                    None,
+                    rows.as_slice(),
+                    &mut cursor,
+                    lo,
+                    hi,
+                    4.0 * h2,
+                );
+                for c in 0..cluster.len() {
+                    let (q, i) = cluster.candidate(c);
+                    let d2: [f32; LANES] = std::array::from_fn(|l| {
+                        let (dx, dy, dz) = (px[l] - q.x, py[l] - q.y, pz[l] - q.z);
+                        dx * dx + dy * dy + dz * dz
+                    });
+                    lower_nearest(&mut wide, &mut wide_slot, &d2, i);
+                }
+                if done {
+                    break;
+                }
+            }
+            for l in 0..LANES {
+                if best[l] >= h2 {
+                    (best[l], best_slot[l]) = (wide[l], wide_slot[l]);
+                }
+            }
+        }
         let pos = &set.position[..];
         let eta = t.eta.unwrap_or(0.0);
         let mut out = [Vec3::ZERO; LANES];
@@ -578,14 +617,7 @@ crate::wide_fn! {
                 acc += t.zeta * (t.w_a * fa + t.w_v * (wv - sw[l] * vj));
             }
             if S {
-                let mut near = (best[l], best_slot[l]);
-                if near.0 >= h2 {
-                    // Every control particle within H was a candidate: the nearest is
-                    // farther. Search the ball up to the nearest candidate (padded
-                    // against rounding), at most 2 H.
-                    let r = near.0.min(4.0 * h2).sqrt() * (1.0 + 1e-5);
-                    near = nearest_in_ball(set, pj, r);
-                }
+                let near = (best[l], best_slot[l]);
                 close[l] = near.0 < 4.0 * h2;
                 let target = if close[l] {
                     (near.0, pos[near.1 as usize])
@@ -766,7 +798,7 @@ mod tests {
             }
             assert!(
                 springs > 20,
-                "the spring's ball search ran for {springs} particles"
+                "the spring's search within 2 H ran for {springs} particles"
             );
         }
     }
@@ -949,6 +981,42 @@ mod tests {
             out[1]
         );
         assert_eq!(out[2], Vec3::ZERO);
+    }
+
+    /// The lane scan of the far centroids finds what a plain scan finds: the nearest
+    /// point, the first of equally near ones, at every count around the lane width (the
+    /// padding never wins), and nothing in an empty set.
+    #[test]
+    fn nearest_point_matches_a_plain_scan() {
+        for n in [0usize, 1, 7, 8, 9, 31, 300] {
+            let pts = cloud(n, Vec3::ZERO, 1.0, 7 + n as u32);
+            let mut soa = SoaPoints::default();
+            soa.resize(n);
+            for (k, q) in pts.iter().enumerate() {
+                (soa.x[k], soa.y[k], soa.z[k]) = (q.x, q.y, q.z);
+            }
+            for p in cloud(50, Vec3::ZERO, 3.0, 11) {
+                let plain =
+                    pts.iter()
+                        .enumerate()
+                        .fold(None, |best: Option<(f32, usize)>, (k, q)| {
+                            let d2 = (p - *q).length_squared();
+                            match best {
+                                Some((b, _)) if b <= d2 => best,
+                                _ => Some((d2, k)),
+                            }
+                        });
+                assert_eq!(nearest_point(&soa, p), plain, "{n} points, query {p}");
+            }
+        }
+        // Two points equally near (mirror images): the first wins.
+        let mut soa = SoaPoints::default();
+        soa.resize(10);
+        for k in 0..10 {
+            let x = if k % 2 == 0 { 1.0 } else { -1.0 };
+            (soa.x[k], soa.y[k], soa.z[k]) = (x * (1.0 + (k / 2) as f32), 0.0, 0.0);
+        }
+        assert_eq!(nearest_point(&soa, Vec3::ZERO), Some((1.0, 0)));
     }
 
     /// The morph's splashed fluid is pulled back from any distance, towards its nearest
