@@ -729,6 +729,21 @@ impl SoaPoints {
         self.x.len().saturating_sub(LANES)
     }
 
+    /// The smallest box holding the points (min, max); an inverted infinite box for
+    /// none.
+    pub fn bounds(&self) -> (glam::Vec3, glam::Vec3) {
+        let n = self.len();
+        let axis = |v: &[f32]| {
+            v[..n]
+                .iter()
+                .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &c| {
+                    (a.min(c), b.max(c))
+                })
+        };
+        let ((x0, x1), (y0, y1), (z0, z1)) = (axis(&self.x), axis(&self.y), axis(&self.z));
+        (glam::Vec3::new(x0, y0, z0), glam::Vec3::new(x1, y1, z1))
+    }
+
     /// No point.
     pub fn is_empty(&self) -> bool {
         self.len() == 0

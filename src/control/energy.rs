@@ -190,8 +190,20 @@ pub fn control_density<K: SphKernel>(
     mass: f32,
     out: &mut [f32],
 ) {
+    let h = kernel.support();
+    let (lo, hi) = fluid_grid.points().bounds();
     crate::parallel::for_each_mut(out, |i, rho| {
-        *rho = mass * density_at(kernel, control[i], fluid_grid);
+        let p = control[i];
+        // No fluid within H of a control particle that far from the fluid's bounds: its
+        // sum is zero (the distances to the points inside the box are at least these,
+        // rounding included), so the search is skipped (the target set before the fluid
+        // arrives, source particles that glided ahead of it).
+        let out = (lo - p).max(p - hi).max(Vec3::ZERO);
+        *rho = if out.length_squared() >= h * h {
+            0.0
+        } else {
+            mass * density_at(kernel, p, fluid_grid)
+        };
     });
 }
 
@@ -1236,5 +1248,48 @@ mod tests {
         control_density(&k, &[Vec3::ZERO], &fg, 2.0, &mut rho);
         let want = 2.0 * (k.w(0.0) + k.w(0.05));
         assert!((rho[0] - want).abs() / want < 1e-5);
+    }
+
+    /// Eq. 9 against a direct sum at control particles inside, at and beyond the fluid's
+    /// bounds: just inside `H` of the outermost fluid particle the density is that
+    /// particle's weight, not zero (the skip far from the fluid drops nothing), and from
+    /// `H` on it is exactly zero.
+    #[test]
+    fn control_density_across_the_fluids_bounds() {
+        let h = 0.1;
+        let k = CubicSpline::new(h);
+        let fluid = cloud(500, Vec3::ZERO, 0.2, 21);
+        let fg = grid(&fluid, h);
+        let x_max = fluid.iter().map(|p| p.x).fold(f32::NEG_INFINITY, f32::max);
+        let outer = *fluid
+            .iter()
+            .find(|p| p.x == x_max)
+            .expect("a point at the max");
+        let mut cp = cloud(200, Vec3::ZERO, 0.45, 22);
+        cp.push(outer + Vec3::new(0.99 * h, 0.0, 0.0));
+        cp.push(outer + Vec3::new(1.01 * h, 0.0, 0.0));
+        let mut rho = vec![0.0; cp.len()];
+        control_density(&k, &cp, &fg, 2.0, &mut rho);
+        let mut outside = 0;
+        for (c, r) in cp.iter().zip(&rho) {
+            let want: f64 = fluid
+                .iter()
+                .map(|q| 2.0 * k.w((*c - *q).length()) as f64)
+                .sum();
+            assert!(
+                (*r as f64 - want).abs() <= 1e-5 * want.max(1.0),
+                "{c}: {r} against {want}"
+            );
+            outside += (want == 0.0) as usize;
+            if want == 0.0 {
+                assert_eq!(*r, 0.0);
+            }
+        }
+        assert!(
+            outside > 20,
+            "{outside} control particles beyond H of the fluid"
+        );
+        let n = cp.len();
+        assert!(rho[n - 2] > 0.0 && rho[n - 1] == 0.0);
     }
 }
