@@ -82,6 +82,11 @@ pub struct DfsphState {
     pub filled_for: Option<(u64, PairCache)>,
     /// Per-particle sums of the pass that fills them.
     pub factor_sums: Vec<FactorSums>,
+    /// Whether the divergence solve of the step constrains each particle (enough
+    /// neighbours, the boundary's included): decided once at the solve's start, since the
+    /// count of the implicit walls is a sample of their volume, which every iteration's
+    /// rates and error would otherwise take again.
+    pub constrained: Vec<bool>,
 }
 
 impl DfsphState {
@@ -93,6 +98,7 @@ impl DfsphState {
         self.kappa_sum.resize(n, 0.0);
         self.kappa_v_sum.resize(n, 0.0);
         self.boundary_gradient.resize(n, Vec3::ZERO);
+        self.constrained.resize(n, false);
     }
 
     /// Bytes held by the buffers (capacity).
@@ -108,6 +114,7 @@ impl DfsphState {
             * 4
             + (self.boundary_gradient.capacity() + self.pair_gradient.capacity()) * 12
             + self.factor_sums.capacity() * std::mem::size_of::<FactorSums>()
+            + self.constrained.capacity()
     }
 
     /// The kernel values [`DfsphState::pair_kernel`] where they were filled for `lists`
@@ -735,6 +742,7 @@ pub fn divergence_solve<K: SphKernel>(
         pair_radial,
         filled_for,
         factor_sums,
+        constrained,
         ..
     } = state;
     let grads = Gradients {
@@ -746,20 +754,21 @@ pub fn divergence_solve<K: SphKernel>(
     };
     // The fluid neighbours on both sides, counted by the pass that filled the factors.
     let sums: &[FactorSums] = factor_sums;
-    let constrained =
-        |i: usize| sums[i].neighbours as usize + ctx.boundary_count(i) >= min_neighbours;
+    constrained.resize(velocity.len(), false);
     // A particle the solve leaves alone carries no stiffness (it may have dropped under
     // `min_neighbours` since last step, e.g. bouncing off the floor): its old stiffness
     // would push it and its neighbours with nothing to correct the push.
     // Two particles dropped on the floor gained 14 % of their energy in 1 s before this
     // (measured, `tests/extremes.rs`); the iterations of the dam break did not change.
-    crate::parallel::for_each_mut(kappa_v_sum, |i, k| {
-        if !constrained(i) {
+    crate::parallel::for_each_mut2(kappa_v_sum, constrained, |i, k, c| {
+        *c = sums[i].neighbours as usize + ctx.boundary_count(i) >= min_neighbours;
+        if !*c {
             *k = 0.0;
         }
     });
+    let constrained: &[bool] = constrained;
     // The density rate `raw` of particle `i` where the solve constrains it, 0 elsewhere.
-    let rate = |i: usize, raw: f32| if constrained(i) { raw } else { 0.0 };
+    let rate = |i: usize, raw: f32| if constrained[i] { raw } else { 0.0 };
     let error = |adv: &[f32], ks: &[f32]| {
         complementarity_residual(adv.len(), |i| rate(i, adv[i]), ks, 0.0) * dt
     };

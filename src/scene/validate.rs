@@ -124,7 +124,7 @@ pub fn estimate_bytes(
     let mut per = 48.0 + 24.0 + 5.0 * p + 8.0 + 20.0;
     if let SolverSpec::Dfsph { .. } = scene.solver_in_force() {
         let cache = scene.performance.pair_cache;
-        per += 52.0
+        per += 53.0
             + match cache {
                 crate::scene::PairCache::Vector => 6.75 * p,
                 crate::scene::PairCache::Radial => 2.25 * p,
