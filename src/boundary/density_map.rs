@@ -766,6 +766,23 @@ impl DensityMap {
         self.sample_with::<false>(x).psi
     }
 
+    /// Whether no wall reaches `x`: the map holds the container alone and `x` lies at
+    /// least the support inside each of its faces (the faces' own test in
+    /// `WallTables::outside_box` and [`DensityMap::for_each_wall_point`], so the early
+    /// answers are the full ones, bit for bit). Most of a scene's fluid is there; the
+    /// full path for it cost about 4 % of the Fig. 7 step (sampled with `perf`).
+    #[inline(always)]
+    fn beyond_reach(&self, x: Vec3) -> bool {
+        let Some((min, max)) = self.container else {
+            return false;
+        };
+        if !(self.boxes.is_empty() && self.spheres.is_empty() && self.fields.is_empty()) {
+            return false;
+        }
+        let h = self.support();
+        (0..3).all(|a| x[a] - min[a] >= h && max[a] - x[a] >= h)
+    }
+
     /// [`DensityMap::sample`], the box gradients only `if GRADIENT` (zero otherwise).
     #[inline]
     fn sample_with<const GRADIENT: bool>(&self, x: Vec3) -> WallSample {
@@ -773,6 +790,9 @@ impl DensityMap {
         let Some(t) = self.tables.as_deref() else {
             return out;
         };
+        if self.beyond_reach(x) {
+            return out;
+        }
         let w1 = t.weights[0];
         if let Some((min, max)) = self.container {
             out += t
@@ -805,7 +825,7 @@ impl DensityMap {
     /// and the nearest point of each solid.
     pub fn for_each_wall_point(&self, x: Vec3, mut f: impl FnMut(WallPoint)) {
         let h = self.support();
-        if self.tables.is_none() {
+        if self.tables.is_none() || self.beyond_reach(x) {
             return;
         }
         let ball = 4.0 / 3.0 * std::f32::consts::PI * h * h * h;
@@ -1003,6 +1023,50 @@ mod tests {
             }
         }
         s * (d as f64).powi(3)
+    }
+
+    /// The container alone answers points beyond every wall's reach early
+    /// (`beyond_reach`); those answers are the full path's, bit for bit: the same container
+    /// with a sphere far from every point (so the early answer is off) gives the same
+    /// samples, wall points and volumes, inside, at and across the reach of each face.
+    #[test]
+    fn points_beyond_the_walls_reach_get_the_full_answers() {
+        let k = CubicSpline::new(0.04);
+        let (cmin, cmax) = (Vec3::ZERO, Vec3::new(0.5, 0.3, 0.4));
+        let alone = DensityMap::new(&k, 0.02, 8e-6, Some((cmin, cmax)), &[]);
+        let far = Solid::Sphere {
+            center: Vec3::new(5.0, 5.0, 5.0),
+            radius: 0.05,
+        };
+        let with_far = DensityMap::new(&k, 0.02, 8e-6, Some((cmin, cmax)), &[far]);
+        let h = alone.support();
+        let (min, max) = alone.container.expect("a container");
+        let mut early = 0;
+        for i in 0..=40 {
+            for j in 0..=24 {
+                for l in 0..=32 {
+                    let mut x = Vec3::new(i as f32, j as f32, l as f32) * 0.0125;
+                    // Some points exactly at the reach of the low faces.
+                    if i == 3 {
+                        x.x = min.x + h;
+                    }
+                    early += alone.beyond_reach(x) as usize;
+                    assert!(!with_far.beyond_reach(x));
+                    assert_eq!(alone.sample(x), with_far.sample(x), "{x}");
+                    assert_eq!(alone.psi(x).to_bits(), with_far.psi(x).to_bits(), "{x}");
+                    assert_eq!(
+                        alone.volume_near(x).to_bits(),
+                        with_far.volume_near(x).to_bits(),
+                        "{x}"
+                    );
+                    let (e, g) = alone.contact_excess(x, 0.5);
+                    let (e2, g2) = with_far.contact_excess(x, 0.5);
+                    assert_eq!((e.to_bits(), g), (e2.to_bits(), g2), "{x}");
+                }
+            }
+        }
+        assert!(early > 1000, "{early} points beyond reach");
+        assert!(!alone.beyond_reach(max - Vec3::splat(0.5 * h)));
     }
 
     #[test]
