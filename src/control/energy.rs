@@ -151,12 +151,7 @@ crate::wide_fn! {
         while k < n {
             // The padding lies at `FAR`: its distance overflows to infinity and never wins.
             let (d2, _) = pts.block(k, n, p, 0.0);
-            for l in 0..LANES {
-                let lower = d2[l] < best[l];
-                let m = (lower as u32).wrapping_neg();
-                best[l] = if lower { d2[l] } else { best[l] };
-                slot[l] = ((k + l) as u32 & m) | (slot[l] & !m);
-            }
+            lower_nearest(&mut best, &mut slot, &d2, &std::array::from_fn(|l| (k + l) as u32));
             k += LANES;
         }
         let mut near = (f32::INFINITY, u32::MAX);
@@ -450,21 +445,35 @@ fn fused<K: SphKernel, const C: bool, const S: bool, const V: bool>(args: Args<K
     });
 }
 
-/// Lowers each lane's nearest candidate (distance squared, slot) to `d2[l]` at `slot`
-/// where that is nearer (strictly: ties keep the earlier slot). Selects on bits, which
-/// vectorise.
+/// Lowers each lane's nearest candidate (distance squared, slot) to `d2[l]` at
+/// `slot[l]` where that is nearer (strictly: ties keep the earlier slot). Selects on bits,
+/// which vectorise.
 #[inline(always)]
 fn lower_nearest(
     best: &mut [f32; LANES],
     best_slot: &mut [u32; LANES],
     d2: &[f32; LANES],
-    slot: u32,
+    slot: &[u32; LANES],
 ) {
     for l in 0..LANES {
         let lower = ((d2[l] < best[l]) as u32).wrapping_neg();
         best[l] = if d2[l] < best[l] { d2[l] } else { best[l] };
-        best_slot[l] = (slot & lower) | (best_slot[l] & !lower);
+        best_slot[l] = (slot[l] & lower) | (best_slot[l] & !lower);
     }
+}
+
+/// The offsets `p_l - q` of the lanes' points (`x`, `y`, `z` per lane) from `q`, and their
+/// squared lengths `(dx dx + dy dy) + dz dz`.
+#[inline(always)]
+fn lane_offsets(
+    (px, py, pz): (&[f32; LANES], &[f32; LANES], &[f32; LANES]),
+    q: Vec3,
+) -> [[f32; LANES]; 4] {
+    let dx: [f32; LANES] = std::array::from_fn(|l| px[l] - q.x);
+    let dy: [f32; LANES] = std::array::from_fn(|l| py[l] - q.y);
+    let dz: [f32; LANES] = std::array::from_fn(|l| pz[l] - q.z);
+    let d2 = std::array::from_fn(|l| dx[l] * dx[l] + dy[l] * dy[l] + dz[l] * dz[l]);
+    [dx, dy, dz, d2]
 }
 
 /// Up to `LANES` fluid particles (indices into `position` and `velocity`) whose control
@@ -542,13 +551,9 @@ crate::wide_fn! {
                 cluster.fill_from::<WIDE>(set.grid.points(), None, rows, &mut cursor, lo, hi, h2);
             for c in 0..cluster.len() {
                 let (q, i) = cluster.candidate(c);
-                let dx: [f32; LANES] = std::array::from_fn(|l| px[l] - q.x);
-                let dy: [f32; LANES] = std::array::from_fn(|l| py[l] - q.y);
-                let dz: [f32; LANES] = std::array::from_fn(|l| pz[l] - q.z);
-                let d2: [f32; LANES] =
-                    std::array::from_fn(|l| dx[l] * dx[l] + dy[l] * dy[l] + dz[l] * dz[l]);
+                let [dx, dy, dz, d2] = lane_offsets((&px, &py, &pz), q);
                 if S {
-                    lower_nearest(&mut best, &mut best_slot, &d2, i);
+                    lower_nearest(&mut best, &mut best_slot, &d2, &[i; LANES]);
                 }
                 if C || V {
                     let r: [f32; LANES] = std::array::from_fn(|l| d2[l].sqrt());
@@ -600,11 +605,8 @@ crate::wide_fn! {
                 );
                 for c in 0..cluster.len() {
                     let (q, i) = cluster.candidate(c);
-                    let d2: [f32; LANES] = std::array::from_fn(|l| {
-                        let (dx, dy, dz) = (px[l] - q.x, py[l] - q.y, pz[l] - q.z);
-                        dx * dx + dy * dy + dz * dz
-                    });
-                    lower_nearest(&mut wide, &mut wide_slot, &d2, i);
+                    let [.., d2] = lane_offsets((&px, &py, &pz), q);
+                    lower_nearest(&mut wide, &mut wide_slot, &d2, &[i; LANES]);
                 }
                 if done {
                     break;

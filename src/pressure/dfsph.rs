@@ -754,7 +754,6 @@ pub fn divergence_solve<K: SphKernel>(
     };
     // The fluid neighbours on both sides, counted by the pass that filled the factors.
     let sums: &[FactorSums] = factor_sums;
-    constrained.resize(velocity.len(), false);
     // A particle the solve leaves alone carries no stiffness (it may have dropped under
     // `min_neighbours` since last step, e.g. bouncing off the floor): its old stiffness
     // would push it and its neighbours with nothing to correct the push.
