@@ -1,6 +1,7 @@
 //! Cubic B-spline kernel (Monaghan 1992) in the support-radius form of SPlisHSPlasH.
 
-use super::SphKernel;
+use super::{Lanes, SphKernel};
+use crate::simd::LANES;
 use glam::Vec3;
 use std::f32::consts::PI;
 
@@ -55,6 +56,38 @@ impl SphKernel for CubicSpline {
             let a = super::positive(1.0 - q);
             let b = super::positive(0.5 - q);
             *o = self.k * (2.0 * (a * a * a) - 8.0 * (b * b * b));
+        }
+        out
+    }
+
+    #[inline(always)]
+    fn w_grad_lanes(&self, x: &Lanes, y: &Lanes, z: &Lanes, r: &Lanes) -> [Lanes; 4] {
+        let mut out = [[0.0; LANES]; 4];
+        for l in 0..LANES {
+            let q = r[l] * self.inv_h;
+            // `w`'s pieces, both computed, one selected.
+            let q2 = q * q;
+            let inner = self.k * (6.0 * q2 * q - 6.0 * q2 + 1.0);
+            let a = 1.0 - q;
+            let outer = self.k * 2.0 * a * a * a;
+            out[0][l] = if q <= 0.5 {
+                inner
+            } else if q < 1.0 {
+                outer
+            } else {
+                0.0
+            };
+            // `grad_w`'s: `(x * (inv_h / r)) * piece` per component.
+            let c = self.inv_h / r[l];
+            let piece = if q <= 0.5 {
+                self.l * q * (3.0 * q - 2.0)
+            } else {
+                -self.l * a * a
+            };
+            let zero = r[l] <= 1e-9 || q >= 1.0;
+            out[1][l] = if zero { 0.0 } else { x[l] * c * piece };
+            out[2][l] = if zero { 0.0 } else { y[l] * c * piece };
+            out[3][l] = if zero { 0.0 } else { z[l] * c * piece };
         }
         out
     }

@@ -37,7 +37,25 @@ pub trait SphKernel: Copy + Send + Sync + 'static {
     /// same function as [`SphKernel::w`], rounded differently (within a few ulps of
     /// `W(0)`); zero at and beyond the support, and for an infinite distance.
     fn w_lanes(&self, r: &[f32; crate::simd::LANES]) -> [f32; crate::simd::LANES];
+    /// [`SphKernel::w`] and [`SphKernel::grad_w`] of `LANES` offsets `(x, y, z)` with
+    /// lengths `r` at once, bit for bit the scalar functions' values in every lane (the
+    /// same operations in the same order, the pieces chosen by selects instead of
+    /// branches, so that a loop over lanes compiles to vector instructions): the kernel
+    /// values and the gradients' three components.
+    #[inline(always)]
+    fn w_grad_lanes(&self, x: &Lanes, y: &Lanes, z: &Lanes, r: &Lanes) -> [Lanes; 4] {
+        let mut out = [[0.0; crate::simd::LANES]; 4];
+        for l in 0..crate::simd::LANES {
+            let g = self.grad_w(Vec3::new(x[l], y[l], z[l]), r[l]);
+            out[0][l] = self.w(r[l]);
+            (out[1][l], out[2][l], out[3][l]) = (g.x, g.y, g.z);
+        }
+        out
+    }
 }
+
+/// `LANES` values of one quantity, one per lane.
+pub type Lanes = [f32; crate::simd::LANES];
 
 /// `max(x, 0)` as a compare and select that maps to one `maxps` (`x > 0 ? x : 0`; NaN
 /// gives 0).
@@ -225,6 +243,48 @@ mod tests {
         assert_eq!(k.w_lanes(&[f32::INFINITY; LANES]), [0.0; LANES]);
     }
 
+    /// The lanes of `w_grad_lanes` are the scalar `w` and `grad_w`, bit for bit, at
+    /// offsets across the support (both pieces of the cubic spline and the joint between
+    /// them), at the support and beyond it, at zero and at NaN (the override and the
+    /// default, which calls the scalar functions).
+    fn gradient_lanes_are_the_scalar_bits<K: SphKernel>() {
+        use crate::simd::LANES;
+        let h = 0.04;
+        let k = K::new(h);
+        let dir = Vec3::new(0.3, -0.5, 0.8).normalize();
+        let mut offsets: Vec<Vec3> = (0..=300).map(|s| dir * (h * s as f32 / 250.0)).collect();
+        offsets.extend([
+            Vec3::ZERO,
+            Vec3::X * (0.5 * h),
+            Vec3::NEG_Z * h,
+            Vec3::new(1e-10, 0.0, 0.0),
+            Vec3::splat(f32::NAN),
+            Vec3::new(0.011, -0.007, 0.002),
+        ]);
+        for block in offsets.chunks(LANES) {
+            let lane = |f: fn(Vec3) -> f32| -> [f32; LANES] {
+                std::array::from_fn(|l| block.get(l).map_or(0.0, |&x| f(x)))
+            };
+            let (x, y, z, r) = (
+                lane(|v| v.x),
+                lane(|v| v.y),
+                lane(|v| v.z),
+                lane(|v| v.length()),
+            );
+            let [w, gx, gy, gz] = k.w_grad_lanes(&x, &y, &z, &r);
+            for (l, &off) in block.iter().enumerate() {
+                let g = k.grad_w(off, r[l]);
+                let want = [k.w(r[l]), g.x, g.y, g.z];
+                let got = [w[l], gx[l], gy[l], gz[l]];
+                assert_eq!(
+                    got.map(f32::to_bits),
+                    want.map(f32::to_bits),
+                    "offset {off}: lanes {got:?} against {want:?}"
+                );
+            }
+        }
+    }
+
     macro_rules! kernel_tests {
         ($m:ident, $k:ty) => {
             mod $m {
@@ -258,6 +318,10 @@ mod tests {
                 #[test]
                 fn lane_form_matches_scalar() {
                     lanes_match_scalar::<$k>();
+                }
+                #[test]
+                fn gradient_lanes_match_the_scalar_bits() {
+                    gradient_lanes_are_the_scalar_bits::<$k>();
                 }
             }
         };

@@ -1,6 +1,7 @@
 //! Wendland C2 kernel (Wendland 1995) for three dimensions.
 
-use super::SphKernel;
+use super::{Lanes, SphKernel};
+use crate::simd::LANES;
 use glam::Vec3;
 use std::f32::consts::PI;
 
@@ -49,6 +50,26 @@ impl SphKernel for WendlandC2 {
             // `q` capped at 1 so an infinite distance gives 0, not 0 * inf.
             let qc = if q < 1.0 { q } else { 1.0 };
             *o = self.k * a2 * a2 * (1.0 + 4.0 * qc);
+        }
+        out
+    }
+
+    #[inline(always)]
+    fn w_grad_lanes(&self, x: &Lanes, y: &Lanes, z: &Lanes, r: &Lanes) -> [Lanes; 4] {
+        let mut out = [[0.0; LANES]; 4];
+        for l in 0..LANES {
+            let q = r[l] * self.inv_h;
+            let a = 1.0 - q;
+            let a2 = a * a;
+            let inside = q < 1.0;
+            let w = self.k * a2 * a2 * (1.0 + 4.0 * q);
+            out[0][l] = if inside { w } else { 0.0 };
+            let dwdr = -20.0 * self.k * q * a * a * a * self.inv_h;
+            let f = dwdr / r[l];
+            let zero = r[l] <= 1e-9 || q >= 1.0;
+            out[1][l] = if zero { 0.0 } else { x[l] * f };
+            out[2][l] = if zero { 0.0 } else { y[l] * f };
+            out[3][l] = if zero { 0.0 } else { z[l] * f };
         }
         out
     }

@@ -9,7 +9,8 @@
 //! (Akinci boundary coupling). Mirroring the pressure onto the boundary (factor 2 on the
 //! boundary term) was tried and pumps energy into a resting tank; it is not used.
 
-use crate::kernel::SphKernel;
+use crate::kernel::{Lanes, SphKernel};
+use crate::simd::LANES;
 use crate::sph::SphContext;
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
@@ -342,7 +343,6 @@ fn fill<K: SphKernel>(
     density: Option<&mut [f32]>,
 ) {
     let k = ctx.kernel;
-    let v = ctx.rest_volume();
     let nb = ctx.fluid_nb;
     state.resize(nb.len());
     let DfsphState {
@@ -373,27 +373,19 @@ fn fill<K: SphKernel>(
         PairCache::Vector => {
             pair_radial.clear();
             crate::parallel::resize_with_headroom(pair_gradient, pairs, Vec3::ZERO);
-            sum_pairs(ctx, factor_sums, pair_gradient, pair_kernel, |x, r| {
-                let g = v * k.grad_w(x, r);
-                (g, g)
-            });
+            sum_pairs(ctx, factor_sums, pair_gradient, pair_kernel);
         }
         PairCache::Radial => {
             pair_gradient.clear();
             crate::parallel::resize_with_headroom(pair_radial, pairs, 0.0);
-            sum_pairs(ctx, factor_sums, pair_radial, pair_kernel, |x, r| {
-                let s = v * k.grad_w(Vec3::X, r).x;
-                (s * x, s)
-            });
+            sum_pairs(ctx, factor_sums, pair_radial, pair_kernel);
         }
         PairCache::Off => {
             pair_gradient.clear();
             pair_radial.clear();
             // Nothing kept: a per-pair array of `()` holds no memory.
             let mut none = vec![(); pairs];
-            sum_pairs(ctx, factor_sums, &mut none, &mut [], |x, r| {
-                (v * k.grad_w(x, r), ())
-            });
+            sum_pairs(ctx, factor_sums, &mut none, &mut []);
         }
     }
     // The boundary's kernel values and gradients in one loop; `kernel` becomes the density.
@@ -432,62 +424,140 @@ fn fill<K: SphKernel>(
 }
 
 /// The fluid part of [`fill`]: each pair once, its kernel value and gradient added to the
-/// sums of both ends (`grad W_ji = -grad W_ij`), `gradient(x_ij, r_ij)`'s stored value
-/// written to the pair's slot, and the kernel value to its slot of `kernel` unless that is
-/// empty.
-fn sum_pairs<K: SphKernel, U: Send>(
+/// sums of both ends (`grad W_ji = -grad W_ij`), what `U` keeps of the gradient written
+/// to the pair's slot, and the kernel value to its slot of `kernel` unless that is empty.
+fn sum_pairs<K: SphKernel, U: PairStore>(
     ctx: &SphContext<K>,
     sums: &mut [FactorSums],
     stored: &mut [U],
     kernel: &mut [f32],
-    gradient: impl Fn(Vec3, f32) -> (Vec3, U) + Sync + Send,
 ) {
     if kernel.is_empty() {
-        sum_pairs_keeping::<K, U, false>(ctx, sums, stored, kernel, gradient);
+        sum_pairs_keeping::<K, U, false>(ctx, sums, stored, kernel);
     } else {
-        sum_pairs_keeping::<K, U, true>(ctx, sums, stored, kernel, gradient);
+        sum_pairs_keeping::<K, U, true>(ctx, sums, stored, kernel);
     }
 }
 
 /// [`sum_pairs`], the kernel values kept where `KEEP` (a loop of each kind).
-fn sum_pairs_keeping<K: SphKernel, U: Send, const KEEP: bool>(
+fn sum_pairs_keeping<K: SphKernel, U: PairStore, const KEEP: bool>(
     ctx: &SphContext<K>,
     sums: &mut [FactorSums],
     stored: &mut [U],
     kernel: &mut [f32],
-    gradient: impl Fn(Vec3, f32) -> (Vec3, U) + Sync + Send,
 ) {
-    let k = ctx.kernel;
+    let (k, v, position) = (ctx.kernel, ctx.rest_volume(), ctx.position);
     let nb = ctx.fluid_nb;
     crate::parallel::scatter_later_pairs(sums, stored, kernel, nb, |i, sums, out, ws| {
-        let xi = ctx.position[i];
+        sum_later::<K, U, KEEP>(k, v, position, i, nb.later(i), sums, out, ws);
+    });
+}
+
+/// What the density sweep keeps of a pair's gradient `V grad W_ij` (one type per
+/// [`PairCache`]), and how it makes it from the kernel's lanes.
+trait PairStore: Send + Copy {
+    /// `V grad W_ij` of `LANES` offsets `(x, y, z)` with lengths `r`, and what is kept of
+    /// each: the stored value is made by [`PairStore::keep`] from the gradient and its
+    /// radial factor `s` (where the cache stores it).
+    fn lanes<K: SphKernel>(k: K, v: f32, x: &Lanes, y: &Lanes, z: &Lanes, r: &Lanes) -> [Lanes; 5];
+    /// The stored value of a pair from its gradient and radial factor.
+    fn keep(g: Vec3, s: f32) -> Self;
+}
+
+impl PairStore for Vec3 {
+    #[inline(always)]
+    fn lanes<K: SphKernel>(k: K, v: f32, x: &Lanes, y: &Lanes, z: &Lanes, r: &Lanes) -> [Lanes; 5] {
+        let [w, gx, gy, gz] = k.w_grad_lanes(x, y, z, r);
+        let scale = |g: Lanes| g.map(|g| v * g);
+        [w, scale(gx), scale(gy), scale(gz), [0.0; LANES]]
+    }
+    #[inline(always)]
+    fn keep(g: Vec3, _: f32) -> Self {
+        g
+    }
+}
+
+impl PairStore for f32 {
+    /// `s = V grad W(X, r).x`, the gradient `s x`.
+    #[inline(always)]
+    fn lanes<K: SphKernel>(k: K, v: f32, x: &Lanes, y: &Lanes, z: &Lanes, r: &Lanes) -> [Lanes; 5] {
+        let [w, unit, _, _] = k.w_grad_lanes(&[1.0; LANES], &[0.0; LANES], &[0.0; LANES], r);
+        let s = unit.map(|u| v * u);
+        let mut g = [[0.0; LANES]; 3];
+        for l in 0..LANES {
+            (g[0][l], g[1][l], g[2][l]) = (s[l] * x[l], s[l] * y[l], s[l] * z[l]);
+        }
+        [w, g[0], g[1], g[2], s]
+    }
+    #[inline(always)]
+    fn keep(_: Vec3, s: f32) -> Self {
+        s
+    }
+}
+
+impl PairStore for () {
+    #[inline(always)]
+    fn lanes<K: SphKernel>(k: K, v: f32, x: &Lanes, y: &Lanes, z: &Lanes, r: &Lanes) -> [Lanes; 5] {
+        <Vec3 as PairStore>::lanes(k, v, x, y, z, r)
+    }
+    #[inline(always)]
+    fn keep(_: Vec3, _: f32) -> Self {}
+}
+
+crate::wide_fn! {
+    /// The pairs of `i` taken once (`later`, their slots `out` and `ws`): each one's kernel
+    /// value and `V grad W_ij` added to the sums of both ends, what `U` keeps of the
+    /// gradient written to its slot of `out`, and the kernel value to its slot of `ws`
+    /// where `KEEP`. The kernel is evaluated `LANES` pairs at a time; the sums take the
+    /// pairs one by one in list order (the same bits as one pair at a time).
+    #[allow(clippy::too_many_arguments)] // one particle's sweep, called per particle
+    fn sum_later<K: SphKernel, U: PairStore> [const KEEP: bool] (
+        k: K,
+        v: f32,
+        position: &[Vec3],
+        i: usize,
+        later: &[u32],
+        sums: &mut crate::parallel::Window<FactorSums>,
+        out: &mut [U],
+        ws: &mut [f32],
+    ) -> () {
+        let xi = position[i];
         let mut own = FactorSums::default();
-        for (n, (o, &j)) in out.iter_mut().zip(nb.later(i)).enumerate() {
-            let j = j as usize;
-            let x = xi - ctx.position[j];
-            let r = x.length();
-            let w = k.w(r);
-            if KEEP {
-                ws[n] = w;
+        for (b, js) in later.chunks(LANES).enumerate() {
+            let (mut x, mut y, mut z) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
+            for (l, &j) in js.iter().enumerate() {
+                let d = xi - position[j as usize];
+                (x[l], y[l], z[l]) = (d.x, d.y, d.z);
             }
-            let (g, keep) = gradient(x, r);
-            *o = keep;
-            let sq = g.length_squared();
-            own.kernel += w;
-            own.gradient += g;
-            own.gradient_sq += sq;
-            let other = sums.get_mut(j);
-            other.kernel += w;
-            other.gradient -= g;
-            other.gradient_sq += sq;
-            other.neighbours += 1;
+            let mut r = [0.0; LANES];
+            for l in 0..LANES {
+                r[l] = Vec3::new(x[l], y[l], z[l]).length();
+            }
+            let [w, gx, gy, gz, s] = U::lanes(k, v, &x, &y, &z, &r);
+            let base = b * LANES;
+            for (l, &j) in js.iter().enumerate() {
+                let g = Vec3::new(gx[l], gy[l], gz[l]);
+                if KEEP {
+                    ws[base + l] = w[l];
+                }
+                out[base + l] = U::keep(g, s[l]);
+                let sq = g.length_squared();
+                own.kernel += w[l];
+                own.gradient += g;
+                own.gradient_sq += sq;
+                let other = sums.get_mut(j as usize);
+                other.kernel += w[l];
+                other.gradient -= g;
+                other.gradient_sq += sq;
+                other.neighbours += 1;
+            }
         }
         let mine = sums.get_mut(i);
         mine.kernel += own.kernel;
         mine.gradient += own.gradient;
         mine.gradient_sq += own.gradient_sq;
-        mine.neighbours += out.len() as u32;
-    });
+        mine.neighbours += later.len() as u32;
+    }
 }
 
 /// The step's gradient data, as [`fill`] left it.
