@@ -245,8 +245,8 @@ mod tests {
 
     /// The lanes of `w_grad_lanes` are the scalar `w` and `grad_w`, bit for bit, at
     /// offsets across the support (both pieces of the cubic spline and the joint between
-    /// them), at the support and beyond it, at zero and at NaN (the override and the
-    /// default, which calls the scalar functions).
+    /// them), at the support and beyond it, at zero and at NaN (each kernel's override;
+    /// the trait's default calls the scalar functions themselves).
     fn gradient_lanes_are_the_scalar_bits<K: SphKernel>() {
         use crate::simd::LANES;
         let h = 0.04;
