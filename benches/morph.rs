@@ -166,7 +166,7 @@ struct SysStamps {
 }
 
 /// The step's systems in schedule order (the ones the `systems` bench times).
-const SYSTEMS: [&str; 11] = [
+const SYSTEMS: [&str; 12] = [
     "update_neighbours",
     "compute_densities",
     "compute_dfsph_factors",
@@ -175,6 +175,7 @@ const SYSTEMS: [&str; 11] = [
     "choose_time_step",
     "dfsph_divergence",
     "apply_viscosity",
+    "dfsph_wall_contact",
     "advance_velocities",
     "dfsph_pressure",
     "advance_positions",
@@ -226,11 +227,12 @@ fn systems(only: &[String]) {
                 5: cs::transfer_blend => fs::choose_time_step,
                 6: fs::choose_time_step => fs::dfsph_divergence,
                 7: fs::dfsph_divergence => fs::apply_viscosity,
-                8: fs::apply_viscosity => fs::advance_velocities,
-                9: fs::advance_velocities => fs::dfsph_pressure,
-                10: fs::dfsph_pressure => fs::advance_positions,
+                8: fs::apply_viscosity => fs::dfsph_wall_contact,
+                9: fs::dfsph_wall_contact => fs::advance_velocities,
+                10: fs::advance_velocities => fs::dfsph_pressure,
+                11: fs::dfsph_pressure => fs::advance_positions,
             );
-            step.add_systems(sys_stamp::<11>.after(fs::advance_positions));
+            step.add_systems(sys_stamp::<12>.after(fs::advance_positions));
         }
         let w = app.world_mut();
         while w.resource::<SimulationClock>().time < 0.1 {

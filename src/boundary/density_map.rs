@@ -915,6 +915,11 @@ impl DensityMap {
         let Some(t) = self.tables.as_deref() else {
             return (0.0, Vec3::ZERO);
         };
+        if self.beyond_reach(x) {
+            // No wall point (the test `for_each_wall_point` makes first), so no excess:
+            // most of a scene's fluid, every step.
+            return (0.0, Vec3::ZERO);
+        }
         let rest = WallTables::lerp1(&t.half, (at * self.spacing + self.shift) / t.h);
         let (mut worst, mut gradient) = (0.0f32, Vec3::ZERO);
         self.for_each_wall_point(x, |p| {

@@ -24,6 +24,11 @@ pub fn wall_contact_force(
     (stiffness, gamma): (f32, f32),
 ) -> (f32, Vec3) {
     let (e, g) = walls.contact_excess(x, at);
+    if e <= 0.0 {
+        // Out of contact (most of a scene's fluid): no force, and no `powf` for the Tait
+        // pressure of `rho_0` (zero); both callers drop the force there anyway.
+        return (e, Vec3::ZERO);
+    }
     let p = tait_pressure(rest_density * (1.0 + e), rest_density, stiffness, gamma);
     (e, -(p / rest_density) * g)
 }
