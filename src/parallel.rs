@@ -117,12 +117,42 @@ pub fn for_each_mut3<A: Send, B: Send, C: Send>(
         .for_each(|(i, ((x, y), z))| f(i, x, y, z));
 }
 
-/// `sum_{i < n} f(i)` in f64, in parallel: halves summed apart down to runs of 4096, each
-/// summed as four interleaved partial sums (`i mod 4`; one chain of dependent adds a term
-/// was the bound of the solver's residual), so the association is a tree fixed by `n`
-/// alone and the result the same bits on any number of threads. Allocates nothing.
+/// `sum_{i < n} f(i)` in f64, in parallel: halves summed apart down to runs of
+/// [`SUM_RUN`], each summed as four interleaved partial sums (`i mod 4`; one chain of
+/// dependent adds a term was the bound of the solver's residual), so the association is a
+/// tree fixed by `n` alone and the result the same bits on any number of threads.
+/// Allocates nothing.
 pub fn sum(n: usize, f: impl Fn(usize) -> f64 + Sync + Send) -> f64 {
     fold_tree(0, n, &f, 0.0, &|a, b| a + b)
+}
+
+/// The longest run of terms [`sum`], [`max`] and [`sum_runs`] fold in one piece.
+pub const SUM_RUN: usize = 4096;
+
+/// [`sum`] of f32 terms (each widened to f64) that `terms(run, out)` writes for the
+/// indices of `run` into `out` (`out[k]` for index `run.start + k`), a run of at most
+/// [`SUM_RUN`] at a time: the same tree and partial sums as [`sum`], so the same bits as
+/// `sum(n, |i| term(i) as f64)`, but with a run's terms computed in one loop of the
+/// caller's over slices, which the compiler can vectorise (no call and no bounds check
+/// per term). The buffer is on the stack: nothing is allocated.
+pub fn sum_runs(n: usize, terms: impl Fn(std::ops::Range<usize>, &mut [f32]) + Sync + Send) -> f64 {
+    let leaf = |lo: usize, hi: usize| {
+        let mut buf = [0.0f32; SUM_RUN];
+        let out = &mut buf[..hi - lo];
+        terms(lo..hi, out);
+        let mut acc = [0.0f64; 4];
+        let mut quads = out.chunks_exact(4);
+        for q in &mut quads {
+            for (a, &t) in acc.iter_mut().zip(q) {
+                *a += t as f64;
+            }
+        }
+        for (a, &t) in acc.iter_mut().zip(quads.remainder()) {
+            *a += t as f64;
+        }
+        (acc[0] + acc[1]) + (acc[2] + acc[3])
+    };
+    tree(0, n, &leaf, &|a, b| a + b)
 }
 
 /// `max_{i < n} f(i)` (`f32::max`: a NaN term is ignored, as in a sequential fold), 0 for
@@ -131,9 +161,9 @@ pub fn max(n: usize, f: impl Fn(usize) -> f32 + Sync + Send) -> f32 {
     fold_tree(0, n, &f, 0.0, &f32::max)
 }
 
-/// The reduction of `f(lo..hi)` by `combine` as a tree of halves down to runs of 4096,
-/// each folded as four partial folds over `i mod 4` in order, then combined (the shape
-/// fixed by `lo` and `hi` alone).
+/// The reduction of `f(lo..hi)` by `combine` as a tree of halves down to runs of
+/// [`SUM_RUN`], each folded as four partial folds over `i mod 4` in order, then combined
+/// (the shape fixed by `lo` and `hi` alone).
 fn fold_tree<
     T: Copy + Send + Sync,
     F: Fn(usize) -> T + Sync + Send,
@@ -145,7 +175,7 @@ fn fold_tree<
     zero: T,
     combine: &C,
 ) -> T {
-    if hi - lo <= 4096 {
+    let leaf = |lo: usize, hi: usize| {
         let mut acc = [zero; 4];
         let mut i = lo;
         while i + 4 <= hi {
@@ -157,19 +187,34 @@ fn fold_tree<
         for (k, a) in acc.iter_mut().enumerate().take(hi - i) {
             *a = combine(*a, f(i + k));
         }
-        return combine(combine(acc[0], acc[1]), combine(acc[2], acc[3]));
+        combine(combine(acc[0], acc[1]), combine(acc[2], acc[3]))
+    };
+    tree(lo, hi, &leaf, combine)
+}
+
+/// `leaf(lo, hi)` of the runs of at most [`SUM_RUN`] that halving `lo..hi` gives,
+/// combined by `combine` up the halves (in parallel).
+fn tree<
+    T: Copy + Send + Sync,
+    L: Fn(usize, usize) -> T + Sync + Send,
+    C: Fn(T, T) -> T + Sync + Send,
+>(
+    lo: usize,
+    hi: usize,
+    leaf: &L,
+    combine: &C,
+) -> T {
+    if hi - lo <= SUM_RUN {
+        return leaf(lo, hi);
     }
     let mid = lo + (hi - lo) / 2;
     #[cfg(feature = "parallel")]
     let (a, b) = rayon::join(
-        || fold_tree(lo, mid, f, zero, combine),
-        || fold_tree(mid, hi, f, zero, combine),
+        || tree(lo, mid, leaf, combine),
+        || tree(mid, hi, leaf, combine),
     );
     #[cfg(not(feature = "parallel"))]
-    let (a, b) = (
-        fold_tree(lo, mid, f, zero, combine),
-        fold_tree(mid, hi, f, zero, combine),
-    );
+    let (a, b) = (tree(lo, mid, leaf, combine), tree(mid, hi, leaf, combine));
     combine(a, b)
 }
 
@@ -553,6 +598,27 @@ mod tests {
             assert_eq!(on_threads(threads, || max(n, g)).to_bits(), want.to_bits());
         }
         assert_eq!(max(0, g), 0.0);
+    }
+
+    /// The run-wise sum is the term-wise sum to the bit (the same tree and partial sums),
+    /// on any thread count, for lengths around the runs' and the partial sums' sizes.
+    #[test]
+    fn the_run_sum_is_the_term_sum_to_the_bit() {
+        let t = |i: usize| (((i as f32) * 0.37).sin() * 1e3 + 1e-3 * i as f32) * 1.000_001;
+        let fill = |run: std::ops::Range<usize>, out: &mut [f32]| {
+            assert_eq!(run.len(), out.len());
+            assert!(run.len() <= SUM_RUN);
+            for (o, i) in out.iter_mut().zip(run) {
+                *o = t(i);
+            }
+        };
+        for n in [0usize, 1, 3, 4, 5, 9, 4095, 4096, 4097, 8193, 100_003] {
+            let want = sum(n, |i| t(i) as f64);
+            for threads in [1, 2, 3] {
+                let got = on_threads(threads, || sum_runs(n, fill));
+                assert_eq!(got.to_bits(), want.to_bits(), "n {n}, {threads} threads");
+            }
+        }
     }
 
     #[test]

@@ -128,12 +128,11 @@ impl MorphState {
         // the morph's fluid outside 2 H is searched for once.)
         self.near_by_id.resize(fluid_id.len(), false);
         let near = &self.near_by_id;
-        self.member_mask.clear();
-        self.member_mask.extend(
-            fluid_id
-                .iter()
-                .map(|&id| by_id[id as usize] && !near[id as usize]),
-        );
+        self.member_mask.resize(fluid_id.len(), false);
+        crate::parallel::for_each_mut(&mut self.member_mask, |i, m| {
+            let id = fluid_id[i] as usize;
+            *m = by_id[id] && !near[id];
+        });
         self.near_now.clear();
         self.near_now.resize(fluid_id.len(), false);
     }

@@ -61,6 +61,10 @@ pub struct DfsphState {
     /// `sum_b V_b grad W_ib` per particle for the step (the boundary is static, so its
     /// whole contribution to a solve is this one vector).
     pub boundary_gradient: Vec<Vec3>,
+    /// Whether any particle's [`DfsphState::boundary_gradient`] is nonzero (set with it):
+    /// where none is, no particle is at a wall and the pressure solve skips its bound on
+    /// the worst compression at the walls (a pass over the particles a solve) at no change.
+    pub at_walls: bool,
     /// The implicit walls' `psi` at each particle for the step (empty without them): the
     /// solves predict the walls' density after the step from the walls themselves,
     /// `psi(x_i + dt v_i) - psi(x_i)`, rather than from the gradient at `x_i`.
@@ -354,6 +358,7 @@ fn fill<K: SphKernel>(
         filled_for,
         factor_sums,
         wall_psi,
+        at_walls,
         ..
     } = state;
     let pairs = nb.later_pairs();
@@ -392,11 +397,20 @@ fn fill<K: SphKernel>(
     // With the implicit walls the boundary's kernel sum is their psi (a scene has one kind
     // of wall: no boundary particles beside them), kept for the pressure solve.
     debug_assert!(ctx.walls.is_empty() || ctx.boundary_position.is_empty());
+    // Set where a particle has a nonzero boundary gradient (an OR: the same whatever the
+    // order).
+    let any_wall = std::sync::atomic::AtomicBool::new(false);
+    let mark = |g: Vec3| {
+        if g != Vec3::ZERO {
+            any_wall.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
+    };
     if ctx.walls.is_empty() {
         wall_psi.clear();
         crate::parallel::for_each_mut2(boundary_gradient, factor_sums, |i, gb, s| {
             let (b, g) = ctx.boundary_sums(i);
             *gb = g;
+            mark(g);
             s.kernel = ctx.mass * s.kernel + ctx.rest_density * b;
         });
     } else {
@@ -404,10 +418,12 @@ fn fill<K: SphKernel>(
         crate::parallel::for_each_mut3(boundary_gradient, factor_sums, wall_psi, |i, gb, s, w| {
             let (b, g) = ctx.boundary_sums(i);
             *gb = g;
+            mark(g);
             *w = b;
             s.kernel = ctx.mass * s.kernel + ctx.rest_density * b;
         });
     }
+    *at_walls = any_wall.into_inner();
     let (sums, gbs): (&[FactorSums], &[Vec3]) = (factor_sums, boundary_gradient);
     let factor_at = |i: usize| {
         let s = sums[i];
@@ -744,6 +760,7 @@ pub fn pressure_solve<K: SphKernel>(
         pair_gradient,
         pair_radial,
         filled_for,
+        at_walls,
         ..
     } = state;
     let grads = Gradients {
@@ -756,7 +773,13 @@ pub fn pressure_solve<K: SphKernel>(
     // The predicted density ratio of particle `i` at the density rate `rate`.
     let predicted = |i: usize, rate: f32| density[i] / rho0 + dt * rate;
     let error = |adv: &[f32], ks: &[f32]| {
-        complementarity_residual(adv.len(), |i| predicted(i, adv[i]), ks, 1.0)
+        let values = |run: std::ops::Range<usize>, out: &mut [f32]| {
+            let (rho, adv) = (&density[run.clone()], &adv[run]);
+            for ((o, &r), &a) in out.iter_mut().zip(rho).zip(adv) {
+                *o = r / rho0 + dt * a;
+            }
+        };
+        complementarity_residual(adv.len(), values, ks, 1.0)
     };
     let arrays = SolveArrays {
         increment: kappa,
@@ -775,8 +798,9 @@ pub fn pressure_solve<K: SphKernel>(
         error,
         // Particles at a wall only (a nonzero walls' gradient): those are the ones that
         // could cross it; the bound elsewhere cost 1.3-1.8 more iterations a step in
-        // the Table 1 morphs, which touch no wall.
-        Some(|adv: &[f32]| {
+        // the Table 1 morphs, which touch no wall. With no particle at a wall the bound
+        // is 0 and met: not taken (its pass cost as much as three residuals).
+        at_walls.then_some(|adv: &[f32]| {
             crate::parallel::max(adv.len(), |i| {
                 if grads.boundary[i] == Vec3::ZERO {
                     0.0
@@ -839,7 +863,13 @@ pub fn divergence_solve<K: SphKernel>(
     // The density rate `raw` of particle `i` where the solve constrains it, 0 elsewhere.
     let rate = |i: usize, raw: f32| if constrained[i] { raw } else { 0.0 };
     let error = |adv: &[f32], ks: &[f32]| {
-        complementarity_residual(adv.len(), |i| rate(i, adv[i]), ks, 0.0) * dt
+        let values = |run: std::ops::Range<usize>, out: &mut [f32]| {
+            let (c, adv) = (&constrained[run.clone()], &adv[run]);
+            for ((o, &c), &a) in out.iter_mut().zip(c).zip(adv) {
+                *o = if c { a } else { 0.0 };
+            }
+        };
+        complementarity_residual(adv.len(), values, ks, 0.0) * dt
     };
     let arrays = SolveArrays {
         increment: kappa,
@@ -929,19 +959,21 @@ fn iterate<K: SphKernel>(
 /// it (over-pushed particles, e.g. after the warm start). The `n` values are `value(i)`.
 fn complementarity_residual(
     n: usize,
-    value: impl Fn(usize) -> f32 + Sync + Send,
+    values: impl Fn(std::ops::Range<usize>, &mut [f32]) + Sync + Send,
     kappa: &[f32],
     rest: f32,
 ) -> f32 {
     if n == 0 {
         return 0.0;
     }
-    let sum = crate::parallel::sum(n, |i| {
-        let r = value(i) - rest;
-        if r > 0.0 || kappa[i] > 0.0 {
-            r.abs() as f64
-        } else {
-            0.0
+    // A run's values, then its terms, each in one loop over slices (a select, not a
+    // branch per particle: the branch was mispredicted and the terms' calls not
+    // vectorised; the same sums as a term at a time).
+    let sum = crate::parallel::sum_runs(n, |run, out| {
+        values(run.clone(), out);
+        for (o, &k) in out.iter_mut().zip(&kappa[run]) {
+            let r = *o - rest;
+            *o = if r > 0.0 || k > 0.0 { r.abs() } else { 0.0 };
         }
     });
     (sum / n as f64) as f32
