@@ -779,20 +779,30 @@ impl DensityMap {
         if !(self.boxes.is_empty() && self.spheres.is_empty() && self.fields.is_empty()) {
             return false;
         }
-        let h = self.support();
-        (0..3).all(|a| x[a] - min[a] >= h && max[a] - x[a] >= h)
+        // One compare per side for all three axes (`(0..3).all(..)` was a call per
+        // particle, 1.9 % of the Fig. 6 samples); NaN compares false, as it did.
+        let h = Vec3::splat(self.support());
+        (x - min).cmpge(h).all() && (max - x).cmpge(h).all()
     }
 
-    /// [`DensityMap::sample`], the box gradients only `if GRADIENT` (zero otherwise).
-    #[inline]
+    /// [`DensityMap::sample`], the box gradients only `if GRADIENT` (zero otherwise). The
+    /// test for no wall within reach is inlined into the callers' loops (most particles
+    /// end there); the rest is [`DensityMap::sample_near`].
+    #[inline(always)]
     fn sample_with<const GRADIENT: bool>(&self, x: Vec3) -> WallSample {
+        if self.tables.is_none() || self.beyond_reach(x) {
+            return WallSample::default();
+        }
+        self.sample_near::<GRADIENT>(x)
+    }
+
+    /// [`DensityMap::sample_with`] past its early test.
+    #[inline(never)]
+    fn sample_near<const GRADIENT: bool>(&self, x: Vec3) -> WallSample {
         let mut out = WallSample::default();
         let Some(t) = self.tables.as_deref() else {
             return out;
         };
-        if self.beyond_reach(x) {
-            return out;
-        }
         let w1 = t.weights[0];
         if let Some((min, max)) = self.container {
             out += t
@@ -822,12 +832,20 @@ impl DensityMap {
     }
 
     /// Calls `f` with each wall surface within the support of `x`: every container face,
-    /// and the nearest point of each solid.
-    pub fn for_each_wall_point(&self, x: Vec3, mut f: impl FnMut(WallPoint)) {
-        let h = self.support();
+    /// and the nearest point of each solid. (The test for no wall within reach is inlined
+    /// into the caller; the walk itself is not.)
+    #[inline(always)]
+    pub fn for_each_wall_point(&self, x: Vec3, f: impl FnMut(WallPoint)) {
         if self.tables.is_none() || self.beyond_reach(x) {
             return;
         }
+        self.wall_points_near(x, f);
+    }
+
+    /// [`DensityMap::for_each_wall_point`] past its early test.
+    #[inline(never)]
+    fn wall_points_near(&self, x: Vec3, mut f: impl FnMut(WallPoint)) {
+        let h = self.support();
         let ball = 4.0 / 3.0 * std::f32::consts::PI * h * h * h;
         let volume = |s: f32| {
             let t = (s / h).clamp(-1.0, 1.0);
@@ -911,15 +929,22 @@ impl DensityMap {
     /// psi_1(s_c))`, with `s` the distance to the surface the wall acts from and `s_c` the
     /// contact distance there, or 0. A function of the position alone (the contact
     /// forces: [`crate::pressure::wcsph`], [`crate::integrate::add_wall_contact`]).
+    #[inline(always)]
     pub fn contact_excess(&self, x: Vec3, at: f32) -> (f32, Vec3) {
+        if self.tables.is_none() || self.beyond_reach(x) {
+            // No wall point (the test `for_each_wall_point` makes first), so no excess:
+            // most of a scene's fluid, every step (inlined into the caller's loop).
+            return (0.0, Vec3::ZERO);
+        }
+        self.contact_excess_near(x, at)
+    }
+
+    /// [`DensityMap::contact_excess`] past its early test.
+    #[inline(never)]
+    fn contact_excess_near(&self, x: Vec3, at: f32) -> (f32, Vec3) {
         let Some(t) = self.tables.as_deref() else {
             return (0.0, Vec3::ZERO);
         };
-        if self.beyond_reach(x) {
-            // No wall point (the test `for_each_wall_point` makes first), so no excess:
-            // most of a scene's fluid, every step.
-            return (0.0, Vec3::ZERO);
-        }
         let rest = WallTables::lerp1(&t.half, (at * self.spacing + self.shift) / t.h);
         let (mut worst, mut gradient) = (0.0f32, Vec3::ZERO);
         self.for_each_wall_point(x, |p| {
@@ -936,6 +961,7 @@ impl DensityMap {
 
     /// Wall volume within the support of `x` over every wall (m^3), as
     /// [`DensityMap::for_each_wall_point`] counts it.
+    #[inline]
     pub fn volume_near(&self, x: Vec3) -> f32 {
         let mut v = 0.0;
         self.for_each_wall_point(x, |p| v += p.volume);
