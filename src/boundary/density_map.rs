@@ -766,13 +766,18 @@ impl DensityMap {
         self.sample_with::<false>(x).psi
     }
 
-    /// Whether no wall reaches `x`: the map holds the container alone and `x` lies at
-    /// least the support inside each of its faces (the faces' own test in
-    /// `WallTables::outside_box` and [`DensityMap::for_each_wall_point`], so the early
-    /// answers are the full ones, bit for bit). Most of a scene's fluid is there; the
-    /// full path for it cost about 4 % of the Fig. 7 step (sampled with `perf`).
+    /// Whether no wall reaches `x`: the map has no walls (no tables), or it holds the
+    /// container alone and `x` lies at least the support inside each of its faces (the
+    /// faces' own test in `WallTables::outside_box` and [`DensityMap::for_each_wall_point`],
+    /// so the early answers are the full ones, bit for bit). Most of a scene's fluid is
+    /// there; the full path for it cost about 4 % of the Fig. 7 step (sampled with `perf`).
+    /// The early test of the sample, the wall walk and the contact excess, inlined into
+    /// their callers' loops.
     #[inline(always)]
     fn beyond_reach(&self, x: Vec3) -> bool {
+        if self.tables.is_none() {
+            return true;
+        }
         let Some((min, max)) = self.container else {
             return false;
         };
@@ -790,7 +795,7 @@ impl DensityMap {
     /// end there); the rest is [`DensityMap::sample_near`].
     #[inline(always)]
     fn sample_with<const GRADIENT: bool>(&self, x: Vec3) -> WallSample {
-        if self.tables.is_none() || self.beyond_reach(x) {
+        if self.beyond_reach(x) {
             return WallSample::default();
         }
         self.sample_near::<GRADIENT>(x)
@@ -836,7 +841,7 @@ impl DensityMap {
     /// into the caller; the walk itself is not.)
     #[inline(always)]
     pub fn for_each_wall_point(&self, x: Vec3, f: impl FnMut(WallPoint)) {
-        if self.tables.is_none() || self.beyond_reach(x) {
+        if self.beyond_reach(x) {
             return;
         }
         self.wall_points_near(x, f);
@@ -931,7 +936,7 @@ impl DensityMap {
     /// forces: [`crate::pressure::wcsph`], [`crate::integrate::add_wall_contact`]).
     #[inline(always)]
     pub fn contact_excess(&self, x: Vec3, at: f32) -> (f32, Vec3) {
-        if self.tables.is_none() || self.beyond_reach(x) {
+        if self.beyond_reach(x) {
             // No wall point (the test `for_each_wall_point` makes first), so no excess:
             // most of a scene's fluid, every step (inlined into the caller's loop).
             return (0.0, Vec3::ZERO);

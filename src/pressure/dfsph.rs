@@ -770,13 +770,15 @@ pub fn pressure_solve<K: SphKernel>(
         pairs: pair_gradient,
         radial: pair_radial,
     };
-    // The predicted density ratio of particle `i` at the density rate `rate`.
-    let predicted = |i: usize, rate: f32| density[i] / rho0 + dt * rate;
+    // The predicted density ratio of a particle of density `rho` at the density rate
+    // `rate`, and of particle `i`.
+    let ratio = |rho: f32, rate: f32| rho / rho0 + dt * rate;
+    let predicted = |i: usize, rate: f32| ratio(density[i], rate);
     let error = |adv: &[f32], ks: &[f32]| {
         let values = |run: std::ops::Range<usize>, out: &mut [f32]| {
             let (rho, adv) = (&density[run.clone()], &adv[run]);
             for ((o, &r), &a) in out.iter_mut().zip(rho).zip(adv) {
-                *o = r / rho0 + dt * a;
+                *o = ratio(r, a);
             }
         };
         complementarity_residual(adv.len(), values, ks, 1.0)
@@ -860,13 +862,15 @@ pub fn divergence_solve<K: SphKernel>(
         }
     });
     let constrained: &[bool] = constrained;
-    // The density rate `raw` of particle `i` where the solve constrains it, 0 elsewhere.
-    let rate = |i: usize, raw: f32| if constrained[i] { raw } else { 0.0 };
+    // The density rate `raw` of a particle where the solve constrains it (`c`), 0
+    // elsewhere, and of particle `i`.
+    let kept = |c: bool, raw: f32| if c { raw } else { 0.0 };
+    let rate = |i: usize, raw: f32| kept(constrained[i], raw);
     let error = |adv: &[f32], ks: &[f32]| {
         let values = |run: std::ops::Range<usize>, out: &mut [f32]| {
             let (c, adv) = (&constrained[run.clone()], &adv[run]);
             for ((o, &c), &a) in out.iter_mut().zip(c).zip(adv) {
-                *o = if c { a } else { 0.0 };
+                *o = kept(c, a);
             }
         };
         complementarity_residual(adv.len(), values, ks, 0.0) * dt
@@ -956,7 +960,8 @@ fn iterate<K: SphKernel>(
 /// solved when it is not compressed and carries no stiffness (`x <= rest`, `kappa = 0`),
 /// or when it carries stiffness and sits exactly at rest (`kappa > 0`, `x = rest`). So
 /// compression always counts, and expansion counts where lowering the stiffness would fix
-/// it (over-pushed particles, e.g. after the warm start). The `n` values are `value(i)`.
+/// it (over-pushed particles, e.g. after the warm start). `values(run, out)` writes the
+/// values of the indices of each run of the `n` into `out`.
 fn complementarity_residual(
     n: usize,
     values: impl Fn(std::ops::Range<usize>, &mut [f32]) + Sync + Send,
