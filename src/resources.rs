@@ -644,6 +644,8 @@ fn build_control(
         released: false,
         source_set: ControlSet::new(grid(set_cell)),
         target_set: ControlSet::new(grid(set_cell)),
+        source_tiles: Default::default(),
+        target_tiles: Default::default(),
         source_density: vec![0.0; n],
         target_density: Vec::new(),
         source_scale: vec![1.0; n],

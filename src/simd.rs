@@ -445,6 +445,19 @@ impl Cluster {
         self.len == 0
     }
 
+    /// The candidates' slots (or ids), in order.
+    pub fn ids(&self) -> &[u32] {
+        &self.slot[..self.len]
+    }
+
+    /// The candidates' coordinates `x`, `y`, `z`, each followed by `LANES` far points (the
+    /// padding a filled cluster is sealed with), so blocks of `LANES` from any candidate
+    /// on can be read whole.
+    pub fn padded_coords(&self) -> (&[f32], &[f32], &[f32]) {
+        let n = self.len + LANES;
+        (&self.x[..n], &self.y[..n], &self.z[..n])
+    }
+
     /// The first candidate whose id is above `id`, for a cluster whose ids ascend (filled
     /// from points in cell order, `ids` `None`); `len` when there is none.
     pub fn first_above(&self, id: u32) -> usize {

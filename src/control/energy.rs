@@ -175,9 +175,10 @@ crate::wide_fn! {
 /// the leaked particles of the Fig. 7 quick scene, 50 to 95.)
 pub const SET_REACH: u32 = 1;
 
-/// Eq. 9: fluid density at every control particle, `rho_i = sum_j m W(x_ij, H)`
-/// (`fluid_grid`: any grid built over the fluid positions; the simulation passes its
-/// neighbour grid, so eq. 9 needs no grid of its own).
+/// Eq. 9: fluid density at every control particle, `rho_i = sum_j m W(x_ij, H)`, each
+/// point searching `fluid_grid` (any grid built over the fluid positions) on its own: for
+/// points that are not a control set the terms tile. The simulation takes the same sums
+/// from the terms' tiles instead ([`ControlTiles::density`], checked against this).
 pub fn control_density<K: SphKernel>(
     kernel: &K,
     control: &[Vec3],
@@ -291,8 +292,229 @@ pub fn filled_kernel_sum<K: SphKernel>(kernel: &K, spacing: f32) -> f32 {
     volume / spacing.powi(3)
 }
 
+/// Fluid particles per part of the tiled passes ([`ControlTiles::build`], [`add_control`]):
+/// one thread forms a part's tiles, searches and sums them in order, and the parts are
+/// fixed by the data, so no result depends on the thread count.
+const PART: usize = 512;
+
+/// The fluid's tiles near one control set and each tile's candidates (the set's slots
+/// within `H` of the tile's bounding box, in slot order), built once a step by
+/// [`ControlTiles::build`] for both eq. 9 ([`ControlTiles::density`]) and the terms
+/// ([`add_control`]): one search of the set per tile serves both. The fluid comes in cell
+/// order, so consecutive particles lie close together: those within the terms' reach of
+/// the set's bounds go in tiles of up to `LANES`, one lane each, a tile closing early
+/// where its bounding box would grow past `H` on an axis.
+#[derive(Debug, Clone, Default)]
+pub struct ControlTiles {
+    parts: Vec<PartTiles>,
+    /// What the tiles were built for: the fluid particles, the set's points, the reach
+    /// from the set's bounds within which fluid is tiled, and whether eq. 9's sums were
+    /// taken.
+    built: (usize, usize, f32, bool),
+    /// Eq. 9's sums per slot of the set ([`ControlTiles::density`]'s scratch).
+    by_slot: Vec<f32>,
+}
+
+/// The tiles of one part of the fluid.
+#[derive(Debug, Clone, Default)]
+struct PartTiles {
+    /// Per tile: its fluid particles, the lanes past its count repeating the last.
+    lanes: Vec<[u32; LANES]>,
+    count: Vec<u8>,
+    /// Per tile: the end of its candidates in `slots`.
+    ends: Vec<u32>,
+    slots: Vec<u32>,
+    /// Eq. 9's sums of the part's fluid, `sum_j W(|x_c - x_j|, H)`, for the set's slots
+    /// `density_lo..density_lo + density.len()` (only where asked for).
+    density_lo: usize,
+    density: Vec<f32>,
+}
+
+impl PartTiles {
+    fn clear(&mut self) {
+        self.lanes.clear();
+        self.count.clear();
+        self.ends.clear();
+        self.slots.clear();
+        self.density.clear();
+        self.density_lo = 0;
+    }
+
+    /// Grows the eq. 9 sums to cover the slots `a..b`.
+    fn cover(&mut self, a: usize, b: usize) {
+        if self.density.is_empty() {
+            self.density_lo = a;
+            self.density.resize(b - a, 0.0);
+            return;
+        }
+        if a < self.density_lo {
+            let grow = self.density_lo - a;
+            self.density.splice(0..0, std::iter::repeat_n(0.0, grow));
+            self.density_lo = a;
+        }
+        if b > self.density_lo + self.density.len() {
+            self.density.resize(b - self.density_lo, 0.0);
+        }
+    }
+}
+
+impl ControlTiles {
+    /// Tiles `fluid_position` against `set` for terms that reach `2 H` (`spring`) or `H`
+    /// from the set's bounds, and with `density` also takes eq. 9's sums at the set's
+    /// points from the same candidates (read them with [`ControlTiles::density`]): eight
+    /// candidates at a time against each of the tile's lanes, 4 bytes kept per candidate.
+    /// No allocation once the buffers have grown.
+    pub fn build<K: SphKernel>(
+        &mut self,
+        kernel: &K,
+        set: &ControlSet,
+        fluid_position: &[Vec3],
+        spring: bool,
+        density: bool,
+    ) {
+        let h = kernel.support();
+        let reach = if spring { 2.0 * h } else { h };
+        let n = fluid_position.len();
+        self.parts.resize_with(n.div_ceil(PART), Default::default);
+        self.built = (n, set.len(), reach, density);
+        crate::parallel::for_each_task_mut(&mut self.parts, |c, part| {
+            let range = c * PART..((c + 1) * PART).min(n);
+            build_part(kernel, set, fluid_position, range, reach, density, part);
+        });
+    }
+
+    /// Eq. 9 from the tiles: `rho_c = mass sum_j W(|x_c - x_j|, H)` over the fluid
+    /// particles within `H` of each point of `set` (the slices given to
+    /// [`ControlSet::set_points`]), summed in the fluid's order of parts. Needs tiles built
+    /// with `density` for this set.
+    ///
+    /// # Panics
+    /// If the tiles were built without eq. 9's sums or for a set of another size.
+    pub fn density(&mut self, set: &ControlSet, mass: f32, out: &mut [f32]) {
+        assert!(self.built.3, "tiles built without eq. 9's sums");
+        assert_eq!(self.built.1, set.len(), "tiles built for another set");
+        assert_eq!(out.len(), set.len(), "one density per control particle");
+        let parts = &self.parts;
+        self.by_slot.clear();
+        self.by_slot.resize(set.len(), 0.0);
+        crate::parallel::for_each_part_mut(&mut self.by_slot, 1024, |start, chunk| {
+            let end = start + chunk.len();
+            for part in parts {
+                let lo = part.density_lo;
+                let (a, b) = (lo.max(start), (lo + part.density.len()).min(end));
+                for s in a..b {
+                    chunk[s - start] += part.density[s - lo];
+                }
+            }
+        });
+        for (&sum, &i) in self.by_slot.iter().zip(set.grid.sorted_indices()) {
+            out[i as usize] = mass * sum;
+        }
+    }
+}
+
+crate::wide_fn! {
+    /// [`ControlTiles::build`] for the fluid particles `range` into `part`.
+    fn build_part<K: SphKernel> [; const WIDE: bool] (
+        kernel: &K,
+        set: &ControlSet,
+        fluid_position: &[Vec3],
+        range: std::ops::Range<usize>,
+        reach: f32,
+        density: bool,
+        part: &mut PartTiles,
+    ) -> () {
+        part.clear();
+        if set.is_empty() {
+            return;
+        }
+        let h = kernel.support();
+        let h2 = h * h;
+        let mut cluster = Cluster::default();
+        let mut k = range.start;
+        while k < range.end {
+            let mut lanes = [0u32; LANES];
+            let mut n = 0;
+            let (mut lo, mut hi) = (Vec3::INFINITY, Vec3::NEG_INFINITY);
+            while k < range.end && n < LANES {
+                let p = fluid_position[k];
+                // Farther than the reach from the set's bounds: only a splashed particle's
+                // spring acts, without a tile.
+                if set.near(p, reach) {
+                    let (l, u) = (lo.min(p), hi.max(p));
+                    if n > 0 && (u - l).max_element() > h {
+                        break;
+                    }
+                    (lo, hi) = (l, u);
+                    lanes[n] = k as u32;
+                    n += 1;
+                }
+                k += 1;
+            }
+            if n == 0 {
+                continue;
+            }
+            for l in n..LANES {
+                lanes[l] = lanes[n - 1];
+            }
+            part.lanes.push(lanes);
+            part.count.push(n as u8);
+            // The rows of the set's cells within H of the box (it spans at most H, so with
+            // H on either side at most `3 SET_REACH + 1` cells an axis, one more with
+            // rounding), in slot order.
+            const ROWS: usize = (3 * SET_REACH as usize + 2) * (3 * SET_REACH as usize + 2);
+            let block = set.grid.box_block(lo - Vec3::splat(h), hi + Vec3::splat(h));
+            let rows = set.grid.block_rows::<ROWS>(&block);
+            let rows = rows.as_slice();
+            if density && let (Some(first), Some(last)) = (rows.first(), rows.last()) {
+                part.cover(first.start, last.end);
+            }
+            let p: [Vec3; LANES] = std::array::from_fn(|l| fluid_position[lanes[l] as usize]);
+            let mut cursor = (0, 0);
+            loop {
+                let done =
+                    cluster.fill_from::<WIDE>(set.grid.points(), None, rows, &mut cursor, lo, hi, h2);
+                part.slots.extend_from_slice(cluster.ids());
+                if density {
+                    // Eight candidates at a time against each lane in turn: a candidate's
+                    // sum over the tile's particles in lane order.
+                    let (cx, cy, cz) = cluster.padded_coords();
+                    let ids = cluster.ids();
+                    let mut c = 0;
+                    while c < ids.len() {
+                        let x: &[f32; LANES] = cx[c..c + LANES].try_into().expect("padded");
+                        let y: &[f32; LANES] = cy[c..c + LANES].try_into().expect("padded");
+                        let z: &[f32; LANES] = cz[c..c + LANES].try_into().expect("padded");
+                        let mut s = [0.0f32; LANES];
+                        for (l, &pl) in p.iter().enumerate() {
+                            // The lanes past the tile's count (repeats) reach nothing.
+                            let reach2 = if l < n { h2 } else { 0.0 };
+                            let [.., d2] = lane_offsets((x, y, z), pl);
+                            let r: [f32; LANES] = std::array::from_fn(|m| d2[m].sqrt());
+                            let w = kernel.w_lanes(&r);
+                            for m in 0..LANES {
+                                s[m] += if d2[m] < reach2 { w[m] } else { 0.0 };
+                            }
+                        }
+                        for (m, &i) in ids[c..].iter().take(LANES).enumerate() {
+                            part.density[i as usize - part.density_lo] += s[m];
+                        }
+                        c += LANES;
+                    }
+                }
+                if done {
+                    break;
+                }
+            }
+            part.ends.push(part.slots.len() as u32);
+        }
+    }
+}
+
 /// Adds the enabled terms of eq. 5-15 of one control set to `out`, in one pass over each
-/// fluid particle's control neighbours. The combination of terms is a compile-time choice
+/// fluid particle's control neighbours: the candidates of `tiles`, built by
+/// [`ControlTiles::build`] for this set, these fluid positions and the terms' reach
+/// (`spring`: whether `terms` has one). The combination of terms is a compile-time choice
 /// (eight monomorphised loops), so a term that is off costs nothing in the loop.
 ///
 /// - Coarse (eq. 7 or 5, 6, 10): `zeta (w_a sum_i s_i (p_i - p_j) / |p_i - p_j| W~ +
@@ -315,12 +537,13 @@ pub fn filled_kernel_sum<K: SphKernel>(kernel: &K, spacing: f32) -> f32 {
 ///   set covers, up to its surface, carries `a_hold` (the scene's `-k g`) in full and
 ///   fluid that has left it none. (With `min(1, sum W~ / S)` the shape's top layer sagged:
 ///   the Fig. 8 quick scene under gravity filled 0.898 of its target against 0.919.)
-// A pure slice function: the kernel, the set, the fluid's positions and velocities, the
-// terms, the output and the spring's two per-particle flag arrays.
+// A pure slice function: the kernel, the set and its tiles, the fluid's positions and
+// velocities, the terms, the output and the spring's two per-particle flag arrays.
 #[allow(clippy::too_many_arguments)]
 pub fn add_control<K: SphKernel>(
     kernel: &K,
     set: &ControlSet,
+    tiles: &ControlTiles,
     fluid_position: &[Vec3],
     fluid_velocity: &[Vec3],
     terms: &Terms,
@@ -331,6 +554,13 @@ pub fn add_control<K: SphKernel>(
     if set.is_empty() {
         return;
     }
+    let reach = if terms.spring.is_some() { 2.0 } else { 1.0 } * kernel.support();
+    assert!(
+        tiles.built.0 == fluid_position.len()
+            && tiles.built.1 == set.len()
+            && tiles.built.2 == reach,
+        "tiles built for other fluid, another set or another reach"
+    );
     assert!(
         members.is_empty() || members.len() == fluid_position.len(),
         "one membership flag per fluid particle"
@@ -355,6 +585,7 @@ pub fn add_control<K: SphKernel>(
     let args = (
         kernel,
         set,
+        tiles,
         fluid_position,
         fluid_velocity,
         terms,
@@ -377,6 +608,7 @@ pub fn add_control<K: SphKernel>(
 type Args<'a, K> = (
     &'a K,
     &'a ControlSet,
+    &'a ControlTiles,
     &'a [Vec3],
     &'a [Vec3],
     &'a Terms,
@@ -386,60 +618,36 @@ type Args<'a, K> = (
 );
 
 fn fused<K: SphKernel, const C: bool, const S: bool, const V: bool>(args: Args<K>) {
-    let (kernel, set, fluid_position, fluid_velocity, t, out, members, near) = args;
-    let h = kernel.support();
-    let reach = if S { 2.0 * h } else { h };
-    crate::parallel::for_each_part_mut2(out, near, 512, |start, part, near_part| {
-        // The fluid comes in cell order, so consecutive particles lie close together:
-        // those near the set go in tiles of up to `LANES`, one lane each, a tile closing
-        // early where its bounding box would grow past `H` on an axis.
-        let mut cluster = Cluster::default();
-        let mut k = 0;
-        while k < part.len() {
-            let mut lanes = [0usize; LANES];
-            let mut n = 0;
-            let (mut lo, mut hi) = (Vec3::INFINITY, Vec3::NEG_INFINITY);
-            while k < part.len() && n < LANES {
+    let (kernel, set, tiles, fluid_position, fluid_velocity, t, out, members, near) = args;
+    let reach = tiles.built.2;
+    crate::parallel::for_each_part_mut2(out, near, PART, |start, part, near_part| {
+        let tiled = &tiles.parts[start / PART];
+        if S && !members.is_empty() {
+            // Farther than 2 H from the set's bounds (not tiled): only a splashed
+            // particle's spring acts.
+            for (k, a) in part.iter_mut().enumerate() {
                 let p = fluid_position[start + k];
-                if !set.near(p, reach) {
-                    // Farther than 2 H from the set's bounds: only a splashed particle's
-                    // spring acts, without a tile.
-                    if S && members.get(start + k) == Some(&true) {
-                        part[k] += spring_pull(t, set.nearest_far(p), p);
-                    }
-                    k += 1;
-                    continue;
+                if members[start + k] && !set.near(p, reach) {
+                    *a += spring_pull(t, set.nearest_far(p), p);
                 }
-                {
-                    let (l, u) = (lo.min(p), hi.max(p));
-                    if n > 0 && (u - l).max_element() > h {
-                        break;
-                    }
-                    (lo, hi) = (l, u);
-                    lanes[n] = start + k;
-                    n += 1;
-                }
-                k += 1;
             }
-            if n == 0 {
-                continue;
-            }
-            // The rows of the set's cells within H of the box (it spans at most H, so with
-            // H on either side at most `3 SET_REACH + 1` cells an axis, one more with
-            // rounding).
-            const ROWS: usize = (3 * SET_REACH as usize + 2) * (3 * SET_REACH as usize + 2);
-            let block = set.grid.box_block(lo - Vec3::splat(h), hi + Vec3::splat(h));
-            let rows = set.grid.block_rows::<ROWS>(&block);
+        }
+        let mut cluster = Cluster::default();
+        let mut from = 0;
+        for ((lanes, &n), &end) in tiled.lanes.iter().zip(&tiled.count).zip(&tiled.ends) {
+            let end = end as usize;
             let tile = Tile {
-                lanes: &lanes[..n],
+                lanes: &lanes[..n as usize],
                 position: fluid_position,
                 velocity: fluid_velocity,
                 members,
             };
-            let acc = tile_at::<K, C, S, V>(kernel, set, rows.as_slice(), &mut cluster, &tile, t);
+            let slots = &tiled.slots[from..end];
+            from = end;
+            let acc = tile_at::<K, C, S, V>(kernel, set, slots, &mut cluster, &tile, t);
             for (&j, (a, close)) in tile.lanes.iter().zip(acc.0.into_iter().zip(acc.1)) {
-                part[j - start] += a;
-                near_part[j - start] |= close;
+                part[j as usize - start] += a;
+                near_part[j as usize - start] |= close;
             }
         }
     });
@@ -479,7 +687,7 @@ fn lane_offsets(
 /// Up to `LANES` fluid particles (indices into `position` and `velocity`) whose control
 /// terms are computed together, one per lane.
 struct Tile<'a> {
-    lanes: &'a [usize],
+    lanes: &'a [u32],
     position: &'a [Vec3],
     velocity: &'a [Vec3],
     /// Which fluid particles the spring reaches at any distance (empty: none).
@@ -511,17 +719,16 @@ fn spring_pull(t: &Terms, (d2, q): (f32, Vec3), p: Vec3) -> Vec3 {
 crate::wide_fn! {
     /// The enabled terms (see [`add_control`]) at the fluid particles of `tile`, one per
     /// lane (lanes past the tile's end repeat its last particle; their results are
-    /// dropped). The candidates are the control particles of the slot ranges `rows` (the
-    /// rows of the set's cells within `H` of the tile's bounding box) within `H` of the
-    /// tile's bounding box, copied into `cluster` in slot order (in pieces if they do not
-    /// fit); each is tested against all lanes at once and adds its terms where it lies
-    /// within `H` (a weight of 0 elsewhere), so no lane branches and each lane sums its
-    /// control particles in slot order, whatever tile it is in. The wide copy (`WIDE`)
-    /// also packs the candidates with AVX2 permutes (same bits).
+    /// dropped). The candidates are the set's `slots` (those within `H` of the tile's
+    /// bounding box, in slot order, from [`ControlTiles::build`]); each is tested against
+    /// all lanes at once and adds its terms where it lies within `H` (a weight of 0
+    /// elsewhere), so no lane branches and each lane sums its control particles in slot
+    /// order, whatever tile it is in. `cluster` is the scratch of the spring's search
+    /// within `2 H`; the wide copy (`WIDE`) packs it with AVX2 permutes (same bits).
     fn tile_at<K: SphKernel> [const C: bool, const S: bool, const V: bool; const WIDE: bool] (
         kernel: &K,
         set: &ControlSet,
-        rows: &[std::ops::Range<usize>],
+        slots: &[u32],
         cluster: &mut Cluster,
         tile: &Tile,
         t: &Terms,
@@ -531,7 +738,7 @@ crate::wide_fn! {
         let inv_w0 = 1.0 / kernel.w(0.0);
         let (vel, scale) = (&set.velocity[..], &set.scale[..]);
         let p: [Vec3; LANES] =
-            std::array::from_fn(|l| tile.position[tile.lanes[l.min(tile.lanes.len() - 1)]]);
+            std::array::from_fn(|l| tile.position[tile.lanes[l.min(tile.lanes.len() - 1)] as usize]);
         let (lo, hi) = p
             .iter()
             .fold((p[0], p[0]), |(a, b), q| (a.min(*q), b.max(*q)));
@@ -545,12 +752,11 @@ crate::wide_fn! {
         let mut sw = [0.0f32; LANES];
         let mut best = [f32::INFINITY; LANES];
         let mut best_slot = [u32::MAX; LANES];
-        let mut cursor = (0, 0);
-        loop {
-            let done =
-                cluster.fill_from::<WIDE>(set.grid.points(), None, rows, &mut cursor, lo, hi, h2);
-            for c in 0..cluster.len() {
-                let (q, i) = cluster.candidate(c);
+        let pts = set.grid.points();
+        {
+            for &i in slots {
+                let k = i as usize;
+                let q = Vec3::new(pts.x[k], pts.y[k], pts.z[k]);
                 let [dx, dy, dz, d2] = lane_offsets((&px, &py, &pz), q);
                 if S {
                     lower_nearest(&mut best, &mut best_slot, &d2, &[i; LANES]);
@@ -575,9 +781,6 @@ crate::wide_fn! {
                         sw[l] += wn;
                     }
                 }
-            }
-            if done {
-                break;
             }
         }
         if S && best[..tile.lanes.len()].iter().any(|&b| b >= h2) {
@@ -623,6 +826,7 @@ crate::wide_fn! {
         let mut out = [Vec3::ZERO; LANES];
         let mut close = [false; LANES];
         for (l, &j) in tile.lanes.iter().enumerate() {
+            let j = j as usize;
             let (pj, vj) = (p[l], tile.velocity[j]);
             let mut acc = Vec3::ZERO;
             let wv = Vec3::new(wv[0][l], wv[1][l], wv[2][l]);
@@ -784,6 +988,108 @@ mod tests {
         (cp, cv, sc, fp, fv)
     }
 
+    /// [`add_control`] with the tiles built for it.
+    #[allow(clippy::too_many_arguments)]
+    fn terms_at(
+        k: &CubicSpline,
+        set: &ControlSet,
+        fp: &[Vec3],
+        fv: &[Vec3],
+        t: &Terms,
+        out: &mut [Vec3],
+        members: &[bool],
+        near: &mut [bool],
+    ) {
+        let mut tiles = ControlTiles::default();
+        tiles.build(k, set, fp, t.spring.is_some(), false);
+        add_control(k, set, &tiles, fp, fv, t, out, members, near);
+    }
+
+    /// `f` on `threads` threads of their own.
+    fn on_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
+        #[cfg(feature = "parallel")]
+        return rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(f);
+        #[cfg(not(feature = "parallel"))]
+        {
+            let _ = threads;
+            f()
+        }
+    }
+
+    /// Eq. 9 from the terms' tiles is the direct sum at every control particle (the ones
+    /// beyond `H` of all fluid exactly 0), and eq. 9 and the terms from the tiles are the
+    /// same bits on 1, 2 and 3 threads.
+    #[test]
+    fn tiled_density_matches_the_direct_sum_on_any_thread_count() {
+        for (n_cp, h) in [(300, 0.1), (4000, 0.2)] {
+            let k = CubicSpline::new(h);
+            let (mut cp, cv, sc, fp, fv) = scene(n_cp, 3000);
+            // Two control particles just inside and just outside H of the fluid's
+            // outermost particle in x.
+            let outer = *fp.iter().max_by(|a, b| a.x.total_cmp(&b.x)).expect("fluid");
+            // And some far from all fluid.
+            let far = cloud(30, Vec3::new(0.8, 0.0, 0.0), 0.05, 6);
+            cp.extend(&far);
+            cp.push(outer + Vec3::new(0.99 * h, 0.0, 0.0));
+            cp.push(outer + Vec3::new(1.01 * h, 0.0, 0.0));
+            let (cv, sc) = (
+                [cv.clone(), vec![Vec3::ZERO; far.len() + 2]].concat(),
+                [sc.clone(), vec![1.0; far.len() + 2]].concat(),
+            );
+            let set = &control_set(&cp, &cv, &sc, h);
+            let fg = grid(&fp, h);
+            let mut direct = vec![0.0; cp.len()];
+            control_density(&k, &cp, &fg, 2.0, &mut direct);
+            let run = |threads: usize| {
+                on_threads(threads, || {
+                    let mut tiles = ControlTiles::default();
+                    tiles.build(&k, set, &fp, true, true);
+                    let mut rho = vec![0.0; cp.len()];
+                    tiles.density(set, 2.0, &mut rho);
+                    let mut out = vec![Vec3::ZERO; fp.len()];
+                    add_control(&k, set, &tiles, &fp, &fv, &ALL, &mut out, &[], &mut []);
+                    (rho, out)
+                })
+            };
+            let (rho, out) = run(1);
+            let mut empty = 0;
+            for (c, (r, d)) in rho.iter().zip(&direct).enumerate() {
+                assert!(
+                    (r - d).abs() <= 1e-5 * d.max(1.0),
+                    "control particle {c}: {r} against {d}"
+                );
+                if *d == 0.0 {
+                    assert_eq!(*r, 0.0, "control particle {c} beyond H of the fluid");
+                    empty += 1;
+                }
+            }
+            let n = cp.len();
+            assert!(rho[n - 2] > 0.0 && rho[n - 1] == 0.0);
+            assert!(
+                empty > 30,
+                "{empty} control particles beyond H of the fluid"
+            );
+            for threads in [2, 3] {
+                let (r, o) = run(threads);
+                assert!(
+                    r.iter().zip(&rho).all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "eq. 9 on {threads} threads"
+                );
+                assert!(
+                    o.iter()
+                        .zip(&out)
+                        .all(|(a, b)| a.to_array().map(f32::to_bits)
+                            == b.to_array().map(f32::to_bits)),
+                    "terms on {threads} threads"
+                );
+            }
+        }
+    }
+
     #[test]
     fn tiled_terms_match_a_direct_sum() {
         // 0.1 m radius: about 75 control particles within H of a fluid particle here; the
@@ -794,7 +1100,7 @@ mod tests {
             let (cp, cv, sc, fp, fv) = scene(n_cp, 2000);
             let set = &control_set(&cp, &cv, &sc, h);
             let mut out = vec![Vec3::ZERO; fp.len()];
-            add_control(&k, set, &fp, &fv, &ALL, &mut out, &[], &mut []);
+            terms_at(&k, set, &fp, &fv, &ALL, &mut out, &[], &mut []);
             let mut springs = 0;
             for j in 0..fp.len() {
                 let want = reference(&k, &cp, &cv, &sc, fp[j], fv[j], &ALL);
@@ -826,16 +1132,16 @@ mod tests {
         let (cp, cv, sc, fp, fv) = scene(300, 1500);
         let set = &control_set(&cp, &cv, &sc, h);
         let mut all = vec![Vec3::ZERO; fp.len()];
-        add_control(&k, set, &fp, &fv, &ALL, &mut all, &[], &mut []);
+        terms_at(&k, set, &fp, &fv, &ALL, &mut all, &[], &mut []);
         let (rp, rv): (Vec<Vec3>, Vec<Vec3>) = (
             fp.iter().rev().copied().collect(),
             fv.iter().rev().copied().collect(),
         );
         let mut rev = vec![Vec3::ZERO; fp.len()];
-        add_control(&k, set, &rp, &rv, &ALL, &mut rev, &[], &mut []);
+        terms_at(&k, set, &rp, &rv, &ALL, &mut rev, &[], &mut []);
         for j in 0..fp.len() {
             let mut one = [Vec3::ZERO];
-            add_control(
+            terms_at(
                 &k,
                 set,
                 &fp[j..=j],
@@ -878,13 +1184,13 @@ mod tests {
             zeta: 0.5,
             ..Default::default()
         };
-        add_control(&k, set, &fp, &fv, &coarse, &mut out, &[], &mut []);
+        terms_at(&k, set, &fp, &fv, &coarse, &mut out, &[], &mut []);
         // zeta (w_a beta W~ (-x) + w_v W~ (v_i - v_j)) = 0.5 (10 3 0.25 (-1, 0, 0) + 4 0.25 (-1, 2, 0))
         let want = 0.5 * (Vec3::new(-7.5, 0.0, 0.0) + Vec3::new(-1.0, 2.0, 0.0));
         assert!((out[0] - want).length() < 1e-4, "{} against {want}", out[0]);
         // Outside H: nothing.
         let mut far = [Vec3::ZERO];
-        add_control(
+        terms_at(
             &k,
             set,
             &[Vec3::new(0.2, 0.0, 0.0)],
@@ -929,7 +1235,7 @@ mod tests {
             spring: Some(spring(psi, gamma, delta)),
             ..Default::default()
         };
-        add_control(
+        terms_at(
             &k,
             set,
             &fp,
@@ -972,7 +1278,7 @@ mod tests {
             ..Default::default()
         };
         let mut out = [Vec3::ZERO; 3];
-        add_control(
+        terms_at(
             &k,
             set,
             &fp,
@@ -1061,7 +1367,7 @@ mod tests {
             2.0 * (2.0 * f - 1.0) / d * (q - p)
         };
         let mut strangers = [Vec3::ZERO; 3];
-        add_control(
+        terms_at(
             &k,
             set,
             &fp,
@@ -1074,7 +1380,7 @@ mod tests {
         let mut members = [Vec3::ZERO; 3];
         let marked = [true; 3];
         let mut near = [false; 3];
-        add_control(
+        terms_at(
             &k,
             set,
             &fp,
@@ -1156,7 +1462,7 @@ mod tests {
             Vec3::new(edge + 1.01 * h, 0.0, 0.0),
         ];
         let mut out = [Vec3::ZERO; 5];
-        add_control(
+        terms_at(
             &k,
             set,
             &fluid,
@@ -1192,7 +1498,7 @@ mod tests {
             eta: Some(4.0),
             ..Default::default()
         };
-        add_control(
+        terms_at(
             &k,
             set,
             &[Vec3::ZERO],
@@ -1218,7 +1524,7 @@ mod tests {
         let p = [Vec3::new(0.01, 0.03, -0.02)];
         let v = [Vec3::new(0.5, -0.2, 0.1)];
         let mut together = [Vec3::ZERO];
-        add_control(&k, set, &p, &v, &all, &mut together, &[], &mut []);
+        terms_at(&k, set, &p, &v, &all, &mut together, &[], &mut []);
         let mut apart = [Vec3::ZERO];
         for t in [
             Terms {
@@ -1240,7 +1546,7 @@ mod tests {
                 ..Default::default()
             },
         ] {
-            add_control(&k, set, &p, &v, &t, &mut apart, &[], &mut []);
+            terms_at(&k, set, &p, &v, &t, &mut apart, &[], &mut []);
         }
         assert!((together[0] - apart[0]).length() < 1e-4 * apart[0].length().max(1.0));
         // Density of two fluid particles at one control particle: m (W(0) + W(0.05)).

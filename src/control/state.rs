@@ -1,7 +1,7 @@
 //! The morph's runtime state: control particle sets, the current matching, the morph clock
 //! and the scratch the control stages share. Present only in scenes with control.
 
-use crate::control::energy::ControlSet;
+use crate::control::energy::{ControlSet, ControlTiles};
 use crate::control::spec::ControlParams;
 use crate::morph::correspond::{Matching, correspond};
 use bevy::prelude::*;
@@ -39,6 +39,10 @@ pub struct MorphState {
     /// The target control particles as the control energy reads them (binned when a morph
     /// begins; only their scalings change between steps).
     pub target_set: ControlSet,
+    /// The fluid's tiles near the source set and their candidates (rebuilt each step).
+    pub source_tiles: ControlTiles,
+    /// The same for the target set.
+    pub target_tiles: ControlTiles,
     /// Fluid density at each source / target control particle (eq. 9).
     pub source_density: Vec<f32>,
     /// See `source_density`.

@@ -4,13 +4,12 @@
 //! present).
 
 use crate::control::energy::{
-    Hold, Terms, add_control, control_density, fill_density_scaling, filled_kernel_sum,
-    thuerey_scaling,
+    Hold, Terms, add_control, fill_density_scaling, filled_kernel_sum, thuerey_scaling,
 };
 use crate::control::spec::{AttractionScaling, SpringReach};
 use crate::control::state::MorphState;
 use crate::particles::{FluidParticles, SourceControlParticles, TargetControlParticles};
-use crate::resources::{FluidNeighbours, FluidParams, FluidSettings};
+use crate::resources::{FluidParams, FluidSettings};
 use crate::with_kernel;
 use bevy::prelude::*;
 use glam::Vec3;
@@ -26,7 +25,6 @@ pub fn control_energy(
     params: Res<FluidParams>,
     settings: Res<FluidSettings>,
     fluid: Res<FluidParticles>,
-    nb: Res<FluidNeighbours>,
     source: Res<SourceControlParticles>,
     target: Res<TargetControlParticles>,
     mut state: ResMut<MorphState>,
@@ -40,8 +38,6 @@ pub fn control_energy(
     st.energy_source.resize(n, Vec3::ZERO);
     st.energy_target.clear();
     st.energy_target.resize(n, Vec3::ZERO);
-    // Eq. 9 searches the fluid's neighbour grid, built this step over these positions.
-    debug_assert_eq!(nb.grid.points().len(), n);
     st.source_set
         .set_points(&source.0.position, &source.0.velocity);
     let far_reach = p.spring.is_some_and(|s| s.reach == SpringReach::MorphFluid);
@@ -62,6 +58,8 @@ pub fn control_energy(
             let MorphState {
                 source_set,
                 target_set,
+                source_tiles,
+                target_tiles,
                 source_density,
                 target_density,
                 source_scale,
@@ -72,10 +70,11 @@ pub fn control_energy(
                 near_now,
                 ..
             } = st;
-            let (pos, set, density, scale, out) = if is_source {
+            let (pos, set, tiles, density, scale, out) = if is_source {
                 (
                     &source.0.position,
                     source_set,
+                    source_tiles,
                     source_density,
                     source_scale,
                     energy_source,
@@ -84,6 +83,7 @@ pub fn control_energy(
                 (
                     &target.0.position,
                     target_set,
+                    target_tiles,
                     target_density,
                     target_scale,
                     energy_target,
@@ -91,11 +91,23 @@ pub fn control_energy(
             };
             density.resize(pos.len(), 0.0);
             scale.resize(pos.len(), 1.0);
-            match p.attraction.map(|a| a.scaling) {
-                Some(
-                    scaling @ (AttractionScaling::FillDensity { .. } | AttractionScaling::Thuerey),
-                ) => {
-                    control_density(&k, pos, &nb.grid, params.particle_mass, density);
+            let scaling = p.attraction.map(|a| a.scaling).filter(|s| {
+                matches!(
+                    s,
+                    AttractionScaling::FillDensity { .. } | AttractionScaling::Thuerey
+                )
+            });
+            // One search of the set per fluid tile, for eq. 9 and the terms.
+            tiles.build(
+                &k,
+                set,
+                &fluid.position,
+                p.spring.is_some(),
+                scaling.is_some(),
+            );
+            match scaling {
+                Some(scaling) => {
+                    tiles.density(set, params.particle_mass, density);
                     match scaling {
                         AttractionScaling::FillDensity { mu } => {
                             fill_density_scaling(density, params.rest_density, mu, scale)
@@ -130,6 +142,7 @@ pub fn control_energy(
             add_control(
                 &k,
                 set,
+                tiles,
                 &fluid.position,
                 &fluid.velocity,
                 &terms,
