@@ -450,6 +450,22 @@ pub fn resize_with_headroom<T: Clone>(v: &mut Vec<T>, n: usize, fill: T) {
     v.resize(n, fill);
 }
 
+/// `f` on `threads` threads of their own (for the tests that compare thread counts).
+#[cfg(test)]
+pub(crate) fn on_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
+    #[cfg(feature = "parallel")]
+    return rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(f);
+    #[cfg(not(feature = "parallel"))]
+    {
+        let _ = threads;
+        f()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -480,21 +496,6 @@ mod tests {
         let mut lists = NeighbourLists::default();
         lists.build(&grid, &points, r, crate::grid::ListKind::Full);
         (points, lists)
-    }
-
-    /// `f` on `threads` threads of their own.
-    fn on_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
-        #[cfg(feature = "parallel")]
-        return rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(f);
-        #[cfg(not(feature = "parallel"))]
-        {
-            let _ = threads;
-            f()
-        }
     }
 
     #[test]

@@ -1005,21 +1005,6 @@ mod tests {
         add_control(k, set, &tiles, fp, fv, t, out, members, near);
     }
 
-    /// `f` on `threads` threads of their own.
-    fn on_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
-        #[cfg(feature = "parallel")]
-        return rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(f);
-        #[cfg(not(feature = "parallel"))]
-        {
-            let _ = threads;
-            f()
-        }
-    }
-
     /// Eq. 9 from the terms' tiles is the direct sum at every control particle (the ones
     /// beyond `H` of all fluid exactly 0), and eq. 9 and the terms from the tiles are the
     /// same bits on 1, 2 and 3 threads.
@@ -1045,7 +1030,7 @@ mod tests {
             let mut direct = vec![0.0; cp.len()];
             control_density(&k, &cp, &fg, 2.0, &mut direct);
             let run = |threads: usize| {
-                on_threads(threads, || {
+                crate::parallel::on_threads(threads, || {
                     let mut tiles = ControlTiles::default();
                     tiles.build(&k, set, &fp, true, true);
                     let mut rho = vec![0.0; cp.len()];
