@@ -537,6 +537,11 @@ crate::wide_fn! {
 ///   set covers, up to its surface, carries `a_hold` (the scene's `-k g`) in full and
 ///   fluid that has left it none. (With `min(1, sum W~ / S)` the shape's top layer sagged:
 ///   the Fig. 8 quick scene under gravity filled 0.898 of its target against 0.919.)
+///
+/// # Panics
+/// If `tiles` were built for fluid of another length, a set of another size or another
+/// reach (a spring where `terms` has none, or the reverse), or the per-particle flags
+/// (`members`, `near`) are neither empty nor one per fluid particle.
 // A pure slice function: the kernel, the set and its tiles, the fluid's positions and
 // velocities, the terms, the output and the spring's two per-particle flag arrays.
 #[allow(clippy::too_many_arguments)]
