@@ -6,7 +6,8 @@
 //!
 //! The scene is loaded as a Bevy asset with hot reload: saving the file on disk rebuilds
 //! the simulation. With `--screenshot`, the viewer runs `--frames` frames after the scene
-//! is built, writes a screenshot and exits (for tests and thumbnails).
+//! is built (with `--surface`, after its first surface mesh), writes a screenshot and
+//! exits (for tests and thumbnails).
 
 use bevy::prelude::*;
 use bevy::render::view::screenshot::{Screenshot, save_to_disk};
@@ -41,7 +42,7 @@ struct Args {
     /// After --frames frames, write this PNG and exit.
     #[arg(long, value_name = "OUT.png")]
     screenshot: Option<PathBuf>,
-    /// Frames before the screenshot.
+    /// Frames before the screenshot (with `--surface`, counted from its first mesh).
     #[arg(long, default_value_t = 30, requires = "screenshot")]
     frames: u32,
 }
@@ -156,15 +157,28 @@ fn report_scene(
     }
 }
 
+/// Frames the screenshot waits at most for the first surface mesh (`--surface`).
+const SURFACE_WAIT_FRAMES: u32 = 600;
+
 fn screenshot_when_done(
     mut commands: Commands,
     args: Res<Args>,
     clock: Option<Res<SimulationClock>>,
+    surface: Option<Res<bevy_fluid_morph::FluidSurface>>,
     mut frames: Local<u32>,
+    mut waited: Local<u32>,
     mut exit: MessageWriter<AppExit>,
 ) {
     let Some(path) = &args.screenshot else { return };
     if clock.is_none() {
+        return;
+    }
+    // With the surface shown, the frames count from its first mesh: the surface rebuilds
+    // in the background, and on a loaded machine 20 frames passed before the first one
+    // was swapped in (a screenshot with no water).
+    let no_mesh_yet = surface.is_some_and(|s| s.enabled && s.rebuilds == 0 && s.error.is_none());
+    if args.surface && no_mesh_yet && *waited < SURFACE_WAIT_FRAMES {
+        *waited += 1;
         return;
     }
     *frames += 1;
