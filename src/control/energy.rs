@@ -307,12 +307,29 @@ const PART: usize = 512;
 #[derive(Debug, Clone, Default)]
 pub struct ControlTiles {
     parts: Vec<PartTiles>,
-    /// What the tiles were built for: the fluid particles, the set's points, the reach
-    /// from the set's bounds within which fluid is tiled, and whether eq. 9's sums were
-    /// taken.
-    built: (usize, usize, f32, bool),
+    /// What the tiles were built for.
+    built: Built,
     /// Eq. 9's sums per slot of the set ([`ControlTiles::density`]'s scratch).
     by_slot: Vec<f32>,
+}
+
+/// What a [`ControlTiles`] was built for, checked by its readers.
+#[derive(Debug, Clone, Copy, Default)]
+struct Built {
+    /// Fluid particles.
+    fluid: usize,
+    /// The set's points.
+    points: usize,
+    /// The distance from the set's bounds within which fluid is tiled ([`tile_reach`]).
+    reach: f32,
+    /// Whether eq. 9's sums were taken.
+    density: bool,
+}
+
+/// How far from a set's bounds fluid is tiled: `2 H` where the terms have a spring (its
+/// search within `2 H`), else `H`.
+fn tile_reach(h: f32, spring: bool) -> f32 {
+    if spring { 2.0 * h } else { h }
 }
 
 /// The tiles of one part of the fluid.
@@ -372,11 +389,15 @@ impl ControlTiles {
         spring: bool,
         density: bool,
     ) {
-        let h = kernel.support();
-        let reach = if spring { 2.0 * h } else { h };
+        let reach = tile_reach(kernel.support(), spring);
         let n = fluid_position.len();
         self.parts.resize_with(n.div_ceil(PART), Default::default);
-        self.built = (n, set.len(), reach, density);
+        self.built = Built {
+            fluid: n,
+            points: set.len(),
+            reach,
+            density,
+        };
         crate::parallel::for_each_task_mut(&mut self.parts, |c, part| {
             let range = c * PART..((c + 1) * PART).min(n);
             build_part(kernel, set, fluid_position, range, reach, density, part);
@@ -391,8 +412,8 @@ impl ControlTiles {
     /// # Panics
     /// If the tiles were built without eq. 9's sums or for a set of another size.
     pub fn density(&mut self, set: &ControlSet, mass: f32, out: &mut [f32]) {
-        assert!(self.built.3, "tiles built without eq. 9's sums");
-        assert_eq!(self.built.1, set.len(), "tiles built for another set");
+        assert!(self.built.density, "tiles built without eq. 9's sums");
+        assert_eq!(self.built.points, set.len(), "tiles built for another set");
         assert_eq!(out.len(), set.len(), "one density per control particle");
         let parts = &self.parts;
         self.by_slot.clear();
@@ -559,11 +580,11 @@ pub fn add_control<K: SphKernel>(
     if set.is_empty() {
         return;
     }
-    let reach = if terms.spring.is_some() { 2.0 } else { 1.0 } * kernel.support();
+    let built = tiles.built;
     assert!(
-        tiles.built.0 == fluid_position.len()
-            && tiles.built.1 == set.len()
-            && tiles.built.2 == reach,
+        built.fluid == fluid_position.len()
+            && built.points == set.len()
+            && built.reach == tile_reach(kernel.support(), terms.spring.is_some()),
         "tiles built for other fluid, another set or another reach"
     );
     assert!(
@@ -624,7 +645,7 @@ type Args<'a, K> = (
 
 fn fused<K: SphKernel, const C: bool, const S: bool, const V: bool>(args: Args<K>) {
     let (kernel, set, tiles, fluid_position, fluid_velocity, t, out, members, near) = args;
-    let reach = tiles.built.2;
+    let reach = tiles.built.reach;
     crate::parallel::for_each_part_mut2(out, near, PART, |start, part, near_part| {
         let tiled = &tiles.parts[start / PART];
         if S && !members.is_empty() {
@@ -758,33 +779,31 @@ crate::wide_fn! {
         let mut best = [f32::INFINITY; LANES];
         let mut best_slot = [u32::MAX; LANES];
         let pts = set.grid.points();
-        {
-            for &i in slots {
-                let k = i as usize;
-                let q = Vec3::new(pts.x[k], pts.y[k], pts.z[k]);
-                let [dx, dy, dz, d2] = lane_offsets((&px, &py, &pz), q);
-                if S {
-                    lower_nearest(&mut best, &mut best_slot, &d2, &[i; LANES]);
-                }
-                if C || V {
-                    let r: [f32; LANES] = std::array::from_fn(|l| d2[l].sqrt());
-                    let w = kernel.w_lanes(&r);
-                    let v = vel[i as usize];
-                    let s = scale[i as usize];
-                    for l in 0..LANES {
-                        let wn = if d2[l] < h2 { w[l] * inv_w0 } else { 0.0 };
-                        if C {
-                            // x = p_j - p_i; the attraction points from p_j to p_i.
-                            let a = if r[l] > 0.0 { s * wn / r[l] } else { 0.0 };
-                            fa[0][l] -= a * dx[l];
-                            fa[1][l] -= a * dy[l];
-                            fa[2][l] -= a * dz[l];
-                        }
-                        wv[0][l] += wn * v.x;
-                        wv[1][l] += wn * v.y;
-                        wv[2][l] += wn * v.z;
-                        sw[l] += wn;
+        for &i in slots {
+            let k = i as usize;
+            let q = Vec3::new(pts.x[k], pts.y[k], pts.z[k]);
+            let [dx, dy, dz, d2] = lane_offsets((&px, &py, &pz), q);
+            if S {
+                lower_nearest(&mut best, &mut best_slot, &d2, &[i; LANES]);
+            }
+            if C || V {
+                let r: [f32; LANES] = std::array::from_fn(|l| d2[l].sqrt());
+                let w = kernel.w_lanes(&r);
+                let v = vel[i as usize];
+                let s = scale[i as usize];
+                for l in 0..LANES {
+                    let wn = if d2[l] < h2 { w[l] * inv_w0 } else { 0.0 };
+                    if C {
+                        // x = p_j - p_i; the attraction points from p_j to p_i.
+                        let a = if r[l] > 0.0 { s * wn / r[l] } else { 0.0 };
+                        fa[0][l] -= a * dx[l];
+                        fa[1][l] -= a * dy[l];
+                        fa[2][l] -= a * dz[l];
                     }
+                    wv[0][l] += wn * v.x;
+                    wv[1][l] += wn * v.y;
+                    wv[2][l] += wn * v.z;
+                    sw[l] += wn;
                 }
             }
         }
