@@ -351,13 +351,26 @@ pub fn scatter_pairs<T: Send>(
     chunk: usize,
     f: impl Fn(usize, &mut Window<T>) + Sync + Send,
 ) {
+    scatter_pair_runs(out, chunk, |run, w| {
+        for i in run {
+            f(i, w);
+        }
+    });
+}
+
+/// [`scatter_pairs`] a chunk at a time: `f(run, window)` for each chunk's `run` of
+/// indices, which `f` takes in order (for a pass whose loop over a chunk is one function,
+/// e.g. a [`crate::wide_fn!`]).
+pub fn scatter_pair_runs<T: Send>(
+    out: &mut [T],
+    chunk: usize,
+    f: impl Fn(std::ops::Range<usize>, &mut Window<T>) + Sync + Send,
+) {
     assert!(chunk > 0);
     let n = out.len();
     let run = |base: usize, data: &mut [T]| {
         let mut w = Window { start: base, data };
-        for i in base..(base + chunk).min(n) {
-            f(i, &mut w);
-        }
+        f(base..(base + chunk).min(n), &mut w);
     };
     for colour in 0..2 {
         let skip = (colour * chunk).min(n);

@@ -590,38 +590,142 @@ struct Gradients<'a> {
     radial: &'a [f32],
 }
 
-/// Runs `$body` with `$g` bound to the pair gradients of the cache in use: `$g(i, x_i)`
-/// iterates over `V grad W_ij` of `i`'s pairs taken once, in the order of
-/// [`crate::grid::NeighbourLists::later`]`(i)`.
+/// Pairs of one particle a sweep of the solves takes at a time.
+const BLOCK: usize = 32;
+
+/// Where a sweep of the solves takes each pair's `V grad W_ij` from (one type per
+/// [`PairCache`]).
+trait PairGradients: Copy + Sync + Send {
+    /// `V grad W_ij` of the pairs of a particle at `xi` whose other ends are `js` (at
+    /// most [`BLOCK`], consecutive in its pairs taken once) and whose positions in the flat
+    /// order of the pairs taken once are `slots`: the kept ones, or made in `buf`.
+    fn block<'b>(
+        self,
+        xi: Vec3,
+        slots: std::ops::Range<usize>,
+        js: &[u32],
+        buf: &'b mut [Vec3; BLOCK],
+    ) -> &'b [Vec3]
+    where
+        Self: 'b;
+}
+
+/// [`PairCache::Vector`]: the kept gradients.
+#[derive(Clone, Copy)]
+struct VectorGradients<'a> {
+    pairs: &'a [Vec3],
+}
+
+impl PairGradients for VectorGradients<'_> {
+    #[inline(always)]
+    fn block<'b>(
+        self,
+        _: Vec3,
+        slots: std::ops::Range<usize>,
+        _: &[u32],
+        _: &'b mut [Vec3; BLOCK],
+    ) -> &'b [Vec3]
+    where
+        Self: 'b,
+    {
+        &self.pairs[slots]
+    }
+}
+
+/// [`PairCache::Radial`]: the kept radial factors times the offsets.
+#[derive(Clone, Copy)]
+struct RadialGradients<'a> {
+    radial: &'a [f32],
+    position: &'a [Vec3],
+}
+
+impl PairGradients for RadialGradients<'_> {
+    #[inline(always)]
+    fn block<'b>(
+        self,
+        xi: Vec3,
+        slots: std::ops::Range<usize>,
+        js: &[u32],
+        buf: &'b mut [Vec3; BLOCK],
+    ) -> &'b [Vec3]
+    where
+        Self: 'b,
+    {
+        let out = &mut buf[..js.len()];
+        for ((o, s), &j) in out.iter_mut().zip(&self.radial[slots]).zip(js) {
+            *o = *s * (xi - self.position[j as usize]);
+        }
+        out
+    }
+}
+
+/// [`PairCache::Off`]: every gradient evaluated again.
+#[derive(Clone, Copy)]
+struct EvaluatedGradients<'a, K> {
+    kernel: K,
+    volume: f32,
+    position: &'a [Vec3],
+}
+
+impl<K: SphKernel> PairGradients for EvaluatedGradients<'_, K> {
+    #[inline(always)]
+    fn block<'b>(
+        self,
+        xi: Vec3,
+        _: std::ops::Range<usize>,
+        js: &[u32],
+        buf: &'b mut [Vec3; BLOCK],
+    ) -> &'b [Vec3]
+    where
+        Self: 'b,
+    {
+        let out = &mut buf[..js.len()];
+        for (o, &j) in out.iter_mut().zip(js) {
+            let x = xi - self.position[j as usize];
+            *o = self.volume * self.kernel.grad_w(x, x.length());
+        }
+        out
+    }
+}
+
+/// Runs `$body` with `$g` bound to the [`PairGradients`] of the cache in use.
 macro_rules! with_pair_gradients {
     ($ctx:expr, $grads:expr, $g:ident => $body:expr) => {{
         let (ctx, grads) = ($ctx, $grads);
-        let nb = ctx.fluid_nb;
         match grads.cache {
             PairCache::Vector => {
-                let $g = |i: usize, _: Vec3| grads.pairs[nb.later_range(i)].iter().copied();
+                let $g = VectorGradients { pairs: grads.pairs };
                 $body
             }
             PairCache::Radial => {
-                let $g = |i: usize, xi: Vec3| {
-                    let radial = &grads.radial[nb.later_range(i)];
-                    radial
-                        .iter()
-                        .zip(nb.later(i))
-                        .map(move |(s, &j)| *s * (xi - ctx.position[j as usize]))
+                let $g = RadialGradients {
+                    radial: grads.radial,
+                    position: ctx.position,
                 };
                 $body
             }
             PairCache::Off => {
-                let (k, v) = (ctx.kernel, ctx.rest_volume());
-                let $g = |i: usize, xi: Vec3| {
-                    nb.later(i).iter().map(move |&j| {
-                        let x = xi - ctx.position[j as usize];
-                        v * k.grad_w(x, x.length())
-                    })
+                let $g = EvaluatedGradients {
+                    kernel: ctx.kernel,
+                    volume: ctx.rest_volume(),
+                    position: ctx.position,
                 };
                 $body
             }
+        }
+    }};
+}
+
+/// `$body` for each block of at most [`BLOCK`] pairs of particle `$i` at `$xi` taken
+/// once, in list order, with `$g` bound to their gradients and `$js` to their other ends
+/// (`$buf` a `[Vec3; BLOCK]` to make them in).
+macro_rules! for_pair_blocks {
+    ($nb:expr, $grads:expr, $i:expr, $xi:expr, $buf:expr, |$g:ident, $js:ident| $body:block) => {{
+        let (later, slots) = ($nb.later($i), $nb.later_range($i));
+        for (b, $js) in later.chunks(BLOCK).enumerate() {
+            let start = slots.start + b * BLOCK;
+            let $g = $grads.block($xi, start..start + $js.len(), $js, $buf);
+            $body
         }
     }};
 }
@@ -637,18 +741,40 @@ fn apply_kappa<K: SphKernel>(
 ) {
     let nb = ctx.fluid_nb;
     with_pair_gradients!(ctx, grads, g => {
-        crate::parallel::scatter_pairs(velocity, nb.scatter_chunk(), |i, vel| {
-            let (ki, xi) = (kappa[i], ctx.position[i]);
-            let mut dv = -ki * grads.boundary[i];
-            for (g, &j) in g(i, xi).zip(nb.later(i)) {
-                let j = j as usize;
-                let t = (ki + kappa[j]) * g;
-                dv -= t;
-                *vel.get_mut(j) += dt * t;
-            }
-            *vel.get_mut(i) += dt * dv;
+        crate::parallel::scatter_pair_runs(velocity, nb.scatter_chunk(), |run, vel| {
+            apply_kappa_run(ctx, g, grads.boundary, kappa, dt, run, vel)
         })
     });
+}
+
+crate::wide_fn! {
+    /// [`apply_kappa`] of the particles of `run`, in order (one call a chunk: compiled
+    /// wide, the sweeps measured 6-7 % faster than a closure per particle).
+    fn apply_kappa_run<K: SphKernel, G: PairGradients> (
+        ctx: &SphContext<K>,
+        g: G,
+        boundary: &[Vec3],
+        kappa: &[f32],
+        dt: f32,
+        run: std::ops::Range<usize>,
+        vel: &mut crate::parallel::Window<Vec3>,
+    ) -> () {
+        let nb = ctx.fluid_nb;
+        let mut buf = [Vec3::ZERO; BLOCK];
+        for i in run {
+            let (ki, xi) = (kappa[i], ctx.position[i]);
+            let mut dv = -ki * boundary[i];
+            for_pair_blocks!(nb, g, i, xi, &mut buf, |gs, js| {
+                for (g, &j) in gs.iter().zip(js) {
+                    let j = j as usize;
+                    let t = (ki + kappa[j]) * *g;
+                    dv -= t;
+                    *vel.get_mut(j) += dt * t;
+                }
+            });
+            *vel.get_mut(i) += dt * dv;
+        }
+    }
 }
 
 /// Adds to `out[i]` the rate of density change over rest density
@@ -667,13 +793,33 @@ fn rates<K: SphKernel>(
     out: &mut [f32],
 ) {
     let nb = ctx.fluid_nb;
-    let inv_dt = 1.0 / dt;
-    // Moves longer than this keep the tangent: a step past the CFL limit (the extremes
-    // suite's fixed steps) can reach where `psi` no longer answers to the velocity, and the
-    // solve's stiffness would grow without bound (measured: 30-340 m/s).
-    let reach2 = (MOVED_WALL_REACH * ctx.kernel.support()).powi(2);
     with_pair_gradients!(ctx, grads, g => {
-        crate::parallel::scatter_pairs(out, nb.scatter_chunk(), |i, rate| {
+        crate::parallel::scatter_pair_runs(out, nb.scatter_chunk(), |run, rate| {
+            rates_run(ctx, g, grads, dt, velocity, run, rate)
+        })
+    });
+}
+
+crate::wide_fn! {
+    /// [`rates`] of the particles of `run`, in order (one call a chunk, as
+    /// [`apply_kappa_run`]).
+    fn rates_run<K: SphKernel, G: PairGradients> (
+        ctx: &SphContext<K>,
+        g: G,
+        grads: Gradients,
+        dt: f32,
+        velocity: &[Vec3],
+        run: std::ops::Range<usize>,
+        rate: &mut crate::parallel::Window<f32>,
+    ) -> () {
+        let nb = ctx.fluid_nb;
+        let inv_dt = 1.0 / dt;
+        // Moves longer than this keep the tangent: a step past the CFL limit (the extremes
+        // suite's fixed steps) can reach where `psi` no longer answers to the velocity, and
+        // the solve's stiffness would grow without bound (measured: 30-340 m/s).
+        let reach2 = (MOVED_WALL_REACH * ctx.kernel.support()).powi(2);
+        let mut buf = [Vec3::ZERO; BLOCK];
+        for i in run {
             let (vi, xi) = (velocity[i], ctx.position[i]);
             let gb = grads.boundary[i];
             let step = dt * vi;
@@ -683,15 +829,17 @@ fn rates<K: SphKernel>(
             } else {
                 (ctx.walls.psi(xi + step) - grads.wall_psi[i]) * inv_dt
             };
-            for (g, &j) in g(i, xi).zip(nb.later(i)) {
-                let j = j as usize;
-                let d = (vi - velocity[j]).dot(g);
-                s += d;
-                *rate.get_mut(j) += d;
-            }
+            for_pair_blocks!(nb, g, i, xi, &mut buf, |gs, js| {
+                for (g, &j) in gs.iter().zip(js) {
+                    let j = j as usize;
+                    let d = (vi - velocity[j]).dot(*g);
+                    s += d;
+                    *rate.get_mut(j) += d;
+                }
+            });
             *rate.get_mut(i) += s;
-        })
-    });
+        }
+    }
 }
 
 /// [`apply_kappa`], then [`rates`] of the new velocities.
