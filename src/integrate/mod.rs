@@ -134,20 +134,38 @@ fn xsph_with<K: SphKernel>(
     let c = strength / dt * ctx.mass;
     let nb = ctx.fluid_nb;
     // Each pair once (the lists are symmetric): its kernel value serves both ends.
-    crate::parallel::scatter_pairs(acceleration, nb.scatter_chunk(), |i, out| {
-        let vi = velocity[i];
-        // `c / rho_i` once per particle: one division per pair, as with full lists.
-        let ci = c / density[i];
-        let mut s = Vec3::ZERO;
-        for (n, &j) in nb.later_range(i).zip(nb.later(i)) {
-            let j = j as usize;
-            let w = w(n, i, j);
-            let dv = velocity[j] - vi;
-            s += dv * (w / density[j]);
-            *out.get_mut(j) -= (ci * w) * dv;
-        }
-        *out.get_mut(i) += c * s;
+    crate::parallel::scatter_pair_runs(acceleration, nb.scatter_chunk(), |run, out| {
+        xsph_run(nb, velocity, density, c, &w, run, out)
     });
+}
+
+crate::wide_fn! {
+    /// [`xsph_with`] of the particles of `run`, in order (one call a chunk, compiled wide
+    /// as the solver sweeps are).
+    fn xsph_run<W: Fn(usize, usize, usize) -> f32> (
+        nb: &crate::grid::NeighbourLists,
+        velocity: &[Vec3],
+        density: &[f32],
+        c: f32,
+        w: &W,
+        run: std::ops::Range<usize>,
+        out: &mut crate::parallel::Window<Vec3>,
+    ) -> () {
+        for i in run {
+            let vi = velocity[i];
+            // `c / rho_i` once per particle: one division per pair, as with full lists.
+            let ci = c / density[i];
+            let mut s = Vec3::ZERO;
+            for (n, &j) in nb.later_range(i).zip(nb.later(i)) {
+                let j = j as usize;
+                let w = w(n, i, j);
+                let dv = velocity[j] - vi;
+                s += dv * (w / density[j]);
+                *out.get_mut(j) -= (ci * w) * dv;
+            }
+            *out.get_mut(i) += c * s;
+        }
+    }
 }
 
 /// Laminar viscosity (Morris et al. 1997):
