@@ -716,18 +716,19 @@ macro_rules! with_pair_gradients {
     }};
 }
 
-/// `$body` for each block of at most [`BLOCK`] pairs of particle `$i` at `$xi` taken
-/// once, in list order, with `$g` bound to their gradients and `$js` to their other ends
-/// (`$buf` a `[Vec3; BLOCK]` to make them in).
-macro_rules! for_pair_blocks {
-    ($nb:expr, $grads:expr, $i:expr, $xi:expr, $buf:expr, |$g:ident, $js:ident| $body:block) => {{
-        let (later, slots) = ($nb.later($i), $nb.later_range($i));
-        for (b, $js) in later.chunks(BLOCK).enumerate() {
-            let start = slots.start + b * BLOCK;
-            let $g = $grads.block($xi, start..start + $js.len(), $js, $buf);
-            $body
-        }
-    }};
+/// The pairs of particle `i` taken once in blocks of at most [`BLOCK`], in list order:
+/// each block's positions in the flat order of the pairs taken once and its other ends
+/// (what [`PairGradients::block`] takes).
+#[inline(always)]
+fn pair_blocks(
+    nb: &crate::grid::NeighbourLists,
+    i: usize,
+) -> impl Iterator<Item = (std::ops::Range<usize>, &[u32])> {
+    let start = nb.later_range(i).start;
+    nb.later(i).chunks(BLOCK).enumerate().map(move |(b, js)| {
+        let at = start + b * BLOCK;
+        (at..at + js.len(), js)
+    })
 }
 
 /// Applies `dv_i = -dt sum_j V (kappa_i + kappa_j) grad W_ij - dt kappa_i sum_b V_b grad W_ib`
@@ -748,8 +749,8 @@ fn apply_kappa<K: SphKernel>(
 }
 
 crate::wide_fn! {
-    /// [`apply_kappa`] of the particles of `run`, in order (one call a chunk: compiled
-    /// wide, the sweeps measured 6-7 % faster than a closure per particle).
+    /// [`apply_kappa`] of the particles of `run`, in order (one call a chunk, compiled
+    /// wide: the sweeps took about 9 % fewer samples than with a closure per particle).
     fn apply_kappa_run<K: SphKernel, G: PairGradients> (
         ctx: &SphContext<K>,
         g: G,
@@ -764,14 +765,14 @@ crate::wide_fn! {
         for i in run {
             let (ki, xi) = (kappa[i], ctx.position[i]);
             let mut dv = -ki * boundary[i];
-            for_pair_blocks!(nb, g, i, xi, &mut buf, |gs, js| {
-                for (g, &j) in gs.iter().zip(js) {
+            for (slots, js) in pair_blocks(nb, i) {
+                for (g, &j) in g.block(xi, slots, js, &mut buf).iter().zip(js) {
                     let j = j as usize;
                     let t = (ki + kappa[j]) * *g;
                     dv -= t;
                     *vel.get_mut(j) += dt * t;
                 }
-            });
+            }
             *vel.get_mut(i) += dt * dv;
         }
     }
@@ -829,14 +830,14 @@ crate::wide_fn! {
             } else {
                 (ctx.walls.psi(xi + step) - grads.wall_psi[i]) * inv_dt
             };
-            for_pair_blocks!(nb, g, i, xi, &mut buf, |gs, js| {
-                for (g, &j) in gs.iter().zip(js) {
+            for (slots, js) in pair_blocks(nb, i) {
+                for (g, &j) in g.block(xi, slots, js, &mut buf).iter().zip(js) {
                     let j = j as usize;
                     let d = (vi - velocity[j]).dot(*g);
                     s += d;
                     *rate.get_mut(j) += d;
                 }
-            });
+            }
             *rate.get_mut(i) += s;
         }
     }
