@@ -453,6 +453,23 @@ pub fn scatter_later_pairs<T: Send, U: Send, V: Send>(
     });
 }
 
+/// `f()` run on a worker thread of the current rayon pool (in place where the caller is
+/// one already), so that the parallel passes inside it start from a worker, which takes
+/// its share of each pass at once, instead of from a thread that hands each pass to the
+/// pool and sleeps until it is done (two thread wake-ups a pass, about a hundred passes a
+/// step). Measured (`perf stat` of `cargo bench --bench morph -- table1 fig7_transfer`):
+/// 26,000 context switches a run against 3,900 from a worker; the steps 0.3-3 % faster
+/// on two threads and about 4 % on one (steps of each kind alternated in one run).
+/// Without the `parallel` feature, `f()`.
+pub fn on_worker<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    #[cfg(feature = "parallel")]
+    {
+        rayon::scope(|_| f())
+    }
+    #[cfg(not(feature = "parallel"))]
+    f()
+}
+
 /// `v.resize(n, fill)`, growing the capacity to `n` plus 1/8 instead of doubling it: for
 /// per-pair arrays whose length drifts a little from step to step, this bounds the slack
 /// at 12.5 % while still reallocating only rarely.

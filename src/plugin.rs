@@ -191,8 +191,9 @@ pub fn run_fluid_steps(world: &mut World) {
     let n = world.resource::<FluidStepConfig>().substeps;
     let caught = world.try_schedule_scope(FluidStep, |world, schedule| {
         for _ in 0..n {
-            let run =
-                std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| schedule.run(world)));
+            let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                crate::parallel::on_worker(|| schedule.run(world))
+            }));
             if let Err(payload) = run {
                 // The executor keeps which systems already ran when one unwinds: a new one
                 // starts the next run from the first stage.

@@ -92,7 +92,7 @@ fn apply(world: &mut World, request: ViewerRequest) -> Option<String> {
         }
         ViewerRequest::Step => {
             if world.contains_resource::<SimulationClock>() {
-                world.run_schedule(crate::FluidStep);
+                crate::parallel::on_worker(|| world.run_schedule(crate::FluidStep));
             }
             None
         }
