@@ -652,6 +652,35 @@ mod tests {
         }
     }
 
+    /// `on_worker` runs its closure on a worker of the pool in use (so the passes inside
+    /// start from a worker), hands back its value, and lets a panic through to the caller.
+    #[test]
+    #[cfg(feature = "parallel")]
+    fn on_worker_runs_on_a_worker_and_passes_panics_on() {
+        for threads in [1, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            // Called on a worker (inside `install`), it runs in place.
+            let (outer, inner, index) = pool.install(|| {
+                let outer = std::thread::current().id();
+                let (inner, index) =
+                    on_worker(|| (std::thread::current().id(), rayon::current_thread_index()));
+                (outer, inner, index)
+            });
+            assert_eq!(outer, inner);
+            assert!(index.is_some_and(|i| i < threads));
+        }
+        // With the global pool, from a thread of no pool: onto a worker, and a panic
+        // inside reaches the caller (the plugin catches it there).
+        assert!(rayon::current_thread_index().is_none());
+        assert!(on_worker(rayon::current_thread_index).is_some());
+        let caught = std::panic::catch_unwind(|| on_worker(|| panic!("inside the step")));
+        let payload = caught.unwrap_err();
+        assert_eq!(payload.downcast_ref::<&str>(), Some(&"inside the step"));
+    }
+
     #[test]
     fn the_parallel_prefix_sum_is_the_running_sum() {
         for n in [0usize, 1, 5, 65_536, 65_537, 300_001] {

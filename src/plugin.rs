@@ -8,8 +8,11 @@ use crate::scene::{FluidSceneLoader, SimulationLimits, ValidatedScene};
 use crate::schedule::{FluidStep, FluidSystems};
 use crate::systems::*;
 use bevy::app::FixedUpdate;
+use bevy::ecs::error::{BevyError, ErrorContext};
 use bevy::ecs::message::MessageCursor;
-use bevy::ecs::schedule::{InternedScheduleLabel, ScheduleLabel, SingleThreadedExecutor};
+use bevy::ecs::schedule::{
+    InternedScheduleLabel, ScheduleLabel, SingleThreadedExecutor, SystemExecutor, SystemSchedule,
+};
 use bevy::prelude::*;
 
 /// Adds SPH fluid simulation to an app.
@@ -111,8 +114,9 @@ impl Plugin for FluidMorphPlugin {
             .add_message::<crate::messages::MorphRejected>();
 
         let mut step = Schedule::new(FluidStep);
-        // The stages are a chain; parallelism lives inside each system (rayon).
-        step.set_executor(SingleThreadedExecutor::default());
+        // The stages are a chain; parallelism lives inside each system (rayon), and the
+        // whole step runs on a rayon worker.
+        step.set_executor(StepExecutor::default());
         for pair in FluidSystems::ALL.windows(2) {
             step.configure_sets(pair[1].after(pair[0]));
         }
@@ -191,13 +195,12 @@ pub fn run_fluid_steps(world: &mut World) {
     let n = world.resource::<FluidStepConfig>().substeps;
     let caught = world.try_schedule_scope(FluidStep, |world, schedule| {
         for _ in 0..n {
-            let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                crate::parallel::on_worker(|| schedule.run(world))
-            }));
+            let run =
+                std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| schedule.run(world)));
             if let Err(payload) = run {
                 // The executor keeps which systems already ran when one unwinds: a new one
                 // starts the next run from the first stage.
-                schedule.set_executor(SingleThreadedExecutor::default());
+                schedule.set_executor(StepExecutor::default());
                 return Some(panic_text(payload.as_ref()));
             }
             if world
@@ -308,4 +311,34 @@ pub fn headless_app(sim: SimulationResources) -> App {
     app.cleanup();
     sim.insert_into(app.world_mut());
     app
+}
+
+/// The [`FluidStep`] schedule's executor: bevy's single-threaded one (the stages are a
+/// chain), run on a worker of the rayon pool ([`crate::parallel::on_worker`]), so each of
+/// the step's parallel passes starts from a worker instead of being handed to the pool by
+/// a thread that then sleeps until it is done. However the schedule is run (the plugin,
+/// the run driver, `world.run_schedule(FluidStep)`), the same bits as on the calling
+/// thread; a panic in a system reaches the caller as before.
+#[derive(Default)]
+struct StepExecutor(SingleThreadedExecutor);
+
+impl SystemExecutor for StepExecutor {
+    fn init(&mut self, schedule: &SystemSchedule) {
+        self.0.init(schedule);
+    }
+
+    fn run(
+        &mut self,
+        schedule: &mut SystemSchedule,
+        world: &mut World,
+        skip_systems: Option<&bevy::ecs::schedule::FixedBitSet>,
+        error_handler: fn(BevyError, ErrorContext),
+    ) {
+        let inner = &mut self.0;
+        crate::parallel::on_worker(|| inner.run(schedule, world, skip_systems, error_handler));
+    }
+
+    fn set_apply_final_deferred(&mut self, value: bool) {
+        self.0.set_apply_final_deferred(value);
+    }
 }

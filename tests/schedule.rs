@@ -38,6 +38,40 @@ fn stages_run_in_the_documented_order() {
     );
 }
 
+/// Which rayon worker each stage ran on (`None`: a thread outside the pool).
+#[derive(Resource, Default)]
+struct Workers(Vec<Option<usize>>);
+
+/// The step runs on a worker of the rayon pool however it is run (here from the test's
+/// own thread, outside the pool), so its parallel passes start from a worker; and it
+/// still runs every stage once, in order.
+#[cfg(feature = "parallel")]
+#[test]
+fn the_step_runs_on_a_rayon_worker() {
+    let mut app = app_with(&small("Dfsph()", ""));
+    app.init_resource::<Workers>();
+    app.init_resource::<Order>();
+    for set in FluidSystems::ALL {
+        app.add_systems(
+            FluidStep,
+            (move |mut w: ResMut<Workers>, mut o: ResMut<Order>| {
+                w.0.push(rayon::current_thread_index());
+                o.0.push(set);
+            })
+            .in_set(set),
+        );
+    }
+    assert_eq!(rayon::current_thread_index(), None);
+    app.world_mut().run_schedule(FluidStep);
+    let workers = &app.world().resource::<Workers>().0;
+    assert_eq!(workers.len(), FluidSystems::ALL.len());
+    assert!(workers.iter().all(Option::is_some), "{workers:?}");
+    assert_eq!(
+        app.world().resource::<Order>().0,
+        FluidSystems::ALL.to_vec()
+    );
+}
+
 #[test]
 fn plugin_steps_in_the_host_schedule_with_substeps() {
     let mut app = create_app(3);

@@ -36,7 +36,7 @@ pub enum RunEvent {
 
 /// Runs one step of `world`'s simulation and reports a halt.
 pub fn step(world: &mut World) -> Result<(), Halted> {
-    crate::parallel::on_worker(|| world.run_schedule(FluidStep));
+    world.run_schedule(FluidStep);
     let clock = world.resource::<SimulationClock>();
     match &clock.halted {
         Some(reason) => Err(Halted {

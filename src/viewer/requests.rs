@@ -92,7 +92,7 @@ fn apply(world: &mut World, request: ViewerRequest) -> Option<String> {
         }
         ViewerRequest::Step => {
             if world.contains_resource::<SimulationClock>() {
-                crate::parallel::on_worker(|| world.run_schedule(crate::FluidStep));
+                world.run_schedule(crate::FluidStep);
             }
             None
         }
