@@ -38,7 +38,11 @@ pub fn direction_of(id: u32) -> Vec3 {
 /// [`direction_of`] its id, each axis reflected where it would leave the box `[lo, hi]`.
 /// Particles are visited in index order and distances are read from the moved positions,
 /// so three particles at one point end up at three points. `lists` are the neighbour lists
-/// built from `position` before the move. Returns the number of particles moved.
+/// built from `position` before the move; only the chunks of queries whose closest listed
+/// pair is under `min_distance` are visited ([`NeighbourLists::chunk_closest`]: the same
+/// moves as visiting them all, unless a move lands a particle within `min_distance` of
+/// another). Each moved particle's index goes into `moved` (cleared first) once per move.
+/// Returns the number of moves.
 pub fn separate_coincident(
     position: &mut [Vec3],
     id: &[u32],
@@ -46,24 +50,27 @@ pub fn separate_coincident(
     min_distance: f32,
     push: f32,
     (lo, hi): (Vec3, Vec3),
+    moved: &mut Vec<u32>,
 ) -> usize {
     let min2 = min_distance * min_distance;
-    let mut moved = 0;
-    for i in 0..position.len() {
-        for &j in lists.later(i) {
-            let j = j as usize;
-            if position[i].distance_squared(position[j]) >= min2 {
-                continue;
+    moved.clear();
+    for c in (0..lists.chunk_count()).filter(|&c| lists.chunk_closest(c) < min2) {
+        for i in lists.chunk_range(c) {
+            for &j in lists.later(i) {
+                let j = j as usize;
+                if position[i].distance_squared(position[j]) >= min2 {
+                    continue;
+                }
+                let d = push * direction_of(id[j]);
+                let p = position[j];
+                let q = p + d;
+                // Reflect the axes that would leave the box (clamped only where the box is
+                // thinner than the push).
+                let flip = q.cmplt(lo) | q.cmpgt(hi);
+                position[j] = Vec3::select(flip, p - d, q).clamp(lo, hi);
+                moved.push(j as u32);
             }
-            let d = push * direction_of(id[j]);
-            let p = position[j];
-            let q = p + d;
-            // Reflect the axes that would leave the box (clamped only where the box is
-            // thinner than the push).
-            let flip = q.cmplt(lo) | q.cmpgt(hi);
-            position[j] = Vec3::select(flip, p - d, q).clamp(lo, hi);
-            moved += 1;
         }
     }
-    moved
+    moved.len()
 }

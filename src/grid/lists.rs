@@ -52,6 +52,9 @@ pub struct NeighbourLists {
     /// ([`NeighbourLists::scatter_chunk`]). Lists against another set (whose neighbours
     /// index that set) keep the chunk's own queries only.
     reach: Vec<[u32; 2]>,
+    /// Per chunk, the smallest squared distance of a pair its search listed
+    /// (`f32::INFINITY` for none): where coincident particles are.
+    closest: Vec<f32>,
 }
 
 /// Query points per chunk of the search (a power of two).
@@ -141,6 +144,8 @@ impl NeighbourLists {
         self.chunks.iter_mut().for_each(Vec::clear);
         self.reach.clear();
         self.reach.extend((0..nchunks).map(|c| own_reach(c, n)));
+        self.closest.clear();
+        self.closest.resize(nchunks, f32::INFINITY);
     }
 
     /// Number of chunks of `CHUNK` query points.
@@ -219,6 +224,7 @@ impl NeighbourLists {
     pub fn heap_bytes(&self) -> usize {
         (self.offsets.capacity() + self.later_offsets.capacity()) * 4
             + self.reach.capacity() * 8
+            + self.closest.capacity() * 4
             + self.scratch_bytes()
     }
 
@@ -258,66 +264,136 @@ impl NeighbourLists {
         if kind != ListKind::Full {
             self.later_offsets.clear();
         }
-        let sorted = grid.is_identity();
-        let search = |c: usize, buf: &mut Vec<u32>, counts: &mut [u32], reach: &mut [u32; 2]| {
-            if kind == ListKind::Against && !chunk_near(grid, queries, c, n, radius) {
-                // No point near the chunk's queries (the fluid away from every wall): no
-                // search, a scene pays for the boundary only where the fluid is near it.
-                counts.fill(0);
-                *reach = own_reach(c, n);
-                return f32::INFINITY;
-            }
-            let closest = search_chunk(grid, queries, radius, kind, c, buf, counts);
-            if kind == ListKind::Against {
-                // The neighbours index another set: no reach over them (as `set_empty`).
-                *reach = own_reach(c, n);
-            } else {
-                // Each list ascends, so its ends are its smallest and largest index: the
-                // chunk's reach from two entries a query instead of a pass over its pairs
-                // (that pass was 3 % of a Fig. 7 step's samples).
-                let [mut lo, mut hi] = own_reach(c, n);
-                let mut at = 0usize;
-                for &count in counts.iter() {
-                    let list = &mut buf[at..at + count as usize];
-                    if !sorted {
-                        list.sort_unstable();
-                    }
-                    debug_assert!(list.is_sorted());
-                    if let (Some(&first), Some(&last)) = (list.first(), list.last()) {
-                        (lo, hi) = (lo.min(first), hi.max(last));
-                    }
-                    at += count as usize;
-                }
-                *reach = [lo, hi];
-            }
-            closest
+        self.closest.resize(nchunks, f32::INFINITY);
+        let chunks = &mut self.chunks[..nchunks];
+        let counts = &mut self.offsets[1..];
+        let reach = &mut self.reach[..];
+        let closest = &mut self.closest[..];
+        let search = |c: usize, buf: &mut Vec<u32>, cnt: &mut [u32], r: &mut [u32; 2]| {
+            search_one(grid, queries, radius, kind, c, buf, cnt, r)
         };
-        let closest = {
-            let chunks = &mut self.chunks[..nchunks];
-            let counts = &mut self.offsets[1..];
-            let reach = &mut self.reach[..];
-            #[cfg(feature = "parallel")]
-            {
-                use rayon::prelude::*;
-                chunks
-                    .par_iter_mut()
-                    .zip(counts.par_chunks_mut(CHUNK))
-                    .zip(reach.par_iter_mut())
-                    .enumerate()
-                    .map(|(c, ((buf, cnt), r))| search(c, buf, cnt, r))
-                    .reduce(|| f32::INFINITY, f32::min)
-            }
-            #[cfg(not(feature = "parallel"))]
+        #[cfg(feature = "parallel")]
+        {
+            use rayon::prelude::*;
             chunks
-                .iter_mut()
-                .zip(counts.chunks_mut(CHUNK))
-                .zip(reach.iter_mut())
+                .par_iter_mut()
+                .zip(counts.par_chunks_mut(CHUNK))
+                .zip(reach.par_iter_mut())
+                .zip(closest.par_iter_mut())
                 .enumerate()
-                .map(|(c, ((buf, cnt), r))| search(c, buf, cnt, r))
-                .fold(f32::INFINITY, f32::min)
+                .for_each(|(c, (((buf, cnt), r), d))| *d = search(c, buf, cnt, r));
+        }
+        #[cfg(not(feature = "parallel"))]
+        chunks
+            .iter_mut()
+            .zip(counts.chunks_mut(CHUNK))
+            .zip(reach.iter_mut())
+            .zip(closest.iter_mut())
+            .enumerate()
+            .for_each(|(c, (((buf, cnt), r), d))| *d = search(c, buf, cnt, r));
+        self.finish()
+    }
+
+    /// The smallest squared distance of a pair that chunk `c`'s queries listed
+    /// (`f32::INFINITY` for none).
+    pub fn chunk_closest(&self, c: usize) -> f32 {
+        self.closest[c]
+    }
+
+    /// Searches again the chunks `c` of a set listed against itself where `again[c]`,
+    /// after some of `queries` moved within their cells of `grid`
+    /// ([`NeighbourGrid::move_point`]); the other chunks keep their lists. Where `again`
+    /// holds every chunk whose queries lie within `radius` of a moved point's old or new
+    /// position, and the moved points' own chunks, the lists, their reach and the closest
+    /// pair are what [`NeighbourLists::build`] would give, to the bit (each chunk's search
+    /// is a function of the grid and its own queries). Returns the smallest squared
+    /// distance of a listed pair, as `build`. For the rare step that moves a few
+    /// coincident particles: a pass over the counts instead of a whole search.
+    ///
+    /// # Panics
+    /// If the lists are not of a set against itself, or `queries` or `again` do not match
+    /// them.
+    pub fn search_again(
+        &mut self,
+        grid: &NeighbourGrid,
+        queries: &[Vec3],
+        radius: f32,
+        again: &[bool],
+    ) -> f32 {
+        let kind = self.kind;
+        assert!(
+            kind != ListKind::Against,
+            "lists of a set against itself only"
+        );
+        let n = queries.len();
+        assert_eq!(n, self.len(), "the queries of the lists");
+        assert_eq!(again.len(), self.chunk_count(), "a flag per chunk");
+        self.generation += 1;
+        // The prefix sums back to the counts (the chunks not searched keep theirs).
+        for i in (1..=n).rev() {
+            self.offsets[i] -= self.offsets[i - 1];
+        }
+        for c in (0..again.len()).filter(|&c| again[c]) {
+            let span = chunk_span(c, n);
+            let counts = &mut self.offsets[span.start + 1..span.end + 1];
+            self.closest[c] = search_one(
+                grid,
+                queries,
+                radius,
+                kind,
+                c,
+                &mut self.chunks[c],
+                counts,
+                &mut self.reach[c],
+            );
+        }
+        self.finish()
+    }
+
+    /// The grid and these lists (of a set against itself, built over `grid` with
+    /// `radius`) after the points `moved` (indices, repeats allowed) were moved to their
+    /// places in `queries`: where every one stays in its cell of the grid, the grid takes
+    /// the new coordinates ([`NeighbourGrid::move_point`]) and only the chunks with a
+    /// point in the cells around a moved point's cell, and the moved points' own chunks,
+    /// are searched again ([`NeighbourLists::search_again`]), which gives the
+    /// lists a whole build would; returns the smallest squared distance of a listed pair.
+    /// `None` where a point left its cell: then the grid is partly moved and must be
+    /// built again, and the lists with it. Allocates a flag per chunk (a rare step's).
+    ///
+    /// # Panics
+    /// If the grid's cells are smaller than `radius` (a cell and its neighbours must hold
+    /// every point within `radius`).
+    pub fn relist_moved(
+        &mut self,
+        grid: &mut NeighbourGrid,
+        queries: &[Vec3],
+        radius: f32,
+        moved: &[u32],
+    ) -> Option<f32> {
+        assert!(grid.cell_size() >= radius, "cells smaller than the radius");
+        let mut again = vec![false; self.chunk_count()];
+        let mark = |again: &mut [bool], grid: &NeighbourGrid, p: Vec3| {
+            grid.for_each_candidate(p, |k| again[k as usize / CHUNK] = true);
         };
+        for &m in moved {
+            let m = m as usize;
+            if !grid.move_point(m, queries[m]) {
+                return None;
+            }
+            // The old place is in the same cell: the same cells around it.
+            mark(&mut again, grid, queries[m]);
+            again[m / CHUNK] = true;
+        }
+        Some(self.search_again(grid, queries, radius, &again))
+    }
+
+    /// After the chunks' searches (their counts in `offsets[1..]`): the flat offsets, and
+    /// for [`ListKind::Full`] the pairs `j > i`; returns the smallest squared distance of a
+    /// listed pair.
+    fn finish(&mut self) -> f32 {
+        let n = self.len();
         crate::parallel::prefix_sum(&mut self.offsets[..=n]);
-        match kind {
+        match self.kind {
             ListKind::Full => {
                 // The pairs `j > i` of each ascending list: its end.
                 let mut later = std::mem::take(&mut self.later_offsets);
@@ -333,13 +409,64 @@ impl NeighbourLists {
             }
             ListKind::Half | ListKind::Against => {}
         }
-        closest
+        let nchunks = n.div_ceil(CHUNK);
+        self.closest[..nchunks]
+            .iter()
+            .fold(f32::INFINITY, |a, &b| a.min(b))
     }
 
     /// Bytes held by the chunk buffers (capacity).
     pub fn scratch_bytes(&self) -> usize {
         self.chunks.iter().map(|c| c.capacity() * 4).sum()
     }
+}
+
+/// [`NeighbourLists::build`]'s search of chunk `c`: its lists into `buf`, their counts,
+/// its reach; returns the smallest squared distance of a pair it listed.
+#[allow(clippy::too_many_arguments)] // one chunk of the build, shared with `search_again`
+fn search_one(
+    grid: &NeighbourGrid,
+    queries: &[Vec3],
+    radius: f32,
+    kind: ListKind,
+    c: usize,
+    buf: &mut Vec<u32>,
+    counts: &mut [u32],
+    reach: &mut [u32; 2],
+) -> f32 {
+    let n = queries.len();
+    if kind == ListKind::Against && !chunk_near(grid, queries, c, n, radius) {
+        // No point near the chunk's queries (the fluid away from every wall): no
+        // search, a scene pays for the boundary only where the fluid is near it.
+        counts.fill(0);
+        *reach = own_reach(c, n);
+        return f32::INFINITY;
+    }
+    let closest = search_chunk(grid, queries, radius, kind, c, buf, counts);
+    if kind == ListKind::Against {
+        // The neighbours index another set: no reach over them (as `set_empty`).
+        *reach = own_reach(c, n);
+    } else {
+        // Each list ascends, so its ends are its smallest and largest index: the
+        // chunk's reach from two entries a query instead of a pass over its pairs
+        // (that pass was 3 % of a Fig. 7 step's samples).
+        let sorted = grid.is_identity();
+        let [mut lo, mut hi] = own_reach(c, n);
+        let mut at = 0usize;
+        for &count in counts.iter() {
+            let list = &mut buf[at..at + count as usize];
+            if !sorted {
+                list.sort_unstable();
+            }
+            debug_assert!(list.is_sorted());
+            if let (Some(&first), Some(&last)) = (list.first(), list.last()) {
+                (lo, hi) = (lo.min(first), hi.max(last));
+            }
+            at += count as usize;
+        }
+        *reach = [lo, hi];
+    }
+    closest
 }
 
 /// The query points of chunk `c` of `n`.

@@ -243,6 +243,47 @@ impl NeighbourGrid {
         self.identity = true;
     }
 
+    /// The slot of point `index` of the last build (`None` past its points).
+    fn slot_of(&self, index: usize) -> Option<usize> {
+        let c = *self.cell_of.get(index)? as usize;
+        if self.identity {
+            return Some(index);
+        }
+        let cell = self.cell_start[c] as usize..self.cell_start[c + 1] as usize;
+        let k = self.entries[cell.clone()]
+            .iter()
+            .position(|&e| e as usize == index)?;
+        Some(cell.start + k)
+    }
+
+    /// Where the grid has point `index` of the last build (moved by
+    /// [`NeighbourGrid::move_point`] since, if it was).
+    ///
+    /// # Panics
+    /// If `index` is not a point of the last build.
+    pub fn point(&self, index: usize) -> Vec3 {
+        let k = self.slot_of(index).expect("a point of the last build");
+        Vec3::new(self.sorted.x[k], self.sorted.y[k], self.sorted.z[k])
+    }
+
+    /// Moves point `index` of the last build to `p` where `p` lies in the same cell of
+    /// the domain's lattice as the point did: the grid is then what building it again
+    /// over the moved points would give (the same cells, order and span; the point's
+    /// coordinates updated), and `true` is returned. Elsewhere nothing changes and `false`
+    /// says the grid must be built again.
+    pub fn move_point(&mut self, index: usize, p: Vec3) -> bool {
+        let Some(slot) = self.slot_of(index) else {
+            return false;
+        };
+        let old = self.point(index);
+        if !p.is_finite() || self.lattice_coords(p) != self.lattice_coords(old) {
+            return false;
+        }
+        let SoaPoints { x, y, z } = &mut self.sorted;
+        (x[slot], y[slot], z[slot]) = (p.x, p.y, p.z);
+        true
+    }
+
     /// Whether slot `k` holds point `k` for every `k` (points in cell order).
     #[inline]
     pub fn is_identity(&self) -> bool {

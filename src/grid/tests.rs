@@ -322,8 +322,11 @@ fn coincident_particles_are_moved_apart_inside_the_box() {
     let closest = lists.build(&grid, &pts, 0.1, ListKind::Half);
     assert_eq!(closest, 0.0);
     let before = pts.clone();
-    let moved = separate_coincident(&mut pts, &ids, &lists, 1e-4, 0.01, (Vec3::ZERO, Vec3::ONE));
+    let mut which = Vec::new();
+    let box_ = (Vec3::ZERO, Vec3::ONE);
+    let moved = separate_coincident(&mut pts, &ids, &lists, 1e-4, 0.01, box_, &mut which);
     assert_eq!(moved, 3);
+    assert_eq!(which, [1, 2, 4]);
     // The first of each group and the lone particle stay; the others moved by the push.
     for k in [0, 3, 5] {
         assert_eq!(pts[k], before[k]);
@@ -342,9 +345,10 @@ fn coincident_particles_are_moved_apart_inside_the_box() {
     lists.build(&grid, &pts, 0.1, ListKind::Half);
     let again = pts.clone();
     assert_eq!(
-        separate_coincident(&mut pts, &ids, &lists, 1e-4, 0.01, (Vec3::ZERO, Vec3::ONE)),
+        separate_coincident(&mut pts, &ids, &lists, 1e-4, 0.01, box_, &mut which),
         0
     );
+    assert!(which.is_empty());
     assert_eq!(pts, again);
 }
 
@@ -424,4 +428,84 @@ fn a_fitted_grid_is_the_whole_grid_over_fewer_cells() {
             assert_eq!(set(&fitted), set(&whole), "ball around {q}");
         }
     }
+}
+
+/// Moving a few points within their cells and searching again only the chunks near them
+/// gives the lists, reach and closest pair of a whole build over the moved points, to the
+/// bit; a point that leaves its cell is refused and the grid is left to be built again.
+#[test]
+fn relisting_moved_points_is_a_whole_build() {
+    let r = 0.05;
+    let (min, max) = (Vec3::ZERO, Vec3::new(0.6, 0.4, 0.3));
+    for (kind, ordered) in [
+        (ListKind::Half, true),
+        (ListKind::Full, true),
+        (ListKind::Half, false),
+    ] {
+        let mut rnd = rand_iter(17);
+        let mut pts: Vec<Vec3> = (0..6000)
+            .map(|_| Vec3::new(rnd(), rnd(), rnd()) * max)
+            .collect();
+        let mut grid = NeighbourGrid::fitted(min, max, r);
+        if ordered {
+            grid.build_fitted(&pts);
+            pts = grid
+                .sorted_indices()
+                .iter()
+                .map(|&k| pts[k as usize])
+                .collect();
+        }
+        grid.build_fitted(&pts);
+        assert_eq!(grid.is_identity(), ordered);
+        let mut lists = NeighbourLists::default();
+        lists.build(&grid, &pts, r, kind);
+        // Small moves that keep each point in its cell (found by trying), one point twice.
+        let mut moved = Vec::new();
+        for &m in &[3usize, 700, 701, 2500, 5999, 700] {
+            let mut probe = grid.clone();
+            for k in 0..50 {
+                let d = Vec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * (0.3 * r);
+                if probe.move_point(m, pts[m] + d) {
+                    pts[m] += d;
+                    moved.push(m as u32);
+                    break;
+                }
+                assert!(k < 49, "no move of {m} inside its cell");
+            }
+        }
+        let original = lists.clone();
+        let closest = lists.relist_moved(&mut grid, &pts, r, &moved).unwrap();
+        let mut whole_grid = NeighbourGrid::fitted(min, max, r);
+        whole_grid.build_fitted(&pts);
+        let mut whole = NeighbourLists::default();
+        let want = whole.build(&whole_grid, &pts, r, kind);
+        assert_eq!(closest.to_bits(), want.to_bits());
+        assert_eq!(lists.stored(), whole.stored());
+        for i in 0..pts.len() {
+            assert_eq!(lists.of(i), whole.of(i), "{kind:?}: lists of {i}");
+            assert_eq!(lists.later_range(i), whole.later_range(i));
+        }
+        for c in 0..lists.chunk_count() {
+            assert_eq!(lists.reach(c), whole.reach(c));
+            assert_eq!(
+                lists.chunk_closest(c).to_bits(),
+                whole.chunk_closest(c).to_bits()
+            );
+        }
+        assert_eq!(lists.scatter_chunk(), whole.scatter_chunk());
+        // The moves changed some lists (a chunk left as it was would have been caught).
+        assert_ne!(original.stored(), 0);
+        assert!(
+            (0..pts.len()).any(|i| original.of(i) != lists.of(i)),
+            "{kind:?}: no list changed"
+        );
+    }
+    // A point moved out of its cell: refused.
+    let pts = vec![Vec3::splat(0.12), Vec3::splat(0.13)];
+    let mut grid = NeighbourGrid::fitted(min, max, r);
+    grid.build_fitted(&pts);
+    assert!(!grid.move_point(0, Vec3::splat(0.16)));
+    assert_eq!(grid.point(0), pts[0]);
+    assert!(grid.move_point(0, Vec3::splat(0.11)));
+    assert_eq!(grid.point(0), Vec3::splat(0.11));
 }

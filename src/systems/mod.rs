@@ -75,6 +75,7 @@ pub fn update_neighbours(
     if closest2 < min_distance * min_distance {
         // Rare (API writes; sparse particles a morph pulls together): separate, list again.
         let push = SEPARATION_FRACTION * params.spacing;
+        let mut which = std::mem::take(&mut nb.scratch_u32);
         let moved = separate_coincident(
             &mut fluid.position,
             &fluid.id,
@@ -82,6 +83,7 @@ pub fn update_neighbours(
             min_distance,
             push,
             params.container,
+            &mut which,
         );
         tracing::debug!(
             "fluid step {}: {moved} particles closer than {min_distance} m to another moved \
@@ -89,8 +91,18 @@ pub fn update_neighbours(
             clock.steps
         );
         stats.coincident_separated += moved as u64;
-        nb.grid.build_fitted(&fluid.position);
-        nb.fluid.build(&nb.grid, &fluid.position, h, ListKind::Half);
+        // Where every moved particle stayed in its cell (a push of a quarter of the
+        // spacing usually keeps it there), a few chunks of the lists are searched again;
+        // else the grid and all of them.
+        if nb
+            .fluid
+            .relist_moved(&mut nb.grid, &fluid.position, h, &which)
+            .is_none()
+        {
+            nb.grid.build_fitted(&fluid.position);
+            nb.fluid.build(&nb.grid, &fluid.position, h, ListKind::Half);
+        }
+        nb.scratch_u32 = which;
     }
     if boundary.position.is_empty() {
         nb.boundary.set_empty(fluid.len());
