@@ -275,7 +275,11 @@ impl NeighbourGrid {
         let Some(slot) = self.slot_of(index) else {
             return false;
         };
-        let old = self.point(index);
+        let old = Vec3::new(
+            self.sorted.x[slot],
+            self.sorted.y[slot],
+            self.sorted.z[slot],
+        );
         if !p.is_finite() || self.lattice_coords(p) != self.lattice_coords(old) {
             return false;
         }
