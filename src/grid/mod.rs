@@ -156,17 +156,28 @@ impl NeighbourGrid {
         if self.full.contains(&0) {
             return self.build(positions);
         }
-        let mut lo = [u32::MAX; 3];
-        let mut hi = [0u32; 3];
-        for &p in positions {
-            let c = self.lattice_coords(p);
-            for a in 0..3 {
-                lo[a] = lo[a].min(c[a]);
-                hi[a] = hi[a].max(c[a]);
+        // The cells of the lowest and the highest coordinates: the lattice coordinates
+        // are monotone in each coordinate (a subtraction, a positive factor, a
+        // saturating conversion and a clamp), so these are the lowest and highest cells
+        // of all points, to the bit, from a pass of compares instead of a conversion per
+        // point (9 ns a point at 150k on a Zen 1). NaN has no place in the order and
+        // lies in lattice cell 0 ([`NeighbourGrid::lattice_coords`]): an axis with a NaN
+        // starts at 0.
+        let (mut lo_p, mut hi_p) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+        let mut nan = [false; 3];
+        for p in positions {
+            for (a, v) in p.to_array().into_iter().enumerate() {
+                lo_p[a] = lo_p[a].min(v);
+                hi_p[a] = hi_p[a].max(v);
+                nan[a] |= v.is_nan();
             }
         }
-        if positions.is_empty() {
-            lo = [0; 3];
+        let mut lo = self.lattice_coords(Vec3::from_array(lo_p));
+        let hi = self.lattice_coords(Vec3::from_array(hi_p));
+        for a in 0..3 {
+            if nan[a] || positions.is_empty() {
+                lo[a] = 0;
+            }
         }
         for a in 0..3 {
             self.offset[a] = lo[a];
@@ -198,19 +209,35 @@ impl NeighbourGrid {
         }
         let cs = &mut self.cell_start;
         cs.fill(0);
-        for &c in &self.cell_of {
-            cs[c as usize + 1] += 1;
+        // Counted and scattered a run of consecutive points in one cell at a time: the
+        // points come in cell order (reordered every few steps), and a count per point
+        // was a chain of dependent increments of the same entry.
+        let cell_of = &self.cell_of[..];
+        let run_end = |k: usize| {
+            let c = cell_of[k];
+            k + 1 + cell_of[k + 1..].iter().take_while(|&&d| d == c).count()
+        };
+        let mut k = 0;
+        while k < n {
+            let e = run_end(k);
+            cs[cell_of[k] as usize + 1] += (e - k) as u32;
+            k = e;
         }
         crate::parallel::prefix_sum(cs);
         self.entries.resize(n, 0);
         // Scatter in index order (stable), using cell_start[c] as the cursor of cell c.
         let mut identity = true;
-        for i in 0..n {
-            let c = self.cell_of[i] as usize;
-            let slot = cs[c];
-            self.entries[slot as usize] = i as u32;
-            identity &= slot == i as u32;
-            cs[c] += 1;
+        let mut k = 0;
+        while k < n {
+            let e = run_end(k);
+            let c = cell_of[k] as usize;
+            let slot = cs[c] as usize;
+            for (entry, i) in self.entries[slot..slot + (e - k)].iter_mut().zip(k..e) {
+                *entry = i as u32;
+            }
+            identity &= slot == k;
+            cs[c] += (e - k) as u32;
+            k = e;
         }
         self.identity = identity;
         // Now cs[c] == original cell_start[c + 1]; shift back.
