@@ -509,3 +509,47 @@ fn relisting_moved_points_is_a_whole_build() {
     assert!(grid.move_point(0, Vec3::splat(0.11)));
     assert_eq!(grid.point(0), Vec3::splat(0.11));
 }
+
+/// The fitted grid's span is the lowest to the highest cell of its points, taken from
+/// their lowest and highest coordinates: the same as a scan of every point's cell, with
+/// NaN (cell 0 of the domain), infinities and points outside the domain (clamped into
+/// it) among them, and so the whole grid's cell order.
+#[test]
+fn a_fitted_grids_span_is_that_of_its_points_cells() {
+    let (min, max, h) = (Vec3::ZERO, Vec3::new(2.0, 1.0, 1.5), 0.05);
+    let mut r = rand_iter(23);
+    let cloud: Vec<Vec3> = (0..500)
+        .map(|_| Vec3::new(1.0, 0.5, 0.7) + 0.2 * (Vec3::new(r(), r(), r()) * 2.0 - Vec3::ONE))
+        .collect();
+    let odd = [
+        Vec3::new(f32::NAN, 0.5, 0.7),
+        Vec3::new(1.0, f32::INFINITY, 0.7),
+        Vec3::new(1.0, 0.5, f32::NEG_INFINITY),
+        Vec3::new(3.0, -1.0, 0.7),
+        Vec3::new(1.1, 0.4, 1.5),
+    ];
+    for extra in [&[][..], &odd[..1], &odd[1..3], &odd[3..], &odd[..]] {
+        for at in [0, 250, 500] {
+            let mut points = cloud.clone();
+            points.splice(at..at, extra.iter().copied());
+            let mut whole = NeighbourGrid::new(min, max, h);
+            whole.build(&points);
+            let mut fitted = NeighbourGrid::new(min, max, h);
+            fitted.build_fitted(&points);
+            let cells: Vec<[u32; 3]> = points.iter().map(|&p| whole.cell_coords(p)).collect();
+            let want: Vec<u32> = (0..3)
+                .map(|a| {
+                    let lo = cells.iter().map(|c| c[a]).min().unwrap();
+                    let hi = cells.iter().map(|c| c[a]).max().unwrap();
+                    hi - lo + 1
+                })
+                .collect();
+            assert_eq!(fitted.dims().to_vec(), want, "{extra:?} at {at}");
+            assert_eq!(fitted.sorted_indices(), whole.sorted_indices());
+        }
+    }
+    // No point: one cell.
+    let mut empty = NeighbourGrid::new(min, max, h);
+    empty.build_fitted(&[]);
+    assert_eq!(empty.dims(), [1, 1, 1]);
+}
