@@ -762,6 +762,12 @@ impl SoaPoints {
         self.len() == 0
     }
 
+    /// Point `k`.
+    #[inline(always)]
+    pub fn at(&self, k: usize) -> glam::Vec3 {
+        glam::Vec3::new(self.x[k], self.y[k], self.z[k])
+    }
+
     /// Bytes held (capacity).
     pub fn heap_bytes(&self) -> usize {
         (self.x.capacity() + self.y.capacity() + self.z.capacity()) * 4

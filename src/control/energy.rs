@@ -126,7 +126,7 @@ impl ControlSet {
     /// first): (distance squared, point); `(0, p)` (no pull) if they were not prepared.
     fn nearest_far(&self, p: Vec3) -> (f32, Vec3) {
         match nearest_point(&self.far, p) {
-            Some((d2, c)) => (d2, Vec3::new(self.far.x[c], self.far.y[c], self.far.z[c])),
+            Some((d2, c)) => (d2, self.far.at(c)),
             None => (0.0, p),
         }
     }
@@ -781,7 +781,7 @@ crate::wide_fn! {
         let pts = set.grid.points();
         for &i in slots {
             let k = i as usize;
-            let q = Vec3::new(pts.x[k], pts.y[k], pts.z[k]);
+            let q = pts.at(k);
             let [dx, dy, dz, d2] = lane_offsets((&px, &py, &pz), q);
             if S {
                 lower_nearest(&mut best, &mut best_slot, &d2, &[i; LANES]);

@@ -290,7 +290,7 @@ impl NeighbourGrid {
     /// If `index` is not a point of the last build.
     pub fn point(&self, index: usize) -> Vec3 {
         let k = self.slot_of(index).expect("a point of the last build");
-        Vec3::new(self.sorted.x[k], self.sorted.y[k], self.sorted.z[k])
+        self.sorted.at(k)
     }
 
     /// Moves point `index` of the last build to `p` where `p` lies in the same cell of
@@ -302,11 +302,7 @@ impl NeighbourGrid {
         let Some(slot) = self.slot_of(index) else {
             return false;
         };
-        let old = Vec3::new(
-            self.sorted.x[slot],
-            self.sorted.y[slot],
-            self.sorted.z[slot],
-        );
+        let old = self.sorted.at(slot);
         if !p.is_finite() || self.lattice_coords(p) != self.lattice_coords(old) {
             return false;
         }
