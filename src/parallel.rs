@@ -330,7 +330,8 @@ impl<T> Window<'_, T> {
     /// [`scatter_pairs`] was too small for the pairs).
     #[inline(always)]
     pub fn get_mut(&mut self, j: usize) -> &mut T {
-        match j.checked_sub(self.start).and_then(|k| self.data.get_mut(k)) {
+        // One unsigned comparison: an index below the window's start wraps to a large one.
+        match self.data.get_mut(j.wrapping_sub(self.start)) {
             Some(x) => x,
             None => panic!("scatter outside the chunk and the next: {j}"),
         }
@@ -597,6 +598,18 @@ mod tests {
         scatter_pairs(&mut out, 512, |i, w| {
             if i == 0 {
                 *w.get_mut(1024) += 1.0;
+            }
+        });
+    }
+
+    #[test]
+    #[should_panic(expected = "scatter outside the chunk and the next: 511")]
+    fn a_scatter_below_the_chunk_panics() {
+        let mut out = vec![0.0f32; 5000];
+        // Chunks of 512: index 512 may write 512..1535, not the chunk before.
+        scatter_pairs(&mut out, 512, |i, w| {
+            if i == 512 {
+                *w.get_mut(511) += 1.0;
             }
         });
     }
