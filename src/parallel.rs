@@ -333,9 +333,17 @@ impl<T> Window<'_, T> {
         // One unsigned comparison: an index below the window's start wraps to a large one.
         match self.data.get_mut(j.wrapping_sub(self.start)) {
             Some(x) => x,
-            None => panic!("scatter outside the chunk and the next: {j}"),
+            None => outside_the_window(j),
         }
     }
+}
+
+/// [`Window::get_mut`]'s panic, out of line and taking `j` by value: formatted in place,
+/// the message's reference to `j` made the sweeps store every pair's index on the stack.
+#[cold]
+#[inline(never)]
+fn outside_the_window(j: usize) -> ! {
+    panic!("scatter outside the chunk and the next: {j}")
 }
 
 /// A symmetric pass over pairs, each pair once: `f(i, window)` for every index `i` of

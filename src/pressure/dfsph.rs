@@ -764,16 +764,27 @@ crate::wide_fn! {
         let mut buf = [Vec3::ZERO; BLOCK];
         for i in run {
             let (ki, xi) = (kappa[i], ctx.position[i]);
-            let mut dv = -ki * boundary[i];
+            // `i`'s own sum in two parts, a block's even and odd pairs, joined at the end:
+            // one chain of additions a pair bounded the loop (its samples fell 14 % with
+            // two). The order is the data's alone.
+            let (mut dv, mut odd) = (-ki * boundary[i], Vec3::ZERO);
+            let mut pair = |g: Vec3, j: u32, sum: &mut Vec3| {
+                let t = (ki + kappa[j as usize]) * g;
+                *sum -= t;
+                *vel.get_mut(j as usize) += dt * t;
+            };
             for (slots, js) in pair_blocks(nb, i) {
-                for (g, &j) in g.block(xi, slots, js, &mut buf).iter().zip(js) {
-                    let j = j as usize;
-                    let t = (ki + kappa[j]) * *g;
-                    dv -= t;
-                    *vel.get_mut(j) += dt * t;
+                let gs = g.block(xi, slots, js, &mut buf);
+                let (mut g2, mut j2) = (gs.chunks_exact(2), js.chunks_exact(2));
+                for (g, j) in (&mut g2).zip(&mut j2) {
+                    pair(g[0], j[0], &mut dv);
+                    pair(g[1], j[1], &mut odd);
+                }
+                for (&g, &j) in g2.remainder().iter().zip(j2.remainder()) {
+                    pair(g, j, &mut dv);
                 }
             }
-            *vel.get_mut(i) += dt * dv;
+            *vel.get_mut(i) += dt * (dv + odd);
         }
     }
 }
