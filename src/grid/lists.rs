@@ -57,6 +57,43 @@ pub struct NeighbourLists {
     closest: Vec<f32>,
 }
 
+/// The iterator of [`NeighbourLists::later_run`].
+pub struct LaterRun<'a> {
+    lists: &'a NeighbourLists,
+    i: usize,
+    end: usize,
+    /// Half lists: the rest of the current chunk's pairs from `i`'s on.
+    rest: &'a [u32],
+    /// Half lists: where `rest` ends being the current chunk's.
+    chunk_end: usize,
+}
+
+impl<'a> Iterator for LaterRun<'a> {
+    type Item = (usize, usize, &'a [u32]);
+
+    #[inline(always)]
+    fn next(&mut self) -> Option<Self::Item> {
+        let i = self.i;
+        if i >= self.end {
+            return None;
+        }
+        self.i += 1;
+        let nb = self.lists;
+        if nb.kind != ListKind::Half {
+            return Some((i, nb.later_range(i).start, nb.later(i)));
+        }
+        let (at, e) = (nb.offsets[i], nb.offsets[i + 1]);
+        if i == self.chunk_end {
+            let c = i / CHUNK;
+            self.chunk_end = (c + 1) * CHUNK;
+            self.rest = &nb.chunks[c][(at - nb.offsets[c * CHUNK]) as usize..];
+        }
+        let (list, tail) = self.rest.split_at((e - at) as usize);
+        self.rest = tail;
+        Some((i, at as usize, list))
+    }
+}
+
 /// Query points per chunk of the search (a power of two).
 pub const CHUNK: usize = 512;
 
@@ -106,6 +143,24 @@ impl NeighbourLists {
                 &all[all.len() - n..]
             }
             ListKind::Against => &[],
+        }
+    }
+
+    /// The pairs taken once of the particles `run`, in order: `(i, at, later(i))` with `at`
+    /// the start of [`NeighbourLists::later_range`]`(i)`, the lists' kind decided once for
+    /// the run and, for [`ListKind::Half`], each list cut from its chunk in turn.
+    ///
+    /// # Panics
+    /// If `run` reaches past the lists.
+    #[inline(always)]
+    pub fn later_run(&self, run: std::ops::Range<usize>) -> LaterRun<'_> {
+        let _ = &self.offsets[run.start..=run.end];
+        LaterRun {
+            lists: self,
+            i: run.start,
+            end: run.end,
+            rest: &[],
+            chunk_end: run.start,
         }
     }
 
@@ -770,7 +825,38 @@ mod tests {
             against.build(&grid, points, r, ListKind::Against);
             assert_eq!(against.later_pairs(), 0);
             assert!((0..points.len()).all(|i| against.later(i).is_empty()));
+            // A run's lists are the lists of its particles, for runs that begin and end
+            // inside a chunk, span several, or hold nothing.
+            let n = points.len();
+            for run in [
+                0..n,
+                0..0,
+                7..7,
+                1..CHUNK,
+                300..CHUNK + 1,
+                CHUNK - 1..3 * CHUNK + 5,
+                5..n,
+            ] {
+                for l in [&lists, &half, &against] {
+                    let got: Vec<_> = l.later_run(run.clone()).collect();
+                    let want: Vec<_> = run
+                        .clone()
+                        .map(|i| (i, l.later_range(i).start, l.later(i)))
+                        .collect();
+                    assert_eq!(got, want, "run {run:?}");
+                }
+            }
         }
+    }
+
+    #[test]
+    #[should_panic(expected = "out of range")]
+    fn a_run_past_the_lists_panics() {
+        let r = 0.05;
+        let (pts, _, grid) = cloud(3, 100, r);
+        let mut half = NeighbourLists::default();
+        half.build(&grid, &pts, r, ListKind::Half);
+        let _ = half.later_run(0..101);
     }
 
     #[test]

@@ -151,12 +151,12 @@ crate::wide_fn! {
         run: std::ops::Range<usize>,
         out: &mut crate::parallel::Window<Vec3>,
     ) -> () {
-        for i in run {
+        for (i, at, later) in nb.later_run(run) {
             let vi = velocity[i];
             // `c / rho_i` once per particle: one division per pair, as with full lists.
             let ci = c / density[i];
             let mut s = Vec3::ZERO;
-            for (n, &j) in nb.later_range(i).zip(nb.later(i)) {
+            for (n, &j) in (at..).zip(later) {
                 let j = j as usize;
                 let w = w(n, i, j);
                 let dv = velocity[j] - vi;

@@ -716,16 +716,17 @@ macro_rules! with_pair_gradients {
     }};
 }
 
-/// The pairs of particle `i` taken once in blocks of at most [`BLOCK`], in list order:
-/// each block's positions in the flat order of the pairs taken once and its other ends
-/// (what [`PairGradients::block`] takes).
+/// The pairs taken once of a particle whose pairs begin at `start` in the flat order of
+/// the pairs taken once and whose other ends are `later` (an item of
+/// [`crate::grid::NeighbourLists::later_run`]), in blocks of at most [`BLOCK`], in list
+/// order: each block's positions in that order and its other ends (what
+/// [`PairGradients::block`] takes).
 #[inline(always)]
 fn pair_blocks(
-    nb: &crate::grid::NeighbourLists,
-    i: usize,
+    start: usize,
+    later: &[u32],
 ) -> impl Iterator<Item = (std::ops::Range<usize>, &[u32])> {
-    let start = nb.later_range(i).start;
-    nb.later(i).chunks(BLOCK).enumerate().map(move |(b, js)| {
+    later.chunks(BLOCK).enumerate().map(move |(b, js)| {
         let at = start + b * BLOCK;
         (at..at + js.len(), js)
     })
@@ -762,7 +763,7 @@ crate::wide_fn! {
     ) -> () {
         let nb = ctx.fluid_nb;
         let mut buf = [Vec3::ZERO; BLOCK];
-        for i in run {
+        for (i, at, later) in nb.later_run(run) {
             let (ki, xi) = (kappa[i], ctx.position[i]);
             // `i`'s own sum in two parts, a block's even and odd pairs, joined at the end:
             // one chain of additions a pair bounded the loop (its samples fell 14 % with
@@ -773,7 +774,7 @@ crate::wide_fn! {
                 *sum -= t;
                 *vel.get_mut(j as usize) += dt * t;
             };
-            for (slots, js) in pair_blocks(nb, i) {
+            for (slots, js) in pair_blocks(at, later) {
                 let gs = g.block(xi, slots, js, &mut buf);
                 let (mut g2, mut j2) = (gs.chunks_exact(2), js.chunks_exact(2));
                 for (g, j) in (&mut g2).zip(&mut j2) {
@@ -831,7 +832,7 @@ crate::wide_fn! {
         // the solve's stiffness would grow without bound (measured: 30-340 m/s).
         let reach2 = (MOVED_WALL_REACH * ctx.kernel.support()).powi(2);
         let mut buf = [Vec3::ZERO; BLOCK];
-        for i in run {
+        for (i, at, later) in nb.later_run(run) {
             let (vi, xi) = (velocity[i], ctx.position[i]);
             let gb = grads.boundary[i];
             let step = dt * vi;
@@ -841,7 +842,7 @@ crate::wide_fn! {
             } else {
                 (ctx.walls.psi(xi + step) - grads.wall_psi[i]) * inv_dt
             };
-            for (slots, js) in pair_blocks(nb, i) {
+            for (slots, js) in pair_blocks(at, later) {
                 for (g, &j) in g.block(xi, slots, js, &mut buf).iter().zip(js) {
                     let j = j as usize;
                     let d = (vi - velocity[j]).dot(*g);
