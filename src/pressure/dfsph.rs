@@ -545,10 +545,10 @@ crate::wide_fn! {
                 let d = xi - position[j as usize];
                 (x[l], y[l], z[l]) = (d.x, d.y, d.z);
             }
-            let mut r = [0.0; LANES];
-            for l in 0..LANES {
-                r[l] = Vec3::new(x[l], y[l], z[l]).length();
-            }
+            // `Vec3::length`'s sum, `(x x + y y) + z z`, written out in lanes: the same
+            // bits, one vector square root for the block.
+            let r: [f32; LANES] =
+                std::array::from_fn(|l| (x[l] * x[l] + y[l] * y[l] + z[l] * z[l]).sqrt());
             let [w, gx, gy, gz, s] = U::lanes(k, v, &x, &y, &z, &r);
             let base = b * LANES;
             for (l, &j) in js.iter().enumerate() {
