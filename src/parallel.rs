@@ -17,41 +17,48 @@ pub fn threads() -> usize {
     }
 }
 
+/// Elements one task of [`for_each_mut`], [`for_each_mut2`] and [`for_each_mut3`] takes,
+/// in one plain loop: `f` is inlined into it and its captures are loaded once, where a
+/// parallel iterator over single elements called it element by element (the solves'
+/// stiffness update reloaded every captured slice for every particle).
+const ELEMENTS_PER_TASK: usize = 1024;
+
 /// Runs `f(i, &mut out[i])` for every element.
 #[inline]
 pub fn for_each_mut<T: Send>(out: &mut [T], f: impl Fn(usize, &mut T) + Sync + Send) {
-    for_each_split(out, 256, usize::MAX, f);
+    let run = |c: usize, part: &mut [T]| {
+        let start = c * ELEMENTS_PER_TASK;
+        for (k, x) in part.iter_mut().enumerate() {
+            f(start + k, x);
+        }
+    };
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        out.par_chunks_mut(ELEMENTS_PER_TASK)
+            .enumerate()
+            .for_each(|(c, part)| run(c, part));
+    }
+    #[cfg(not(feature = "parallel"))]
+    out.chunks_mut(ELEMENTS_PER_TASK)
+        .enumerate()
+        .for_each(|(c, part)| run(c, part));
 }
 
 /// Runs `f(i, &mut out[i])` for every element, each element a task of its own: for a few
 /// large jobs (a frame's surface mesh), which [`for_each_mut`]'s minimum chunk would run
 /// on one thread.
 pub fn for_each_task_mut<T: Send>(out: &mut [T], f: impl Fn(usize, &mut T) + Sync + Send) {
-    for_each_split(out, 1, 1, f);
-}
-
-/// `f(i, &mut out[i])` for every element, in rayon tasks of `min..=max` elements.
-#[inline]
-fn for_each_split<T: Send>(
-    out: &mut [T],
-    min: usize,
-    max: usize,
-    f: impl Fn(usize, &mut T) + Sync + Send,
-) {
     #[cfg(feature = "parallel")]
     {
         use rayon::prelude::*;
         out.par_iter_mut()
-            .with_min_len(min)
-            .with_max_len(max)
+            .with_max_len(1)
             .enumerate()
             .for_each(|(i, x)| f(i, x));
     }
     #[cfg(not(feature = "parallel"))]
-    {
-        let _ = (min, max);
-        out.iter_mut().enumerate().for_each(|(i, x)| f(i, x));
-    }
+    out.iter_mut().enumerate().for_each(|(i, x)| f(i, x));
 }
 
 /// Whether `f` holds for every element (a pure predicate: the answer does not depend on
@@ -75,20 +82,25 @@ pub fn for_each_mut2<A: Send, B: Send>(
     f: impl Fn(usize, &mut A, &mut B) + Sync + Send,
 ) {
     assert_eq!(a.len(), b.len());
+    let run = |c: usize, (pa, pb): (&mut [A], &mut [B])| {
+        let start = c * ELEMENTS_PER_TASK;
+        for (k, (x, y)) in pa.iter_mut().zip(pb).enumerate() {
+            f(start + k, x, y);
+        }
+    };
     #[cfg(feature = "parallel")]
     {
         use rayon::prelude::*;
-        a.par_iter_mut()
-            .zip(b.par_iter_mut())
-            .with_min_len(256)
+        a.par_chunks_mut(ELEMENTS_PER_TASK)
+            .zip(b.par_chunks_mut(ELEMENTS_PER_TASK))
             .enumerate()
-            .for_each(|(i, (x, y))| f(i, x, y));
+            .for_each(|(c, parts)| run(c, parts));
     }
     #[cfg(not(feature = "parallel"))]
-    a.iter_mut()
-        .zip(b.iter_mut())
+    a.chunks_mut(ELEMENTS_PER_TASK)
+        .zip(b.chunks_mut(ELEMENTS_PER_TASK))
         .enumerate()
-        .for_each(|(i, (x, y))| f(i, x, y));
+        .for_each(|(c, parts)| run(c, parts));
 }
 
 /// [`for_each_mut2`] over three arrays of one length.
@@ -99,22 +111,27 @@ pub fn for_each_mut3<A: Send, B: Send, C: Send>(
     f: impl Fn(usize, &mut A, &mut B, &mut C) + Sync + Send,
 ) {
     assert!(a.len() == b.len() && b.len() == c.len());
+    let run = |n: usize, ((pa, pb), pc): ((&mut [A], &mut [B]), &mut [C])| {
+        let start = n * ELEMENTS_PER_TASK;
+        for (k, ((x, y), z)) in pa.iter_mut().zip(pb).zip(pc).enumerate() {
+            f(start + k, x, y, z);
+        }
+    };
     #[cfg(feature = "parallel")]
     {
         use rayon::prelude::*;
-        a.par_iter_mut()
-            .zip(b.par_iter_mut())
-            .zip(c.par_iter_mut())
-            .with_min_len(256)
+        a.par_chunks_mut(ELEMENTS_PER_TASK)
+            .zip(b.par_chunks_mut(ELEMENTS_PER_TASK))
+            .zip(c.par_chunks_mut(ELEMENTS_PER_TASK))
             .enumerate()
-            .for_each(|(i, ((x, y), z))| f(i, x, y, z));
+            .for_each(|(n, parts)| run(n, parts));
     }
     #[cfg(not(feature = "parallel"))]
-    a.iter_mut()
-        .zip(b.iter_mut())
-        .zip(c.iter_mut())
+    a.chunks_mut(ELEMENTS_PER_TASK)
+        .zip(b.chunks_mut(ELEMENTS_PER_TASK))
+        .zip(c.chunks_mut(ELEMENTS_PER_TASK))
         .enumerate()
-        .for_each(|(i, ((x, y), z))| f(i, x, y, z));
+        .for_each(|(n, parts)| run(n, parts));
 }
 
 /// `sum_{i < n} f(i)` in f64, in parallel: halves summed apart down to runs of
@@ -594,6 +611,33 @@ mod tests {
                         .zip(&other)
                         .all(|(a, b)| a.to_bits() == b.to_bits())
                 );
+            }
+        }
+    }
+
+    /// The per-element passes (a task a run of [`ELEMENTS_PER_TASK`]) hand `f` every index
+    /// once with its own elements, at lengths around the runs' ends, on 1 to 3 threads.
+    #[test]
+    fn the_per_element_passes_visit_every_index_once_with_its_elements() {
+        let e = ELEMENTS_PER_TASK;
+        for n in [0, 1, e - 1, e, e + 1, 3 * e + 7] {
+            for threads in [1, 2, 3] {
+                on_threads(threads, || {
+                    let mut a: Vec<u64> = (0..n as u64).collect();
+                    for_each_mut(&mut a, |i, x| *x = *x * 10 + i as u64);
+                    assert!(a.iter().enumerate().all(|(i, &x)| x == 11 * i as u64));
+                    let mut b: Vec<u64> = (0..n as u64).map(|i| 2 * i).collect();
+                    for_each_mut2(&mut a, &mut b, |i, x, y| {
+                        assert_eq!((*x, *y), (11 * i as u64, 2 * i as u64));
+                        (*x, *y) = (i as u64, *y + 1);
+                    });
+                    let mut c = vec![0u64; n];
+                    for_each_mut3(&mut a, &mut b, &mut c, |i, x, y, z| {
+                        assert_eq!((*x, *y, *z), (i as u64, 2 * i as u64 + 1, 0));
+                        *z += 1 + i as u64;
+                    });
+                    assert!(c.iter().enumerate().all(|(i, &z)| z == 1 + i as u64));
+                });
             }
         }
     }
