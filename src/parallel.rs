@@ -327,6 +327,35 @@ pub fn for_each_part_mut2<A: Send, B: Send>(
         .for_each(|(c, (pa, pb))| f(c * chunk, pa, pb));
 }
 
+/// [`for_each_part_mut2`] over three arrays of one length.
+pub fn for_each_part_mut3<A: Send, B: Send, C: Send>(
+    a: &mut [A],
+    b: &mut [B],
+    c: &mut [C],
+    chunk: usize,
+    f: impl Fn(usize, &mut [A], &mut [B], &mut [C]) + Sync + Send,
+) {
+    assert!(
+        a.len() == b.len() && b.len() == c.len(),
+        "arrays of different lengths"
+    );
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        a.par_chunks_mut(chunk)
+            .zip(b.par_chunks_mut(chunk))
+            .zip(c.par_chunks_mut(chunk))
+            .enumerate()
+            .for_each(|(n, ((pa, pb), pc))| f(n * chunk, pa, pb, pc));
+    }
+    #[cfg(not(feature = "parallel"))]
+    a.chunks_mut(chunk)
+        .zip(b.chunks_mut(chunk))
+        .zip(c.chunks_mut(chunk))
+        .enumerate()
+        .for_each(|(n, ((pa, pb), pc))| f(n * chunk, pa, pb, pc));
+}
+
 struct SharedMut<T>(*mut T);
 // SAFETY: only used to hand out disjoint sub-slices to different threads.
 unsafe impl<T: Send> Sync for SharedMut<T> {}

@@ -252,29 +252,34 @@ impl Weights {
 }
 
 /// One stiffness update of a solve, weighted `omega` ([`SolverIteration`]): per particle,
-/// the relaxed Jacobi total `max(total + step(i, rate), 0)` (`step` includes
-/// [`RELAXATION`]) from the rate the last sweep left in `density_adv` (cleared here, for
-/// the next sweep), accelerated unless `omega` is 1; `kappa` becomes the increment (read
-/// by the next [`apply_kappa`]; on entry it is the last one, so `total - kappa` is the
-/// total before the last update).
+/// the relaxed Jacobi total `max(total + step, 0)` from the rate the last sweep left in
+/// `density_adv`, which `step(start, rates)` turns into the steps in place for a run of
+/// particles from `start` (the steps include [`RELAXATION`]; a run at a time, so the
+/// solve's arrays are looked up once a run, not once a particle), accelerated unless
+/// `omega` is 1; `density_adv` is then cleared, for the next sweep. `kappa` becomes the
+/// increment (read by the next [`apply_kappa`]; on entry it is the last one, so
+/// `total - kappa` is the total before the last update).
 fn update_stiffness(
     kappa: &mut [f32],
     total: &mut [f32],
     density_adv: &mut [f32],
     omega: f32,
-    step: impl Fn(usize, f32) -> f32 + Sync + Send,
+    step: impl Fn(usize, &mut [f32]) + Sync + Send,
 ) {
-    crate::parallel::for_each_mut3(kappa, total, density_adv, |i, k, ks, adv| {
-        let jacobi = (*ks + step(i, *adv)).max(0.0);
-        let new = if omega == 1.0 {
-            jacobi
-        } else {
-            let before = *ks - *k;
-            (omega * (jacobi - before) + before).max(0.0)
-        };
-        *k = new - *ks;
-        *ks = new;
-        *adv = 0.0;
+    crate::parallel::for_each_part_mut3(kappa, total, density_adv, 1024, |start, k, ks, adv| {
+        step(start, adv);
+        for ((k, ks), adv) in k.iter_mut().zip(ks).zip(adv) {
+            let jacobi = (*ks + *adv).max(0.0);
+            let new = if omega == 1.0 {
+                jacobi
+            } else {
+                let before = *ks - *k;
+                (omega * (jacobi - before) + before).max(0.0)
+            };
+            *k = new - *ks;
+            *ks = new;
+            *adv = 0.0;
+        }
     });
 }
 
@@ -957,7 +962,12 @@ pub fn pressure_solve<K: SphKernel>(
         dt,
         settings,
         PRESSURE_PLAIN_FIRST,
-        |i, adv| RELAXATION * (predicted(i, adv) - 1.0) * factor[i] * inv_dt2,
+        |start, adv: &mut [f32]| {
+            let run = start..start + adv.len();
+            for ((a, &rho), &f) in adv.iter_mut().zip(&density[run.clone()]).zip(&factor[run]) {
+                *a = RELAXATION * (ratio(rho, *a) - 1.0) * f * inv_dt2;
+            }
+        },
         error,
         // Particles at a wall only (a nonzero walls' gradient): those are the ones that
         // could cross it; the bound elsewhere cost 1.3-1.8 more iterations a step in
@@ -1024,9 +1034,8 @@ pub fn divergence_solve<K: SphKernel>(
     });
     let constrained: &[bool] = constrained;
     // The density rate `raw` of a particle where the solve constrains it (`c`), 0
-    // elsewhere, and of particle `i`.
+    // elsewhere.
     let kept = |c: bool, raw: f32| if c { raw } else { 0.0 };
-    let rate = |i: usize, raw: f32| kept(constrained[i], raw);
     let error = |adv: &[f32], ks: &[f32]| {
         let values = |run: std::ops::Range<usize>, out: &mut [f32]| {
             let (c, adv) = (&constrained[run.clone()], &adv[run]);
@@ -1049,7 +1058,16 @@ pub fn divergence_solve<K: SphKernel>(
         dt,
         settings,
         0,
-        |i, adv| RELAXATION * rate(i, adv) * factor[i] * inv_dt,
+        |start, adv: &mut [f32]| {
+            let run = start..start + adv.len();
+            for ((a, &c), &f) in adv
+                .iter_mut()
+                .zip(&constrained[run.clone()])
+                .zip(&factor[run])
+            {
+                *a = RELAXATION * kept(c, *a) * f * inv_dt;
+            }
+        },
         error,
         None::<fn(&[f32]) -> f32>,
     )
@@ -1078,7 +1096,7 @@ fn iterate<K: SphKernel>(
     dt: f32,
     settings: SolveSettings,
     plain_first: u32,
-    step: impl Fn(usize, f32) -> f32 + Sync + Send,
+    step: impl Fn(usize, &mut [f32]) + Sync + Send,
     error: impl Fn(&[f32], &[f32]) -> f32,
     worst: Option<impl Fn(&[f32]) -> f32>,
 ) -> SolveReport {
