@@ -20,29 +20,18 @@ pub fn threads() -> usize {
 /// Elements one task of [`for_each_mut`], [`for_each_mut2`] and [`for_each_mut3`] takes,
 /// in one plain loop: `f` is inlined into it and its captures are loaded once, where a
 /// parallel iterator over single elements called it element by element (the solves'
-/// stiffness update reloaded every captured slice for every particle).
-const ELEMENTS_PER_TASK: usize = 1024;
+/// stiffness update reloaded every captured slice for every particle). Also the part
+/// size for passes written over slices ([`for_each_part_mut3`]).
+pub const ELEMENTS_PER_TASK: usize = 1024;
 
 /// Runs `f(i, &mut out[i])` for every element.
 #[inline]
 pub fn for_each_mut<T: Send>(out: &mut [T], f: impl Fn(usize, &mut T) + Sync + Send) {
-    let run = |c: usize, part: &mut [T]| {
-        let start = c * ELEMENTS_PER_TASK;
+    for_each_part_mut(out, ELEMENTS_PER_TASK, |start, part| {
         for (k, x) in part.iter_mut().enumerate() {
             f(start + k, x);
         }
-    };
-    #[cfg(feature = "parallel")]
-    {
-        use rayon::prelude::*;
-        out.par_chunks_mut(ELEMENTS_PER_TASK)
-            .enumerate()
-            .for_each(|(c, part)| run(c, part));
-    }
-    #[cfg(not(feature = "parallel"))]
-    out.chunks_mut(ELEMENTS_PER_TASK)
-        .enumerate()
-        .for_each(|(c, part)| run(c, part));
+    });
 }
 
 /// Runs `f(i, &mut out[i])` for every element, each element a task of its own: for a few
@@ -81,26 +70,11 @@ pub fn for_each_mut2<A: Send, B: Send>(
     b: &mut [B],
     f: impl Fn(usize, &mut A, &mut B) + Sync + Send,
 ) {
-    assert_eq!(a.len(), b.len());
-    let run = |c: usize, (pa, pb): (&mut [A], &mut [B])| {
-        let start = c * ELEMENTS_PER_TASK;
+    for_each_part_mut2(a, b, ELEMENTS_PER_TASK, |start, pa, pb| {
         for (k, (x, y)) in pa.iter_mut().zip(pb).enumerate() {
             f(start + k, x, y);
         }
-    };
-    #[cfg(feature = "parallel")]
-    {
-        use rayon::prelude::*;
-        a.par_chunks_mut(ELEMENTS_PER_TASK)
-            .zip(b.par_chunks_mut(ELEMENTS_PER_TASK))
-            .enumerate()
-            .for_each(|(c, parts)| run(c, parts));
-    }
-    #[cfg(not(feature = "parallel"))]
-    a.chunks_mut(ELEMENTS_PER_TASK)
-        .zip(b.chunks_mut(ELEMENTS_PER_TASK))
-        .enumerate()
-        .for_each(|(c, parts)| run(c, parts));
+    });
 }
 
 /// [`for_each_mut2`] over three arrays of one length.
@@ -110,28 +84,11 @@ pub fn for_each_mut3<A: Send, B: Send, C: Send>(
     c: &mut [C],
     f: impl Fn(usize, &mut A, &mut B, &mut C) + Sync + Send,
 ) {
-    assert!(a.len() == b.len() && b.len() == c.len());
-    let run = |n: usize, ((pa, pb), pc): ((&mut [A], &mut [B]), &mut [C])| {
-        let start = n * ELEMENTS_PER_TASK;
+    for_each_part_mut3(a, b, c, ELEMENTS_PER_TASK, |start, pa, pb, pc| {
         for (k, ((x, y), z)) in pa.iter_mut().zip(pb).zip(pc).enumerate() {
             f(start + k, x, y, z);
         }
-    };
-    #[cfg(feature = "parallel")]
-    {
-        use rayon::prelude::*;
-        a.par_chunks_mut(ELEMENTS_PER_TASK)
-            .zip(b.par_chunks_mut(ELEMENTS_PER_TASK))
-            .zip(c.par_chunks_mut(ELEMENTS_PER_TASK))
-            .enumerate()
-            .for_each(|(n, parts)| run(n, parts));
-    }
-    #[cfg(not(feature = "parallel"))]
-    a.chunks_mut(ELEMENTS_PER_TASK)
-        .zip(b.chunks_mut(ELEMENTS_PER_TASK))
-        .zip(c.chunks_mut(ELEMENTS_PER_TASK))
-        .enumerate()
-        .for_each(|(n, parts)| run(n, parts));
+    });
 }
 
 /// `sum_{i < n} f(i)` in f64, in parallel: halves summed apart down to runs of

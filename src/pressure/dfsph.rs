@@ -266,7 +266,8 @@ fn update_stiffness(
     omega: f32,
     step: impl Fn(usize, &mut [f32]) + Sync + Send,
 ) {
-    crate::parallel::for_each_part_mut3(kappa, total, density_adv, 1024, |start, k, ks, adv| {
+    let run = crate::parallel::ELEMENTS_PER_TASK;
+    crate::parallel::for_each_part_mut3(kappa, total, density_adv, run, |start, k, ks, adv| {
         step(start, adv);
         for ((k, ks), adv) in k.iter_mut().zip(ks).zip(adv) {
             let jacobi = (*ks + *adv).max(0.0);
