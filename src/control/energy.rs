@@ -11,7 +11,7 @@
 
 use crate::control::spec::Spring;
 use crate::grid::NeighbourGrid;
-use crate::kernel::SphKernel;
+use crate::kernel::{Lanes, SphKernel};
 use crate::simd::{Cluster, LANES, SoaPoints, lane_weights};
 use glam::Vec3;
 
@@ -506,17 +506,16 @@ crate::wide_fn! {
                         let x: &[f32; LANES] = cx[c..c + LANES].try_into().expect("padded");
                         let y: &[f32; LANES] = cy[c..c + LANES].try_into().expect("padded");
                         let z: &[f32; LANES] = cz[c..c + LANES].try_into().expect("padded");
-                        let mut s = [0.0f32; LANES];
-                        for (l, &pl) in p.iter().enumerate() {
-                            // The lanes past the tile's count (repeats) reach nothing.
-                            let reach2 = if l < n { h2 } else { 0.0 };
-                            let [.., d2] = lane_offsets((x, y, z), pl);
-                            let r: [f32; LANES] = std::array::from_fn(|m| d2[m].sqrt());
-                            let w = kernel.w_lanes(&r);
-                            for m in 0..LANES {
-                                s[m] += if d2[m] < reach2 { w[m] } else { 0.0 };
-                            }
-                        }
+                        #[cfg(target_arch = "x86_64")]
+                        let s = if WIDE {
+                            // SAFETY: `WIDE` is true only in the copy compiled with AVX2,
+                            // which runs after `wide_available` found AVX2 on this CPU.
+                            unsafe { block_density_avx2(kernel, (x, y, z), &p, n, h2) }
+                        } else {
+                            block_density(kernel, (x, y, z), &p, n, h2)
+                        };
+                        #[cfg(not(target_arch = "x86_64"))]
+                        let s = block_density(kernel, (x, y, z), &p, n, h2);
                         for (m, &i) in ids[c..].iter().take(LANES).enumerate() {
                             part.density[i as usize - part.density_lo] += s[m];
                         }
@@ -679,6 +678,301 @@ fn fused<K: SphKernel, const C: bool, const S: bool, const V: bool>(args: Args<K
     });
 }
 
+/// Eq. 9's sums of eight candidates (`x`, `y`, `z`) over a tile's fluid particles `p`:
+/// per candidate `sum_l W(|x - p_l|)` over the lanes `l < n` within `sqrt(h2)`, in lane
+/// order. [`block_density_avx2`] is the same in eight-lane instructions.
+#[inline(always)]
+fn block_density<K: SphKernel>(
+    kernel: &K,
+    (x, y, z): (&Lanes, &Lanes, &Lanes),
+    p: &[Vec3; LANES],
+    n: usize,
+    h2: f32,
+) -> Lanes {
+    let mut s = [0.0f32; LANES];
+    for (l, &pl) in p.iter().enumerate() {
+        // The lanes past the tile's count (repeats) reach nothing.
+        let reach2 = if l < n { h2 } else { 0.0 };
+        let [.., d2] = lane_offsets((x, y, z), pl);
+        let r: [f32; LANES] = std::array::from_fn(|m| d2[m].sqrt());
+        let w = kernel.w_lanes(&r);
+        for m in 0..LANES {
+            s[m] += if d2[m] < reach2 { w[m] } else { 0.0 };
+        }
+    }
+    s
+}
+
+/// [`block_density`] in AVX2 instructions, the same operations in the same order (no
+/// FMA, the select as a mask), so the same bits; the eight lanes' square roots are all
+/// issued before the first kernel.
+///
+/// # Safety
+/// The CPU must have AVX2 (see [`crate::simd::wide_available`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn block_density_avx2<K: SphKernel>(
+    kernel: &K,
+    (x, y, z): (&Lanes, &Lanes, &Lanes),
+    p: &[Vec3; LANES],
+    n: usize,
+    h2: f32,
+) -> Lanes {
+    use std::arch::x86_64::*;
+    // SAFETY: each load reads exactly one `[f32; 8]` through its own pointer (unaligned).
+    let (x, y, z) = unsafe {
+        (
+            _mm256_loadu_ps(x.as_ptr()),
+            _mm256_loadu_ps(y.as_ptr()),
+            _mm256_loadu_ps(z.as_ptr()),
+        )
+    };
+    let d2: [__m256; LANES] = std::array::from_fn(|l| {
+        let dx = _mm256_sub_ps(x, _mm256_set1_ps(p[l].x));
+        let dy = _mm256_sub_ps(y, _mm256_set1_ps(p[l].y));
+        let dz = _mm256_sub_ps(z, _mm256_set1_ps(p[l].z));
+        _mm256_add_ps(
+            _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)),
+            _mm256_mul_ps(dz, dz),
+        )
+    });
+    let r: [__m256; LANES] = std::array::from_fn(|l| _mm256_sqrt_ps(d2[l]));
+    let mut s = _mm256_setzero_ps();
+    for l in 0..LANES {
+        let reach2 = _mm256_set1_ps(if l < n { h2 } else { 0.0 });
+        let mut rl = [0.0f32; LANES];
+        // SAFETY: one `[f32; 8]`, unaligned store.
+        unsafe { _mm256_storeu_ps(rl.as_mut_ptr(), r[l]) };
+        let w = kernel.w_lanes(&rl);
+        // SAFETY: one `[f32; 8]`, unaligned load.
+        let w = unsafe { _mm256_loadu_ps(w.as_ptr()) };
+        s = _mm256_add_ps(
+            s,
+            _mm256_and_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(d2[l], reach2), w),
+        );
+    }
+    let mut out = [0.0f32; LANES];
+    // SAFETY: one `[f32; 8]`, unaligned store.
+    unsafe { _mm256_storeu_ps(out.as_mut_ptr(), s) };
+    out
+}
+
+/// The per-lane sums of [`tile_at`]'s loop over its candidates: the attraction sum,
+/// `sum W~ v_i`, `sum W~`, and the nearest candidate (distance squared, slot).
+#[derive(Clone, Copy, PartialEq, Debug)]
+struct LaneSums {
+    fa: [Lanes; 3],
+    wv: [Lanes; 3],
+    sw: Lanes,
+    best: Lanes,
+    best_slot: [u32; LANES],
+}
+
+impl Default for LaneSums {
+    fn default() -> Self {
+        LaneSums {
+            fa: [[0.0; LANES]; 3],
+            wv: [[0.0; LANES]; 3],
+            sw: [0.0; LANES],
+            best: [f32::INFINITY; LANES],
+            best_slot: [u32::MAX; LANES],
+        }
+    }
+}
+
+/// What [`tile_at`]'s candidate loop knows of the tile: its lanes' coordinates, `H^2` and
+/// `1 / W(0)`.
+struct CandidateLanes<'a> {
+    p: (&'a Lanes, &'a Lanes, &'a Lanes),
+    h2: f32,
+    inv_w0: f32,
+}
+
+/// [`tile_at`]'s loop over its candidates `slots` (in slot order) against the lanes of
+/// `t`, adding to `sums`: each candidate lowers the nearest where `S`, and where `C` or
+/// `V` adds `W~ = W / W(0)` (0 at `H` or beyond) to `sum W~` and `W~ v_i` to `sum W~ v_i`,
+/// and where `C` `s_i W~ / r (p_j - p_i)` to the attraction sum (0 at `r = 0`).
+/// [`candidate_sums_avx2`] is the same loop in eight-lane instructions.
+#[inline(always)]
+fn candidate_sums<K: SphKernel, const C: bool, const S: bool, const V: bool>(
+    kernel: &K,
+    set: &ControlSet,
+    slots: &[u32],
+    t: &CandidateLanes,
+    sums: &mut LaneSums,
+) {
+    let (vel, scale) = (&set.velocity[..], &set.scale[..]);
+    let (h2, inv_w0) = (t.h2, t.inv_w0);
+    let LaneSums {
+        fa,
+        wv,
+        sw,
+        best,
+        best_slot,
+    } = sums;
+    let pts = set.grid.points();
+    for &i in slots {
+        let k = i as usize;
+        let q = pts.at(k);
+        let [dx, dy, dz, d2] = lane_offsets(t.p, q);
+        if S {
+            lower_nearest(best, best_slot, &d2, &[i; LANES]);
+        }
+        if C || V {
+            let r: [f32; LANES] = std::array::from_fn(|l| d2[l].sqrt());
+            let w = kernel.w_lanes(&r);
+            let v = vel[i as usize];
+            let s = scale[i as usize];
+            for l in 0..LANES {
+                let wn = if d2[l] < h2 { w[l] * inv_w0 } else { 0.0 };
+                if C {
+                    // x = p_j - p_i; the attraction points from p_j to p_i.
+                    let a = if r[l] > 0.0 { s * wn / r[l] } else { 0.0 };
+                    fa[0][l] -= a * dx[l];
+                    fa[1][l] -= a * dy[l];
+                    fa[2][l] -= a * dz[l];
+                }
+                wv[0][l] += wn * v.x;
+                wv[1][l] += wn * v.y;
+                wv[2][l] += wn * v.z;
+                sw[l] += wn;
+            }
+        }
+    }
+}
+
+/// [`candidate_sums`] in AVX2 instructions: the same IEEE operations in the same order
+/// (multiplies and adds apart, no FMA; the selects as masks), so the same bits. The
+/// sums stay in registers across the candidates.
+///
+/// # Safety
+/// The CPU must have AVX2 (see [`crate::simd::wide_available`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn candidate_sums_avx2<K: SphKernel, const C: bool, const S: bool, const V: bool>(
+    kernel: &K,
+    set: &ControlSet,
+    slots: &[u32],
+    t: &CandidateLanes,
+    sums: &mut LaneSums,
+) {
+    use std::arch::x86_64::*;
+    let (vel, scale) = (&set.velocity[..], &set.scale[..]);
+    let pts = set.grid.points();
+    // SAFETY (every load and store below): each touches exactly one `[_; 8]` through its
+    // own pointer, in unaligned form; AVX2 is enabled here.
+    let (px, py, pz) = unsafe {
+        (
+            _mm256_loadu_ps(t.p.0.as_ptr()),
+            _mm256_loadu_ps(t.p.1.as_ptr()),
+            _mm256_loadu_ps(t.p.2.as_ptr()),
+        )
+    };
+    let (h2, inv_w0, zero) = (
+        _mm256_set1_ps(t.h2),
+        _mm256_set1_ps(t.inv_w0),
+        _mm256_setzero_ps(),
+    );
+    let s = &mut *sums;
+    let (mut fa0, mut fa1, mut fa2, mut wv0, mut wv1, mut wv2, mut sw, mut best, mut best_slot) = unsafe {
+        (
+            _mm256_loadu_ps(s.fa[0].as_ptr()),
+            _mm256_loadu_ps(s.fa[1].as_ptr()),
+            _mm256_loadu_ps(s.fa[2].as_ptr()),
+            _mm256_loadu_ps(s.wv[0].as_ptr()),
+            _mm256_loadu_ps(s.wv[1].as_ptr()),
+            _mm256_loadu_ps(s.wv[2].as_ptr()),
+            _mm256_loadu_ps(s.sw.as_ptr()),
+            _mm256_loadu_ps(s.best.as_ptr()),
+            _mm256_castsi256_ps(_mm256_loadu_si256(s.best_slot.as_ptr().cast())),
+        )
+    };
+    // Software-pipelined: candidate `k + 1`'s distances and square root are issued before
+    // candidate `k`'s kernel, division and sums, so the root's latency overlaps the
+    // previous candidate's work (in one loop the core stalled on it: the tiles took about
+    // a fifth more time on a Zen 1). Each candidate's operations are the same and the
+    // sums in slot order.
+    let offsets = |q: glam::Vec3| {
+        let dx = _mm256_sub_ps(px, _mm256_set1_ps(q.x));
+        let dy = _mm256_sub_ps(py, _mm256_set1_ps(q.y));
+        let dz = _mm256_sub_ps(pz, _mm256_set1_ps(q.z));
+        let d2 = _mm256_add_ps(
+            _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)),
+            _mm256_mul_ps(dz, dz),
+        );
+        (dx, dy, dz, d2)
+    };
+    let Some(&head) = slots.first() else {
+        return;
+    };
+    let mut d2 = offsets(pts.at(head as usize)).3;
+    let mut r = _mm256_sqrt_ps(d2);
+    for (k, &i) in slots.iter().enumerate() {
+        let (cur_d2, cur_r) = (d2, r);
+        if let Some(&n) = slots.get(k + 1) {
+            d2 = offsets(pts.at(n as usize)).3;
+            if C || V {
+                r = _mm256_sqrt_ps(d2);
+            }
+        }
+        let (d2, r) = (cur_d2, cur_r);
+        if S {
+            let lower = _mm256_cmp_ps::<_CMP_LT_OQ>(d2, best);
+            best = _mm256_blendv_ps(best, d2, lower);
+            best_slot = _mm256_blendv_ps(
+                best_slot,
+                _mm256_castsi256_ps(_mm256_set1_epi32(i as i32)),
+                lower,
+            );
+        }
+        if C || V {
+            let (dx, dy, dz, _) = offsets(pts.at(i as usize));
+            let mut rl = [0.0f32; LANES];
+            // SAFETY: one `[f32; 8]`, unaligned store.
+            unsafe { _mm256_storeu_ps(rl.as_mut_ptr(), r) };
+            let w = kernel.w_lanes(&rl);
+            // SAFETY: one `[f32; 8]`, unaligned load.
+            let w = unsafe { _mm256_loadu_ps(w.as_ptr()) };
+            let wn = _mm256_and_ps(
+                _mm256_cmp_ps::<_CMP_LT_OQ>(d2, h2),
+                _mm256_mul_ps(w, inv_w0),
+            );
+            if C {
+                let sc = _mm256_set1_ps(scale[i as usize]);
+                let a = _mm256_and_ps(
+                    _mm256_cmp_ps::<_CMP_GT_OQ>(r, zero),
+                    _mm256_div_ps(_mm256_mul_ps(sc, wn), r),
+                );
+                // x = p_j - p_i; the attraction points from p_j to p_i.
+                fa0 = _mm256_sub_ps(fa0, _mm256_mul_ps(a, dx));
+                fa1 = _mm256_sub_ps(fa1, _mm256_mul_ps(a, dy));
+                fa2 = _mm256_sub_ps(fa2, _mm256_mul_ps(a, dz));
+            }
+            let v = vel[i as usize];
+            wv0 = _mm256_add_ps(wv0, _mm256_mul_ps(wn, _mm256_set1_ps(v.x)));
+            wv1 = _mm256_add_ps(wv1, _mm256_mul_ps(wn, _mm256_set1_ps(v.y)));
+            wv2 = _mm256_add_ps(wv2, _mm256_mul_ps(wn, _mm256_set1_ps(v.z)));
+            sw = _mm256_add_ps(sw, wn);
+        }
+    }
+    unsafe {
+        _mm256_storeu_ps(s.fa[0].as_mut_ptr(), fa0);
+        _mm256_storeu_ps(s.fa[1].as_mut_ptr(), fa1);
+        _mm256_storeu_ps(s.fa[2].as_mut_ptr(), fa2);
+        _mm256_storeu_ps(s.wv[0].as_mut_ptr(), wv0);
+        _mm256_storeu_ps(s.wv[1].as_mut_ptr(), wv1);
+        _mm256_storeu_ps(s.wv[2].as_mut_ptr(), wv2);
+        _mm256_storeu_ps(s.sw.as_mut_ptr(), sw);
+        _mm256_storeu_ps(s.best.as_mut_ptr(), best);
+        _mm256_storeu_si256(
+            s.best_slot.as_mut_ptr().cast(),
+            _mm256_castps_si256(best_slot),
+        );
+    }
+}
+
 /// Lowers each lane's nearest candidate (distance squared, slot) to `d2[l]` at
 /// `slot[l]` where that is nearer (strictly: ties keep the earlier slot). Selects on bits,
 /// which vectorise.
@@ -762,7 +1056,6 @@ crate::wide_fn! {
         let h = kernel.support();
         let h2 = h * h;
         let inv_w0 = 1.0 / kernel.w(0.0);
-        let (vel, scale) = (&set.velocity[..], &set.scale[..]);
         let p: [Vec3; LANES] =
             std::array::from_fn(|l| tile.position[tile.lanes[l.min(tile.lanes.len() - 1)] as usize]);
         let (lo, hi) = p
@@ -773,40 +1066,29 @@ crate::wide_fn! {
         let pz: [f32; LANES] = std::array::from_fn(|l| p[l].z);
         // Per lane: the attraction sum, `sum W~ v_i`, `sum W~`, and the nearest candidate
         // (distance squared, slot).
-        let mut fa = [[0.0f32; LANES]; 3];
-        let mut wv = [[0.0f32; LANES]; 3];
-        let mut sw = [0.0f32; LANES];
-        let mut best = [f32::INFINITY; LANES];
-        let mut best_slot = [u32::MAX; LANES];
-        let pts = set.grid.points();
-        for &i in slots {
-            let k = i as usize;
-            let q = pts.at(k);
-            let [dx, dy, dz, d2] = lane_offsets((&px, &py, &pz), q);
-            if S {
-                lower_nearest(&mut best, &mut best_slot, &d2, &[i; LANES]);
-            }
-            if C || V {
-                let r: [f32; LANES] = std::array::from_fn(|l| d2[l].sqrt());
-                let w = kernel.w_lanes(&r);
-                let v = vel[i as usize];
-                let s = scale[i as usize];
-                for l in 0..LANES {
-                    let wn = if d2[l] < h2 { w[l] * inv_w0 } else { 0.0 };
-                    if C {
-                        // x = p_j - p_i; the attraction points from p_j to p_i.
-                        let a = if r[l] > 0.0 { s * wn / r[l] } else { 0.0 };
-                        fa[0][l] -= a * dx[l];
-                        fa[1][l] -= a * dy[l];
-                        fa[2][l] -= a * dz[l];
-                    }
-                    wv[0][l] += wn * v.x;
-                    wv[1][l] += wn * v.y;
-                    wv[2][l] += wn * v.z;
-                    sw[l] += wn;
-                }
-            }
+        let mut sums = LaneSums::default();
+        let lanes = CandidateLanes {
+            p: (&px, &py, &pz),
+            h2,
+            inv_w0,
+        };
+        #[cfg(target_arch = "x86_64")]
+        if WIDE {
+            // SAFETY: `WIDE` is true only in the copy compiled with AVX2, which runs after
+            // `wide_available` found AVX2 on this CPU.
+            unsafe { candidate_sums_avx2::<K, C, S, V>(kernel, set, slots, &lanes, &mut sums) };
+        } else {
+            candidate_sums::<K, C, S, V>(kernel, set, slots, &lanes, &mut sums);
         }
+        #[cfg(not(target_arch = "x86_64"))]
+        candidate_sums::<K, C, S, V>(kernel, set, slots, &lanes, &mut sums);
+        let LaneSums {
+            fa,
+            wv,
+            sw,
+            mut best,
+            mut best_slot,
+        } = sums;
         if S && best[..tile.lanes.len()].iter().any(|&b| b >= h2) {
             // A lane with no control particle within H (every one within H of it was a
             // candidate): its nearest within 2 H is among the set's points within 2 H of
@@ -1095,6 +1377,103 @@ mod tests {
                             == b.to_array().map(f32::to_bits)),
                     "terms on {threads} threads"
                 );
+            }
+        }
+    }
+
+    /// The candidate loop in AVX2 instructions gives the plain loop's sums to the bit, for
+    /// each combination of terms: candidates at every distance from the lanes (on a lane,
+    /// within `H`, at `H` exactly, beyond), lanes repeated as a partial tile's are.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_wide_candidate_loop_is_the_plain_loop_to_the_bit() {
+        if !crate::simd::wide_available() {
+            return;
+        }
+        let h = 0.1;
+        let k = CubicSpline::new(h);
+        let mut cp = cloud(600, Vec3::ZERO, 0.25, 7);
+        let lanes = cloud(LANES, Vec3::ZERO, 0.04, 11);
+        // A candidate on a lane (r = 0) and one at H from a lane along x.
+        cp[3] = lanes[2];
+        cp[5] = lanes[4] + Vec3::new(h, 0.0, 0.0);
+        let cv = cloud(cp.len(), Vec3::new(0.1, -0.2, 0.3), 1.0, 13);
+        let sc: Vec<f32> = (0..cp.len()).map(|i| 1.0 + (i % 7) as f32 * 0.1).collect();
+        let set = control_set(&cp, &cv, &sc, h);
+        let slots: Vec<u32> = (0..cp.len() as u32).collect();
+        for repeat in [LANES, 5] {
+            let p: [Vec3; LANES] = std::array::from_fn(|l| lanes[l.min(repeat - 1)]);
+            let (px, py, pz) = (p.map(|v| v.x), p.map(|v| v.y), p.map(|v| v.z));
+            let t = CandidateLanes {
+                p: (&px, &py, &pz),
+                h2: h * h,
+                inv_w0: 1.0 / k.w(0.0),
+            };
+            fn both<const C: bool, const S: bool, const V: bool>(
+                k: &CubicSpline,
+                set: &ControlSet,
+                slots: &[u32],
+                t: &CandidateLanes,
+            ) {
+                let (mut plain, mut wide) = (LaneSums::default(), LaneSums::default());
+                candidate_sums::<_, C, S, V>(k, set, slots, t, &mut plain);
+                // SAFETY: `wide_available` found AVX2 on this CPU.
+                unsafe { candidate_sums_avx2::<_, C, S, V>(k, set, slots, t, &mut wide) };
+                let bits = |s: &LaneSums| {
+                    let f = s.fa.iter().chain(&s.wv).chain([&s.sw, &s.best]);
+                    let mut v: Vec<u32> = f.flat_map(|a| a.map(f32::to_bits)).collect();
+                    v.extend(s.best_slot);
+                    v
+                };
+                assert_eq!(bits(&plain), bits(&wide), "C {C}, S {S}, V {V}");
+                assert!(
+                    !C || plain.sw.iter().all(|&w| w > 0.0),
+                    "every lane has candidates within H"
+                );
+            }
+            both::<true, true, true>(&k, &set, &slots, &t);
+            both::<true, false, false>(&k, &set, &slots, &t);
+            both::<false, true, false>(&k, &set, &slots, &t);
+            both::<false, false, true>(&k, &set, &slots, &t);
+            both::<true, true, false>(&k, &set, &slots, &t);
+            both::<false, true, true>(&k, &set, &slots, &t);
+        }
+    }
+
+    /// Eq. 9's block sums in AVX2 instructions are the plain sums to the bit, for full and
+    /// partial tiles, with candidates on a lane, at `H` exactly and beyond.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_wide_block_density_is_the_plain_one_to_the_bit() {
+        if !crate::simd::wide_available() {
+            return;
+        }
+        let h = 0.1;
+        let k = CubicSpline::new(h);
+        let p: [Vec3; LANES] = cloud(LANES, Vec3::ZERO, 0.04, 3).try_into().unwrap();
+        for seed in 0..20 {
+            let mut c = cloud(LANES, Vec3::ZERO, 0.12, 100 + seed);
+            c[1] = p[0];
+            c[6] = p[3] - Vec3::new(0.0, h, 0.0);
+            let (x, y, z) = (
+                c.iter().map(|v| v.x),
+                c.iter().map(|v| v.y),
+                c.iter().map(|v| v.z),
+            );
+            let lanes = |v: &mut dyn Iterator<Item = f32>| -> Lanes {
+                std::array::from_fn(|_| v.next().unwrap())
+            };
+            let (x, y, z) = (lanes(&mut { x }), lanes(&mut { y }), lanes(&mut { z }));
+            for n in [LANES, 3] {
+                let plain = block_density(&k, (&x, &y, &z), &p, n, h * h);
+                // SAFETY: `wide_available` found AVX2 on this CPU.
+                let wide = unsafe { block_density_avx2(&k, (&x, &y, &z), &p, n, h * h) };
+                assert_eq!(
+                    plain.map(f32::to_bits),
+                    wide.map(f32::to_bits),
+                    "seed {seed}, n {n}"
+                );
+                assert!(plain[1] > 0.0, "the candidate on a lane has a sum");
             }
         }
     }
