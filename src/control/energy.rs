@@ -1381,17 +1381,22 @@ mod tests {
         }
     }
 
+    /// `H` and the kernel of the tests of the AVX2 loops against the plain ones; `None`
+    /// where this CPU has no AVX2 (nothing to compare).
+    #[cfg(target_arch = "x86_64")]
+    fn wide_test_kernel() -> Option<(f32, CubicSpline)> {
+        crate::simd::wide_available().then(|| (0.1, CubicSpline::new(0.1)))
+    }
+
     /// The candidate loop in AVX2 instructions gives the plain loop's sums to the bit, for
     /// each combination of terms: candidates at every distance from the lanes (on a lane,
     /// within `H`, at `H` exactly, beyond), lanes repeated as a partial tile's are.
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn the_wide_candidate_loop_is_the_plain_loop_to_the_bit() {
-        if !crate::simd::wide_available() {
+        let Some((h, k)) = wide_test_kernel() else {
             return;
-        }
-        let h = 0.1;
-        let k = CubicSpline::new(h);
+        };
         let mut cp = cloud(600, Vec3::ZERO, 0.25, 7);
         let lanes = cloud(LANES, Vec3::ZERO, 0.04, 11);
         // A candidate on a lane (r = 0) and one at H from a lane along x.
@@ -1445,11 +1450,9 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn the_wide_block_density_is_the_plain_one_to_the_bit() {
-        if !crate::simd::wide_available() {
+        let Some((h, k)) = wide_test_kernel() else {
             return;
-        }
-        let h = 0.1;
-        let k = CubicSpline::new(h);
+        };
         let p: [Vec3; LANES] = cloud(LANES, Vec3::ZERO, 0.04, 3).try_into().unwrap();
         for seed in 0..20 {
             let mut c = cloud(LANES, Vec3::ZERO, 0.12, 100 + seed);
