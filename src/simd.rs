@@ -306,7 +306,7 @@ pub fn pack_block_avx2(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline]
-fn dist2_avx2(
+pub(crate) fn dist2_avx2(
     q: glam::Vec3,
     x: &[f32; LANES],
     y: &[f32; LANES],

@@ -720,23 +720,8 @@ unsafe fn block_density_avx2<K: SphKernel>(
     h2: f32,
 ) -> Lanes {
     use std::arch::x86_64::*;
-    // SAFETY: each load reads exactly one `[f32; 8]` through its own pointer (unaligned).
-    let (x, y, z) = unsafe {
-        (
-            _mm256_loadu_ps(x.as_ptr()),
-            _mm256_loadu_ps(y.as_ptr()),
-            _mm256_loadu_ps(z.as_ptr()),
-        )
-    };
-    let d2: [__m256; LANES] = std::array::from_fn(|l| {
-        let dx = _mm256_sub_ps(x, _mm256_set1_ps(p[l].x));
-        let dy = _mm256_sub_ps(y, _mm256_set1_ps(p[l].y));
-        let dz = _mm256_sub_ps(z, _mm256_set1_ps(p[l].z));
-        _mm256_add_ps(
-            _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)),
-            _mm256_mul_ps(dz, dz),
-        )
-    });
+    // `|p_l - x|^2`: the same bits as the plain `|x - p_l|^2` (a negation is exact).
+    let d2: [__m256; LANES] = std::array::from_fn(|l| crate::simd::dist2_avx2(p[l], x, y, z));
     let r: [__m256; LANES] = std::array::from_fn(|l| _mm256_sqrt_ps(d2[l]));
     let mut s = _mm256_setzero_ps();
     for l in 0..LANES {
@@ -760,7 +745,7 @@ unsafe fn block_density_avx2<K: SphKernel>(
 
 /// The per-lane sums of [`tile_at`]'s loop over its candidates: the attraction sum,
 /// `sum W~ v_i`, `sum W~`, and the nearest candidate (distance squared, slot).
-#[derive(Clone, Copy, PartialEq, Debug)]
+#[derive(Debug)]
 struct LaneSums {
     fa: [Lanes; 3],
     wv: [Lanes; 3],
@@ -891,8 +876,8 @@ unsafe fn candidate_sums_avx2<K: SphKernel, const C: bool, const S: bool, const 
     };
     // Software-pipelined: candidate `k + 1`'s distances and square root are issued before
     // candidate `k`'s kernel, division and sums, so the root's latency overlaps the
-    // previous candidate's work (in one loop the core stalled on it: the tiles took about
-    // a fifth more time on a Zen 1). Each candidate's operations are the same and the
+    // previous candidate's work (in one loop the core stalled on it: `tile_at` took about
+    // 14 % more samples on a Zen 1). Each candidate's operations are the same and the
     // sums in slot order.
     let offsets = |q: glam::Vec3| {
         let dx = _mm256_sub_ps(px, _mm256_set1_ps(q.x));
@@ -908,7 +893,7 @@ unsafe fn candidate_sums_avx2<K: SphKernel, const C: bool, const S: bool, const 
         return;
     };
     let mut d2 = offsets(pts.at(head as usize)).3;
-    let mut r = _mm256_sqrt_ps(d2);
+    let mut r = if C || V { _mm256_sqrt_ps(d2) } else { d2 };
     for (k, &i) in slots.iter().enumerate() {
         let (cur_d2, cur_r) = (d2, r);
         if let Some(&n) = slots.get(k + 1) {
@@ -1458,15 +1443,9 @@ mod tests {
             let mut c = cloud(LANES, Vec3::ZERO, 0.12, 100 + seed);
             c[1] = p[0];
             c[6] = p[3] - Vec3::new(0.0, h, 0.0);
-            let (x, y, z) = (
-                c.iter().map(|v| v.x),
-                c.iter().map(|v| v.y),
-                c.iter().map(|v| v.z),
-            );
-            let lanes = |v: &mut dyn Iterator<Item = f32>| -> Lanes {
-                std::array::from_fn(|_| v.next().unwrap())
-            };
-            let (x, y, z) = (lanes(&mut { x }), lanes(&mut { y }), lanes(&mut { z }));
+            let x: Lanes = std::array::from_fn(|m| c[m].x);
+            let y: Lanes = std::array::from_fn(|m| c[m].y);
+            let z: Lanes = std::array::from_fn(|m| c[m].z);
             for n in [LANES, 3] {
                 let plain = block_density(&k, (&x, &y, &z), &p, n, h * h);
                 // SAFETY: `wide_available` found AVX2 on this CPU.
