@@ -401,7 +401,7 @@ pub fn scatter_pair_runs<T: Send>(
     }
 }
 
-/// Pair lists taken once, as [`scatter_later_pairs`] walks them: each index `i` owns the
+/// Pair lists taken once, as [`scatter_later_pair_runs`] walks them: each index `i` owns the
 /// contiguous range `later_range(i)` of a per-pair array of `later_pairs()` elements (the
 /// ranges in order, disjoint, the last ending at `later_pairs()`), and every pair of `i`
 /// has its other index below `i + scatter_chunk()`, rounded to the chunks.
@@ -421,18 +421,21 @@ pub trait LaterPairs: Sync {
     fn scatter_chunk(&self) -> usize;
 }
 
-/// [`scatter_pairs`] over the pairs of `lists` (a set listed against itself) taken once,
-/// with two per-pair arrays beside it: `f(i, window, &mut pairs[r], &mut extra[r])` with
-/// `r = lists.later_range(i)`, where `pairs` holds one element per pair taken once
+/// [`scatter_pair_runs`] over the pairs of `lists` (a set listed against itself) taken
+/// once, with two per-pair arrays beside it: `f(run, window, r.start, &mut pairs[r], &mut
+/// extra[r])` for each chunk's `run` of indices, which `f` takes in order, with `r` the
+/// union of `lists.later_range(i)` over the run (the ranges of consecutive indices are
+/// consecutive) and `r.start` where the segments begin in the flat order of the pairs
+/// taken once. `pairs` holds one element per pair taken once
 /// ([`crate::grid::NeighbourLists::later`]) and `extra` as many, or none (then its
 /// segments are empty); the chunk size is the lists' own
 /// ([`crate::grid::NeighbourLists::scatter_chunk`]).
-pub fn scatter_later_pairs<T: Send, U: Send, V: Send>(
+pub fn scatter_later_pair_runs<T: Send, U: Send, V: Send>(
     out: &mut [T],
     pairs: &mut [U],
     extra: &mut [V],
     lists: &impl LaterPairs,
-    f: impl Fn(usize, &mut Window<T>, &mut [U], &mut [V]) + Sync + Send,
+    f: impl Fn(std::ops::Range<usize>, &mut Window<T>, usize, &mut [U], &mut [V]) + Sync + Send,
 ) {
     assert_eq!(out.len(), lists.len(), "per-particle array does not match");
     assert_eq!(
@@ -448,12 +451,21 @@ pub fn scatter_later_pairs<T: Send, U: Send, V: Send>(
     let base = SharedMut(pairs.as_mut_ptr());
     let base_extra = SharedMut(extra.as_mut_ptr());
     let (base, base_extra) = (&base, &base_extra);
-    scatter_pairs(out, lists.scatter_chunk(), |i, w| {
-        let r = lists.later_range(i);
-        // SAFETY: the ranges `later_range(i)` of different `i` are disjoint and lie inside
-        // `pairs` (its length is `later_pairs()`, checked above, the end of the last
-        // range), and inside `extra` where it is not empty (the same length, checked), and
-        // `scatter_pairs` calls this once per `i`, so each segment is borrowed once.
+    scatter_pair_runs(out, lists.scatter_chunk(), |run, w| {
+        if run.is_empty() {
+            return;
+        }
+        let (first, last) = (lists.later_range(run.start), lists.later_range(run.end - 1));
+        let r = first.start..last.end;
+        assert!(
+            r.start <= r.end && r.end <= lists.later_pairs(),
+            "ranges out of order"
+        );
+        // SAFETY: the ranges `later_range(i)` of different `i` are disjoint, in order and
+        // inside `pairs` (its length is `later_pairs()`, checked above), so the union over
+        // one chunk's run (checked to lie inside) is disjoint from every other chunk's, and
+        // inside `extra` where it is not empty (the same length, checked);
+        // `scatter_pair_runs` calls this once per chunk, so each segment is borrowed once.
         let seg = unsafe { std::slice::from_raw_parts_mut(base.0.add(r.start), r.len()) };
         let seg_extra = if with_extra {
             // SAFETY: as for `seg`.
@@ -461,7 +473,7 @@ pub fn scatter_later_pairs<T: Send, U: Send, V: Send>(
         } else {
             &mut []
         };
-        f(i, w, seg, seg_extra);
+        f(run, w, r.start, seg, seg_extra);
     });
 }
 
