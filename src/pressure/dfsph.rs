@@ -133,17 +133,13 @@ impl DfsphState {
 
 /// Per-particle sums over the fluid pairs of the pass that fills the pair gradients (each
 /// pair once, added to both ends).
-///
-/// `repr(C)`, the gradient and the kernel sum first: the wide density sweep adds a pair's
-/// `(grad, W)` to those 16 bytes as one vector.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-#[repr(C)]
 pub struct FactorSums {
-    /// `sum_j V grad W_ij`.
-    pub gradient: Vec3,
     /// `sum_j W_ij` (including `W(0)`), the fluid part of the density over the mass; after
     /// the pass the density itself (boundary included).
     pub kernel: f32,
+    /// `sum_j V grad W_ij`.
+    pub gradient: Vec3,
     /// `sum_j |V grad W_ij|^2`.
     pub gradient_sq: f32,
     /// The number of fluid neighbours (on both sides: the lists hold each pair once).
@@ -488,10 +484,6 @@ trait PairStore: Send + Copy {
     fn lanes<K: SphKernel>(k: K, v: f32, x: &Lanes, y: &Lanes, z: &Lanes, r: &Lanes) -> [Lanes; 5];
     /// The stored value of a pair from its gradient and radial factor.
     fn keep(g: Vec3, s: f32) -> Self;
-    /// [`PairStore::keep`] into `slot` from the pair's `(g.x, g.y, g.z, W)` vector (the wide
-    /// density sweep's) and radial factor.
-    #[cfg(target_arch = "x86_64")]
-    fn keep_lanes(slot: &mut Self, p: std::arch::x86_64::__m128, s: f32);
 }
 
 impl PairStore for Vec3 {
@@ -504,19 +496,6 @@ impl PairStore for Vec3 {
     #[inline(always)]
     fn keep(g: Vec3, _: f32) -> Self {
         g
-    }
-    #[cfg(target_arch = "x86_64")]
-    #[inline(always)]
-    fn keep_lanes(slot: &mut Self, p: std::arch::x86_64::__m128, _: f32) {
-        use std::arch::x86_64::*;
-        let at = (slot as *mut Vec3).cast::<f32>();
-        // SAFETY: `Vec3` is three `f32` (`repr(C)`): `x, y` are its first 8 bytes (the low
-        // 64 bits of `p`, written unaligned) and `z` the next 4 (an `f32`-aligned store; SSE2
-        // is part of x86_64).
-        unsafe {
-            std::ptr::write_unaligned(at.cast::<f64>(), _mm_cvtsd_f64(_mm_castps_pd(p)));
-            _mm_store_ss(at.add(2), _mm_movehl_ps(p, p));
-        }
     }
 }
 
@@ -536,11 +515,6 @@ impl PairStore for f32 {
     fn keep(_: Vec3, s: f32) -> Self {
         s
     }
-    #[cfg(target_arch = "x86_64")]
-    #[inline(always)]
-    fn keep_lanes(slot: &mut Self, _: std::arch::x86_64::__m128, s: f32) {
-        *slot = s;
-    }
 }
 
 impl PairStore for () {
@@ -550,9 +524,6 @@ impl PairStore for () {
     }
     #[inline(always)]
     fn keep(_: Vec3, _: f32) -> Self {}
-    #[cfg(target_arch = "x86_64")]
-    #[inline(always)]
-    fn keep_lanes(_: &mut Self, _: std::arch::x86_64::__m128, _: f32) {}
 }
 
 crate::wide_fn! {
@@ -560,7 +531,7 @@ crate::wide_fn! {
     /// `seg_start` on in `out` and `ws` (one call a chunk, compiled wide, as the solver
     /// sweeps are).
     #[allow(clippy::too_many_arguments)] // one chunk's sweep
-    fn sum_later_run<K: SphKernel, U: PairStore> [const KEEP: bool; const WIDE: bool] (
+    fn sum_later_run<K: SphKernel, U: PairStore> [const KEEP: bool] (
         k: K,
         v: f32,
         position: &[Vec3],
@@ -574,7 +545,7 @@ crate::wide_fn! {
         for (i, at, later) in nb.later_run(run) {
             let r = at - seg_start..at - seg_start + later.len();
             let ws = if KEEP { &mut ws[r.clone()] } else { &mut [] };
-            sum_later::<K, U, KEEP, WIDE>(k, v, position, i, later, sums, &mut out[r], ws);
+            sum_later::<K, U, KEEP>(k, v, position, i, later, sums, &mut out[r], ws);
         }
     }
 }
@@ -586,7 +557,7 @@ crate::wide_fn! {
 /// pairs one by one in list order (the same bits as one pair at a time).
 #[allow(clippy::too_many_arguments)] // one particle's sweep, inlined into its chunk's
 #[inline(always)]
-fn sum_later<K: SphKernel, U: PairStore, const KEEP: bool, const WIDE: bool>(
+fn sum_later<K: SphKernel, U: PairStore, const KEEP: bool>(
     k: K,
     v: f32,
     position: &[Vec3],
@@ -609,166 +580,29 @@ fn sum_later<K: SphKernel, U: PairStore, const KEEP: bool, const WIDE: bool>(
         let r: [f32; LANES] =
             std::array::from_fn(|l| (x[l] * x[l] + y[l] * y[l] + z[l] * z[l]).sqrt());
         let [w, gx, gy, gz, s] = U::lanes(k, v, &x, &y, &z, &r);
-        let slots = b * LANES..b * LANES + js.len();
-        let ws: &mut [f32] = if KEEP {
-            &mut ws[slots.clone()]
-        } else {
-            &mut []
-        };
-        let lanes = PairLanes {
-            w: &w,
-            g: [&gx, &gy, &gz],
-            s: &s,
-        };
-        #[cfg(target_arch = "x86_64")]
-        if WIDE {
-            // SAFETY: `WIDE` is true only in the wide copy of `sum_later_run`, which runs
-            // after `wide_available` found AVX2 on this CPU.
-            unsafe { add_block_avx2(lanes, js, &mut out[slots], ws, &mut own, sums) };
-            continue;
+        let base = b * LANES;
+        for (l, &j) in js.iter().enumerate() {
+            let g = Vec3::new(gx[l], gy[l], gz[l]);
+            if KEEP {
+                ws[base + l] = w[l];
+            }
+            out[base + l] = U::keep(g, s[l]);
+            let sq = g.length_squared();
+            own.kernel += w[l];
+            own.gradient += g;
+            own.gradient_sq += sq;
+            let other = sums.get_mut(j as usize);
+            other.kernel += w[l];
+            other.gradient -= g;
+            other.gradient_sq += sq;
+            other.neighbours += 1;
         }
-        add_block(lanes, js, &mut out[slots], ws, &mut own, sums);
     }
     let mine = sums.get_mut(i);
     mine.kernel += own.kernel;
     mine.gradient += own.gradient;
     mine.gradient_sq += own.gradient_sq;
     mine.neighbours += later.len() as u32;
-}
-
-/// One block's lanes of the density sweep: the kernel values `w`, the gradients `g`
-/// (`V grad W_ij`, by component) and the radial factors `s` (where the cache keeps them).
-#[derive(Clone, Copy)]
-struct PairLanes<'a> {
-    w: &'a Lanes,
-    g: [&'a Lanes; 3],
-    s: &'a Lanes,
-}
-
-/// One block of a particle's pairs in the density sweep, the other ends `js` (the first
-/// `js.len()` lanes of `lanes`): each pair's kept gradient written to its slot of `out`
-/// and its kernel value to its slot of `ws` (unless that is empty), and its kernel value
-/// and gradient added to the particle's own sums `own` and to the other end's (`grad W_ji
-/// = -grad W_ij`), in lane order.
-#[inline(always)]
-fn add_block<U: PairStore>(
-    lanes: PairLanes,
-    js: &[u32],
-    out: &mut [U],
-    ws: &mut [f32],
-    own: &mut FactorSums,
-    sums: &mut crate::parallel::Window<FactorSums>,
-) {
-    let PairLanes { w, g, s } = lanes;
-    for (l, &j) in js.iter().enumerate() {
-        let g = Vec3::new(g[0][l], g[1][l], g[2][l]);
-        if !ws.is_empty() {
-            ws[l] = w[l];
-        }
-        out[l] = U::keep(g, s[l]);
-        let sq = g.length_squared();
-        own.kernel += w[l];
-        own.gradient += g;
-        own.gradient_sq += sq;
-        let other = sums.get_mut(j as usize);
-        other.kernel += w[l];
-        other.gradient -= g;
-        other.gradient_sq += sq;
-        other.neighbours += 1;
-    }
-}
-
-/// [`add_block`] in AVX2 instructions: the lanes transposed to one `(g.x, g.y, g.z, W)`
-/// vector per pair, which is added to the first four fields of a [`FactorSums`] at once
-/// (the other end's with `g` negated: `a + (-b)` is `a - b` to the bit) and from which
-/// the kept gradient is stored; `|g|^2` made in lanes (no FMA), the kernel values stored
-/// eight at a time. The same additions in the same order as the plain loop, so the same
-/// bits.
-///
-/// # Safety
-/// The CPU must have AVX2 (see [`crate::simd::wide_available`]).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[inline]
-unsafe fn add_block_avx2<U: PairStore>(
-    lanes: PairLanes,
-    js: &[u32],
-    out: &mut [U],
-    ws: &mut [f32],
-    own: &mut FactorSums,
-    sums: &mut crate::parallel::Window<FactorSums>,
-) {
-    use std::arch::x86_64::*;
-    let PairLanes { w, g, s } = lanes;
-    let n = js.len().min(LANES);
-    // SAFETY: each load reads exactly one `[f32; 8]` (unaligned form).
-    let (w8, gx, gy, gz) = unsafe {
-        (
-            _mm256_loadu_ps(w.as_ptr()),
-            _mm256_loadu_ps(g[0].as_ptr()),
-            _mm256_loadu_ps(g[1].as_ptr()),
-            _mm256_loadu_ps(g[2].as_ptr()),
-        )
-    };
-    if ws.len() == LANES {
-        // SAFETY: `ws` holds eight `f32`; unaligned store.
-        unsafe { _mm256_storeu_ps(ws.as_mut_ptr(), w8) };
-    } else {
-        for (o, &v) in ws.iter_mut().zip(w) {
-            *o = v;
-        }
-    }
-    // `Vec3::length_squared`'s `(x x + y y) + z z`.
-    let sq = _mm256_add_ps(
-        _mm256_add_ps(_mm256_mul_ps(gx, gx), _mm256_mul_ps(gy, gy)),
-        _mm256_mul_ps(gz, gz),
-    );
-    let mut sq_lanes = [0.0f32; LANES];
-    // SAFETY: one `[f32; 8]`, unaligned store.
-    unsafe { _mm256_storeu_ps(sq_lanes.as_mut_ptr(), sq) };
-    // The 4 x 8 transpose: pair `l` in the low half of `u[l % 4]` for `l < 4`, in the
-    // high half for the others.
-    let (t0, t1) = (_mm256_unpacklo_ps(gx, gy), _mm256_unpackhi_ps(gx, gy));
-    let (t2, t3) = (_mm256_unpacklo_ps(gz, w8), _mm256_unpackhi_ps(gz, w8));
-    let u = [
-        _mm256_shuffle_ps::<0x44>(t0, t2),
-        _mm256_shuffle_ps::<0xEE>(t0, t2),
-        _mm256_shuffle_ps::<0x44>(t1, t3),
-        _mm256_shuffle_ps::<0xEE>(t1, t3),
-    ];
-    let pairs: [__m128; LANES] = std::array::from_fn(|l| {
-        if l < 4 {
-            _mm256_castps256_ps128(u[l])
-        } else {
-            _mm256_extractf128_ps::<1>(u[l - 4])
-        }
-    });
-    // The gradient's sign flipped, the kernel value's kept.
-    let flip = _mm_setr_ps(-0.0, -0.0, -0.0, 0.0);
-    let mut mine_sq = own.gradient_sq;
-    let own_at = (own as *mut FactorSums).cast::<f32>();
-    // SAFETY: `FactorSums` is `repr(C)` with `gradient: Vec3` (three `f32`) and then
-    // `kernel: f32` first: its first 16 bytes are those four `f32`.
-    let mut mine = unsafe { _mm_loadu_ps(own_at) };
-    #[allow(clippy::needless_range_loop)] // eight lanes unrolled, `pairs` in registers
-    for l in 0..LANES {
-        if l >= n {
-            break;
-        }
-        let p = pairs[l];
-        U::keep_lanes(&mut out[l], p, s[l]);
-        mine = _mm_add_ps(mine, p);
-        mine_sq += sq_lanes[l];
-        let other = sums.get_mut(js[l] as usize);
-        let at = (other as *mut FactorSums).cast::<f32>();
-        // SAFETY: as for `own`: the first 16 bytes of one `FactorSums`.
-        unsafe { _mm_storeu_ps(at, _mm_add_ps(_mm_loadu_ps(at), _mm_xor_ps(p, flip))) };
-        other.gradient_sq += sq_lanes[l];
-        other.neighbours += 1;
-    }
-    // SAFETY: as above (`own` is not used between `own_at`'s making and this store).
-    unsafe { _mm_storeu_ps(own_at, mine) };
-    own.gradient_sq = mine_sq;
 }
 
 /// The step's gradient data, as [`fill`] left it.
@@ -1396,102 +1230,6 @@ mod tests {
         );
         assert_eq!((delayed.next(), delayed.next()), (1.0, 1.0));
         assert_eq!(delayed.next(), second);
-    }
-
-    /// The density sweep's wide block ([`add_block_avx2`]) writes the same bits as the plain
-    /// one ([`add_block`]) for every pair cache, with and without the kernel values kept,
-    /// for full and partial blocks, into sums that already hold values (signed zeros and
-    /// negative lanes among them), lane by lane in order.
-    #[cfg(target_arch = "x86_64")]
-    #[test]
-    fn the_wide_density_block_is_the_plain_one_to_the_bit() {
-        if !crate::simd::wide_available() {
-            return;
-        }
-        let mut seed = 7u32;
-        let mut rnd = move || {
-            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-            (seed >> 8) as f32 / (1u32 << 24) as f32 - 0.5
-        };
-        let lanes: [Lanes; 5] = std::array::from_fn(|_| std::array::from_fn(|_| rnd() * 3.0));
-        let mut lanes = lanes;
-        lanes[1][2] = -0.0;
-        lanes[0][5] = 0.0;
-        let start: Vec<FactorSums> = (0..40)
-            .map(|i| FactorSums {
-                gradient: Vec3::new(rnd(), if i % 3 == 0 { -0.0 } else { rnd() }, rnd()),
-                kernel: rnd(),
-                gradient_sq: rnd().abs(),
-                neighbours: i,
-            })
-            .collect();
-        fn run<U: PairStore + Default + PartialEq + std::fmt::Debug + Sync>(
-            lanes: &[Lanes; 5],
-            start: &[FactorSums],
-            n: usize,
-            keep: bool,
-            wide: bool,
-        ) -> (Vec<FactorSums>, FactorSums, Vec<U>, Vec<f32>) {
-            let js: Vec<u32> = (0..n as u32).map(|l| 3 + 4 * l).collect();
-            let mut sums = start.to_vec();
-            // The block's own outputs, behind a lock for the pass's `Fn` (one chunk, one
-            // call: no contention).
-            let outputs = std::sync::Mutex::new((
-                start[1],
-                vec![U::default(); n],
-                vec![0.0; if keep { n } else { 0 }],
-            ));
-            let pl = PairLanes {
-                w: &lanes[0],
-                g: [&lanes[1], &lanes[2], &lanes[3]],
-                s: &lanes[4],
-            };
-            let len = sums.len();
-            crate::parallel::scatter_pair_runs(&mut sums, len, |run, window| {
-                if run.start != 0 {
-                    return;
-                }
-                let (own, out, ws) = &mut *outputs.lock().unwrap();
-                if wide {
-                    // SAFETY: `wide_available` found AVX2 above.
-                    unsafe { add_block_avx2(pl, &js, out, ws, own, window) };
-                } else {
-                    add_block(pl, &js, out, ws, own, window);
-                }
-            });
-            let (own, out, ws) = outputs.into_inner().unwrap();
-            (sums, own, out, ws)
-        }
-        fn same<U: PairStore + Default + PartialEq + std::fmt::Debug + Sync>(
-            lanes: &[Lanes; 5],
-            start: &[FactorSums],
-        ) {
-            let bits = |s: &FactorSums| {
-                let g = s.gradient;
-                [g.x, g.y, g.z, s.kernel, s.gradient_sq].map(f32::to_bits)
-            };
-            for n in 1..=LANES {
-                for keep in [false, true] {
-                    let (plain, wide) = (
-                        run::<U>(lanes, start, n, keep, false),
-                        run::<U>(lanes, start, n, keep, true),
-                    );
-                    let at = format!("{} lanes, kept kernel {keep}", n);
-                    for (a, b) in plain.0.iter().zip(&wide.0).chain([(&plain.1, &wide.1)]) {
-                        assert_eq!(bits(a), bits(b), "{at}");
-                        assert_eq!(a.neighbours, b.neighbours, "{at}");
-                    }
-                    assert_eq!(plain.2, wide.2, "{at}: kept gradients");
-                    let wb = |w: &[f32]| w.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-                    assert_eq!(wb(&plain.3), wb(&wide.3), "{at}: kernel values");
-                }
-            }
-            // The test reaches the sums: a block changes them.
-            assert_ne!(run::<U>(lanes, start, LANES, false, true).0, start);
-        }
-        same::<Vec3>(&lanes, &start);
-        same::<f32>(&lanes, &start);
-        same::<()>(&lanes, &start);
     }
 
     /// The state after a pressure solve, checked from scratch: the mean complementarity
