@@ -140,25 +140,54 @@ fn stone_pixels(w: u32, h: u32, rgb: &[u8]) -> usize {
 }
 
 /// The bunny dam break draws its obstacle (the Stanford bunny) as a matt warm-grey solid;
-/// the same scene without the obstacle (one change) has no such pixel.
+/// the same scene without the obstacle (one change) has no such pixel. Both runs use the
+/// scene at twice its spacing (2,560 particles instead of 20,480): Mesa's software
+/// renderer drew the full scene at 0.1 frames a second, and one run took over 400 s on a
+/// loaded CI machine.
 #[test]
 fn the_viewer_draws_the_obstacles() {
     let test = "the_viewer_draws_the_obstacles";
-    let Some((w, h, rgb)) = screenshot_of(test, "scenes/dam_break_bunny.fluid.ron", &[]) else {
-        return;
-    };
-    let stone = stone_pixels(w, h, &rgb);
-    assert!(stone > 300, "{stone} obstacle pixels in the screenshot");
     let text = std::fs::read_to_string(
         Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/dam_break_bunny.fluid.ron"),
     )
     .unwrap();
-    let (head, rest) = text.split_once("    obstacles: [").unwrap();
+    let (spacing, mesh) = ("spacing: 0.0125,", "\"../assets/meshes/bunny.obj\"");
+    assert!(
+        text.contains(spacing) && text.contains(mesh),
+        "the bunny dam break changed"
+    );
+    let coarse = text
+        .replacen(spacing, "spacing: 0.025,", 1)
+        .replacen(mesh, "\"bunny.obj\"", 1);
+    // In a folder of its own with the mesh beside it (the viewer's asset root is the
+    // scene's folder outside the working directory; the scenes folder is read by other
+    // tests).
+    let dir = std::env::temp_dir().join(format!("fm_{test}_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::copy(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/meshes/bunny.obj"),
+        dir.join("bunny.obj"),
+    )
+    .unwrap();
+    let with = dir.join("with_bunny.fluid.ron");
+    let bare = dir.join("bare.fluid.ron");
+    std::fs::write(&with, &coarse).unwrap();
+    let (head, rest) = coarse.split_once("    obstacles: [").unwrap();
     let (_, tail) = rest.split_once("    ],\n").unwrap();
-    let bare = std::env::temp_dir().join(format!("fm_{test}_{}.fluid.ron", std::process::id()));
     std::fs::write(&bare, format!("{head}{tail}")).unwrap();
-    let (w, h, rgb) = screenshot_of(test, bare.to_str().unwrap(), &[]).unwrap();
-    let _ = std::fs::remove_file(&bare);
+    let shot = screenshot_of(test, with.to_str().unwrap(), &[]);
+    let Some((w, h, rgb)) = shot else {
+        let _ = std::fs::remove_dir_all(&dir);
+        return;
+    };
+    let stone = stone_pixels(w, h, &rgb);
+    if stone <= 300 {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    assert!(stone > 300, "{stone} obstacle pixels in the screenshot");
+    let shot = screenshot_of(test, bare.to_str().unwrap(), &[]);
+    let _ = std::fs::remove_dir_all(&dir);
+    let (w, h, rgb) = shot.unwrap();
     assert_eq!(
         stone_pixels(w, h, &rgb),
         0,
