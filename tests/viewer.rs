@@ -142,8 +142,8 @@ fn stone_pixels(w: u32, h: u32, rgb: &[u8]) -> usize {
 /// The bunny dam break draws its obstacle (the Stanford bunny) as a matt warm-grey solid;
 /// the same scene without the obstacle (one change) has no such pixel. Both runs use the
 /// scene at twice its spacing (2,560 particles instead of 20,480): Mesa's software
-/// renderer drew the full scene at 0.1 frames a second, and one run took over 400 s on a
-/// loaded CI machine.
+/// renderer drew the full scene at 0.1-0.2 frames a second (20 frames in 167 s), and one
+/// run took over 400 s on a loaded CI machine.
 #[test]
 fn the_viewer_draws_the_obstacles() {
     let test = "the_viewer_draws_the_obstacles";
