@@ -15,8 +15,9 @@
 //! Cost of each: milliseconds per step, wall seconds per simulated second, and the peak
 //! heap per fluid particle (dam break; counted by a wrapping global allocator). The dials:
 //! solver (WCSPH / DFSPH), particle spacing, DFSPH tolerance and iteration cap, CFL factor,
-//! fixed time step (a 60 Hz frame cut into `n` substeps), kernel, and control particle
-//! spacing (morph only). Output: `out/tradeoff/tradeoff.csv` and `tradeoff.png` (Pareto
+//! fixed time step (a 60 Hz frame cut into `n` substeps), kernel, DFSPH's divergence solve
+//! (on, the default, or off: `solver: Dfsph(.., divergence_solve: false)`), and control
+//! particle spacing (morph only). Output: `out/tradeoff/tradeoff.csv` and `tradeoff.png` (Pareto
 //! plot: cost across, error up, one curve per solver), and a table on stdout. Arguments:
 //! `--out DIR`, `--repeat N` (cost as the median of N runs of each case; the accuracy is
 //! deterministic), and words that select cases whose label contains them (e.g. `cfl`).
@@ -62,6 +63,8 @@ struct Dials {
     /// Substeps of a 60 Hz frame at a fixed time step (`None`: adaptive CFL step).
     substeps: Option<u32>,
     kernel: KernelKind,
+    /// DFSPH's divergence solve (the scene's `divergence_solve`).
+    divergence_solve: bool,
     /// A `quality` shorthand applied last (sets solver and CFL).
     quality: Option<Quality>,
     /// Control particle spacing as a multiple of the fluid spacing.
@@ -82,6 +85,7 @@ impl Dials {
             cfl: 0.4,
             substeps: None,
             kernel: KernelKind::CubicSpline,
+            divergence_solve: true,
             quality: None,
             control_factor: 2.0,
             dam: true,
@@ -101,7 +105,7 @@ impl Dials {
                 max_divergence_error: 2.0 * self.tolerance,
                 min_iterations: 2.min(self.max_iterations),
                 max_iterations: self.max_iterations,
-                divergence_solve: true,
+                divergence_solve: self.divergence_solve,
             },
         }
     }
@@ -121,6 +125,17 @@ impl Dials {
         }
         if let Some(q) = self.quality {
             s.apply_quality(q);
+        }
+        // The divergence solve is a dial of its own, also under a `quality` shorthand (the
+        // scene then names the preset's solver with the dial's setting).
+        let mut solver = s.solver_in_force();
+        if let SolverSpec::Dfsph {
+            divergence_solve, ..
+        } = &mut solver
+            && *divergence_solve != self.divergence_solve
+        {
+            *divergence_solve = self.divergence_solve;
+            s.solver = Some(solver);
         }
     }
 
@@ -143,6 +158,11 @@ fn cases() -> Vec<Dials> {
         d.morph = true;
         v.push(d);
     }
+    let mut d = Dials::base("quality Preview, no divergence solve");
+    d.quality = Some(Quality::Preview);
+    d.divergence_solve = false;
+    d.morph = true;
+    v.push(d);
     for solver in [Solver::Dfsph, Solver::Wcsph] {
         for res in [12, 16, 24, 32] {
             let mut d = Dials::base("");
@@ -187,6 +207,15 @@ fn cases() -> Vec<Dials> {
         d.solver = solver;
         d.kernel = KernelKind::WendlandC2;
         d.label = format!("{} Wendland C2 kernel", d.solver_name());
+        v.push(d);
+    }
+    // The divergence solve off, at the balanced CFL and at `quality: Preview`'s 0.8, where a
+    // longer step leans on it more.
+    for cfl in [0.4, 0.8] {
+        let mut d = Dials::base(&format!("DFSPH no divergence solve, cfl {cfl}"));
+        d.divergence_solve = false;
+        d.cfl = cfl;
+        d.morph = true;
         v.push(d);
     }
     for f in [1.5, 3.0] {
@@ -350,7 +379,7 @@ fn main() {
         .collect();
     std::fs::create_dir_all(&out).unwrap();
     let mut csv = String::from(
-        "case,solver,resolution,tolerance_percent,max_iterations,cfl,substeps,kernel,control_spacing_factor,\
+        "case,solver,resolution,tolerance_percent,max_iterations,cfl,substeps,kernel,divergence_solve,control_spacing_factor,\
          dam_particles,dam_steps,dam_ms_per_step,dam_wall_per_sim,dam_heap_bytes_per_particle,\
          front_error_fitted,front_error_raw,dam_density_error_percent,\
          tank_particles,tank_steps,tank_ms_per_step,tank_wall_per_sim,tank_density_error_percent,\
@@ -412,7 +441,7 @@ fn main() {
         };
         let _ = writeln!(
             csv,
-            "\"{}\",{},{},{},{},{},{},{:?},{},{},{},{}",
+            "\"{}\",{},{},{},{},{},{},{:?},{},{},{},{},{}",
             c.label,
             c.solver_name(),
             c.resolution,
@@ -421,6 +450,7 @@ fn main() {
             c.cfl,
             opt(c.substeps, |n| n.to_string()),
             c.kernel,
+            c.divergence_solve,
             c.control_factor,
             m.dam.as_ref().map_or(",,,,,,,".into(), |d| format!(
                 "{},{:.1},{:.5},{:.5},{:.5}",
