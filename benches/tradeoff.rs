@@ -17,8 +17,8 @@
 //! solver (WCSPH / DFSPH), particle spacing, DFSPH tolerance and iteration cap, CFL factor,
 //! fixed time step (a 60 Hz frame cut into `n` substeps), kernel, DFSPH's divergence solve
 //! (on, the default, or off: `solver: Dfsph(.., divergence_solve: false)`), and control
-//! particle spacing (morph only). Output: `out/tradeoff/tradeoff.csv` and `tradeoff.png` (Pareto
-//! plot: cost across, error up, one curve per solver), and a table on stdout. Arguments:
+//! particle spacing (morph only). Output: `out/tradeoff/tradeoff.csv` and `tradeoff.png`
+//! (Pareto plot: cost across, error up, one curve per solver), and a table on stdout. Arguments:
 //! `--out DIR`, `--repeat N` (cost as the median of N runs of each case; the accuracy is
 //! deterministic), and words that select cases whose label contains them (e.g. `cfl`).
 
@@ -439,18 +439,34 @@ fn main() {
                 c.particles, c.steps, c.ms_per_step, c.wall_per_sim
             )
         };
+        // The settings in force: a `quality` shorthand's own tolerance, cap and CFL.
+        let (tolerance, max_iterations, cfl) = match c.quality {
+            Some(q) => match q.solver() {
+                SolverSpec::Dfsph {
+                    max_density_error,
+                    max_iterations,
+                    ..
+                } => (max_density_error, max_iterations, q.cfl()),
+                SolverSpec::Wcsph { .. } => (c.tolerance, c.max_iterations, q.cfl()),
+            },
+            None => (c.tolerance, c.max_iterations, c.cfl),
+        };
         let _ = writeln!(
             csv,
             "\"{}\",{},{},{},{},{},{},{:?},{},{},{},{},{}",
             c.label,
             c.solver_name(),
             c.resolution,
-            c.tolerance,
-            c.max_iterations,
-            c.cfl,
+            tolerance,
+            max_iterations,
+            cfl,
             opt(c.substeps, |n| n.to_string()),
             c.kernel,
-            c.divergence_solve,
+            // Empty for WCSPH, which has no divergence solve.
+            opt(
+                (c.solver_name() == "DFSPH").then_some(c.divergence_solve),
+                |d| d.to_string()
+            ),
             c.control_factor,
             m.dam.as_ref().map_or(",,,,,,,".into(), |d| format!(
                 "{},{:.1},{:.5},{:.5},{:.5}",
