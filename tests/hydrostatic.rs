@@ -16,13 +16,21 @@ fn tank(solver: &str) -> TankSetup {
 
 /// The settled tank, and the closest any particle came to a wall over the run (spacings).
 fn settle(solver: &str) -> (Settled, f32) {
+    let (r, clearance, _) = settle_counting(solver);
+    (r, clearance)
+}
+
+/// [`settle`], and the divergence solve's iterations over the run.
+fn settle_counting(solver: &str) -> (Settled, f32, u64) {
     let setup = tank(solver);
     let s = setup.scene();
     let mut n = None;
     let mut steps = 0u64;
     let (min, max) = (s.container.min, s.container.max);
     let mut closest = f32::MAX;
+    let mut divergence_iterations = 0u64;
     let r = hydrostatic::settle(&setup, &s, |w| {
+        divergence_iterations += w.resource::<StepStats>().divergence_iterations as u64;
         let f = w.resource::<FluidParticles>();
         let count = *n.get_or_insert(f.len());
         steps += 1;
@@ -48,7 +56,7 @@ fn settle(solver: &str) -> (Settled, f32) {
             r.bulk_layers
         );
     }
-    (r, clearance)
+    (r, clearance, divergence_iterations)
 }
 
 fn check((r, clearance): &(Settled, f32), density_limit: f32) {
@@ -93,8 +101,32 @@ fn wcsph_tank_settles_under_one_percent() {
 
 #[test]
 fn dfsph_tank_settles_under_a_tenth_of_a_percent() {
-    let r = settle("Dfsph(max_density_error: 0.02, max_divergence_error: 0.05)");
-    check(&r, 0.1);
+    let (r, clearance, iterations) =
+        settle_counting("Dfsph(max_density_error: 0.02, max_divergence_error: 0.05)");
+    eprintln!(
+        "with the divergence solve: density error {} %",
+        r.density_error
+    );
+    assert!(iterations > 0, "the divergence solve never ran");
+    check(&(r, clearance), 0.1);
+}
+
+/// The same tank and tolerances without the divergence solve
+/// (`divergence_solve: false`, the trade-off study's dial): the solve does not run, and the
+/// tank settles within the same bounds. Measured: density error 0.0105 % against 0.0106 %
+/// with it, pressure slope 1.16 against 1.14 `rho_0 g`, rms 0.072 against 0.051 of
+/// `rho_0 g H`, closest to a wall 0.226 against 0.222 spacings.
+#[test]
+fn dfsph_tank_without_the_divergence_solve_settles_within_the_same_bounds() {
+    let (r, clearance, iterations) = settle_counting(
+        "Dfsph(max_density_error: 0.02, max_divergence_error: 0.05, divergence_solve: false)",
+    );
+    eprintln!(
+        "without the divergence solve: density error {} %",
+        r.density_error
+    );
+    assert_eq!(iterations, 0, "the divergence solve ran");
+    check(&(r, clearance), 0.1);
 }
 
 /// At `quality: Preview` (two pressure iterations a step at most) the tank still carries
