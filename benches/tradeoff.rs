@@ -139,6 +139,19 @@ impl Dials {
         }
     }
 
+    /// The solver and CFL factor in force once the dials are applied to a scene (a
+    /// `quality` shorthand's own, unless a dial overrides it), as the scene resolves them.
+    fn in_force(&self) -> (SolverSpec, f32) {
+        let mut s = martin_moyce::ColumnSetup {
+            resolution: self.resolution,
+            solver: self.solver_spec(),
+            ..Default::default()
+        }
+        .scene();
+        self.apply(&mut s);
+        (s.solver_in_force(), s.cfl_in_force())
+    }
+
     fn solver_name(&self) -> &'static str {
         if self.quality.is_some() {
             return "DFSPH";
@@ -439,17 +452,17 @@ fn main() {
                 c.particles, c.steps, c.ms_per_step, c.wall_per_sim
             )
         };
-        // The settings in force: a `quality` shorthand's own tolerance, cap and CFL.
-        let (tolerance, max_iterations, cfl) = match c.quality {
-            Some(q) => match q.solver() {
-                SolverSpec::Dfsph {
-                    max_density_error,
-                    max_iterations,
-                    ..
-                } => (max_density_error, max_iterations, q.cfl()),
-                SolverSpec::Wcsph { .. } => (c.tolerance, c.max_iterations, q.cfl()),
-            },
-            None => (c.tolerance, c.max_iterations, c.cfl),
+        // The settings in force (a `quality` row's own tolerance, cap and CFL); WCSPH has
+        // no divergence solve (empty).
+        let (solver, cfl) = c.in_force();
+        let (tolerance, max_iterations, divergence) = match solver {
+            SolverSpec::Dfsph {
+                max_density_error,
+                max_iterations,
+                divergence_solve,
+                ..
+            } => (max_density_error, max_iterations, Some(divergence_solve)),
+            SolverSpec::Wcsph { .. } => (c.tolerance, c.max_iterations, None),
         };
         let _ = writeln!(
             csv,
@@ -462,11 +475,7 @@ fn main() {
             cfl,
             opt(c.substeps, |n| n.to_string()),
             c.kernel,
-            // Empty for WCSPH, which has no divergence solve.
-            opt(
-                (c.solver_name() == "DFSPH").then_some(c.divergence_solve),
-                |d| d.to_string()
-            ),
+            opt(divergence, |d| d.to_string()),
             c.control_factor,
             m.dam.as_ref().map_or(",,,,,,,".into(), |d| format!(
                 "{},{:.1},{:.5},{:.5},{:.5}",
