@@ -6,16 +6,20 @@
 //!
 //! The scene is loaded as a Bevy asset with hot reload: saving the file on disk rebuilds
 //! the simulation. With `--screenshot`, the viewer runs `--frames` frames after the scene
-//! is built (with `--surface`, after its first surface mesh), writes a screenshot and
-//! exits (for tests and thumbnails).
+//! is built (with `--surface`, after its first surface mesh) and every render pipeline
+//! has compiled, writes a screenshot and exits (for tests and thumbnails).
 
 use bevy::prelude::*;
+use bevy::render::render_resource::PipelineCache;
 use bevy::render::view::screenshot::{Screenshot, save_to_disk};
+use bevy::render::{Render, RenderApp, RenderSystems};
 use bevy_fluid_morph::prelude::*;
 use bevy_fluid_morph::viewer::{FluidViewerPlugin, ViewerSettings};
 use bevy_fluid_morph::{ActiveFluidScene, FluidSceneApplied, FluidSceneFailed};
 use clap::Parser;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// The interactive window: a scene loaded as a Bevy asset (saving the file reloads it).
 #[derive(Parser, Resource, Clone, Debug)]
@@ -42,7 +46,8 @@ struct Args {
     /// After --frames frames, write this PNG and exit.
     #[arg(long, value_name = "OUT.png")]
     screenshot: Option<PathBuf>,
-    /// Frames before the screenshot (with `--surface`, counted from its first mesh).
+    /// Frames before the screenshot (with `--surface`, counted from its first mesh; the
+    /// count starts again while a render pipeline is still compiling).
     #[arg(long, default_value_t = 30, requires = "screenshot")]
     frames: u32,
 }
@@ -127,7 +132,28 @@ fn main() -> AppExit {
         },
     )
     .add_systems(Update, (report_scene, screenshot_when_done));
+    let compiled = PipelinesCompiled::default();
+    app.insert_resource(compiled.clone());
+    if let Some(render) = app.get_sub_app_mut(RenderApp) {
+        render
+            .insert_resource(compiled)
+            .add_systems(Render, note_pipelines.in_set(RenderSystems::Cleanup));
+    }
     app.run()
+}
+
+/// Whether the render world's pipeline cache had no pipeline waiting (queued, compiling
+/// or waiting for its shader) at the end of the last rendered frame, shared between the
+/// main and the render world. Bevy compiles pipelines in the background and skips what
+/// they draw until they are ready: on a loaded machine the obstacles' material was still
+/// compiling 20 frames after the scene was built (the likeliest reason for one CI run's
+/// screenshot without the bunny).
+#[derive(Resource, Clone, Default)]
+struct PipelinesCompiled(Arc<AtomicBool>);
+
+fn note_pipelines(cache: Res<PipelineCache>, compiled: Res<PipelinesCompiled>) {
+    let none_waiting = cache.waiting_pipelines().next().is_none();
+    compiled.0.store(none_waiting, Ordering::Relaxed);
 }
 
 fn report_scene(
@@ -160,13 +186,18 @@ fn report_scene(
 /// Frames the screenshot waits at most for the first surface mesh (`--surface`).
 const SURFACE_WAIT_FRAMES: u32 = 600;
 
+/// Frames the screenshot waits at most for the render pipelines to compile.
+const PIPELINE_WAIT_FRAMES: u32 = 600;
+
 fn screenshot_when_done(
     mut commands: Commands,
     args: Res<Args>,
     clock: Option<Res<SimulationClock>>,
     surface: Option<Res<bevy_fluid_morph::FluidSurface>>,
+    compiled: Res<PipelinesCompiled>,
     mut frames: Local<u32>,
     mut waited: Local<u32>,
+    mut compiling: Local<u32>,
     mut exit: MessageWriter<AppExit>,
 ) {
     let Some(path) = &args.screenshot else { return };
@@ -181,8 +212,20 @@ fn screenshot_when_done(
         *waited += 1;
         return;
     }
+    // Before the screenshot is asked for, a pipeline still compiling starts the count
+    // again, so the frames shot all draw every pipeline the scene uses.
+    let requested = *frames >= args.frames.max(1);
+    if !requested && !compiled.0.load(Ordering::Relaxed) && *compiling < PIPELINE_WAIT_FRAMES {
+        *compiling += 1;
+        *frames = 0;
+        return;
+    }
     *frames += 1;
     if *frames == args.frames.max(1) {
+        info!(
+            "screenshot: {} frames waited for the render pipelines",
+            *compiling
+        );
         let _ = std::fs::remove_file(path);
         commands
             .spawn(Screenshot::primary_window())
