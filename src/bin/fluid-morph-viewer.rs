@@ -189,18 +189,32 @@ const SURFACE_WAIT_FRAMES: u32 = 600;
 /// Frames the screenshot waits at most for the render pipelines to compile.
 const PIPELINE_WAIT_FRAMES: u32 = 600;
 
+/// The screenshot's frame counters.
+#[derive(Default)]
+struct ScreenshotWait {
+    /// Frames counted towards `--frames`.
+    frames: u32,
+    /// Frames waited for the first surface mesh.
+    waited: u32,
+    /// Frames waited for the render pipelines to compile.
+    compiling: u32,
+}
+
 fn screenshot_when_done(
     mut commands: Commands,
     args: Res<Args>,
     clock: Option<Res<SimulationClock>>,
     surface: Option<Res<bevy_fluid_morph::FluidSurface>>,
     compiled: Res<PipelinesCompiled>,
-    mut frames: Local<u32>,
-    mut waited: Local<u32>,
-    mut compiling: Local<u32>,
+    mut wait: Local<ScreenshotWait>,
     mut exit: MessageWriter<AppExit>,
 ) {
     let Some(path) = &args.screenshot else { return };
+    let ScreenshotWait {
+        frames,
+        waited,
+        compiling,
+    } = &mut *wait;
     if clock.is_none() {
         return;
     }
