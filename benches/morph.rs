@@ -6,7 +6,10 @@
 //! all cores; 5 warm-up steps after 0.1 s of morph, then 10 timed steps, and the mean
 //! solver iterations of the timed steps below the table. Scene names
 //! after `table1` (e.g. `fig7_transfer`) run only those; `preview`, `balanced` or
-//! `accurate` after it runs the scenes at that `quality:` (default: the scenes' own).
+//! `accurate` after it runs the scenes at that `quality:` (default: the scenes' own);
+//! `runs=N` runs the table N times over (the scenes in turn each time) and then prints each
+//! scene's ms a step in the order run with the best and the median, for a VM whose speed
+//! swings from minute to minute.
 //!
 //! `cargo bench --bench morph -- systems fig7_transfer`: the step's systems one by one,
 //! timed inside real steps (ms per step), on the named scenes.
@@ -75,7 +78,28 @@ fn app(s: &FluidScene) -> App {
     bevy_fluid_morph::headless_app(sim)
 }
 
-fn table1(only: &[String], quality: Option<Quality>) {
+/// Median of `v` (the mean of the two middle values of an even count).
+fn median(v: &[f64]) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+const TABLE1_SCENES: [(&str, f64); 3] = [
+    ("fig6_bunny_to_star", 16.235),
+    ("fig7_transfer", 20.224),
+    ("fig8_constraint", 22.479),
+];
+
+/// Table 1 `runs` times over (the three scenes in turn each time, so a loud minute of
+/// the VM falls on all of them), then, for more than one run, each scene's ms a step in
+/// the order run with the best and the median.
+fn table1(only: &[String], quality: Option<Quality>, runs: usize) {
     let stages: Vec<String> = FluidSystems::ALL.iter().map(|s| format!("{s:?}")).collect();
     println!(
         "| scene | fluid | source CPs | target CPs | ms/step | steps/s | sim s / wall s | paper (GTX 745) | {} |",
@@ -83,79 +107,110 @@ fn table1(only: &[String], quality: Option<Quality>) {
     );
     println!("|---|---|---|---|---|---|---|---|{}", "---|".repeat(6));
     let mut iteration_lines = Vec::new();
-    for (name, paper) in [
-        ("fig6_bunny_to_star", 16.235),
-        ("fig7_transfer", 20.224),
-        ("fig8_constraint", 22.479),
-    ] {
-        if !only.is_empty() && !only.iter().any(|o| o == name) {
-            continue;
+    let mut all_ms: Vec<(&str, f64, Vec<f64>)> = Vec::new();
+    for run in 0..runs {
+        for (name, paper) in TABLE1_SCENES {
+            if !only.is_empty() && !only.iter().any(|o| o == name) {
+                continue;
+            }
+            let ms = table1_row(name, paper, quality);
+            if run == 0 {
+                iteration_lines.push(ms.1);
+                all_ms.push((name, paper, Vec::new()));
+            }
+            if let Some(row) = all_ms.iter_mut().find(|r| r.0 == name) {
+                row.2.push(ms.0);
+            }
         }
-        let mut s = scene(name);
-        if let Some(q) = quality {
-            s.apply_quality(q);
-        }
-        let mut app = app(&s);
-        {
-            let sets = FluidSystems::ALL;
-            let w = app.world_mut();
-            w.init_resource::<Stamps>();
-            let mut sched = w.resource_mut::<Schedules>();
-            let step = sched.get_mut(FluidStep).unwrap();
-            step.add_systems(stamp::<0>.before(sets[0]));
-            step.add_systems(stamp::<1>.after(sets[0]).before(sets[1]));
-            step.add_systems(stamp::<2>.after(sets[1]).before(sets[2]));
-            step.add_systems(stamp::<3>.after(sets[2]).before(sets[3]));
-            step.add_systems(stamp::<4>.after(sets[3]).before(sets[4]));
-            step.add_systems(stamp::<5>.after(sets[4]).before(sets[5]));
-            step.add_systems(stamp::<6>.after(sets[5]));
-        }
-        let w = app.world_mut();
-        while w.resource::<SimulationClock>().time < 0.1 {
-            step::step(w);
-        }
-        for _ in 0..5 {
-            step::step(w);
-        }
-        *w.resource_mut::<Stamps>() = Stamps::default();
-        let sim0 = w.resource::<SimulationClock>().time;
-        let t0 = Instant::now();
-        let mut iterations = (0u32, 0u32);
-        for _ in 0..10 {
-            step::step(w);
-            let st = w.resource::<StepStats>();
-            iterations.0 += st.divergence_iterations;
-            iterations.1 += st.pressure_iterations;
-        }
-        let ms = t0.elapsed().as_secs_f64() * 100.0;
-        // Simulated seconds per wall second over the timed steps: what a larger time step
-        // (`quality: Preview`'s CFL) buys, which ms per step does not show.
-        let sim_rate = (w.resource::<SimulationClock>().time - sim0) / (10.0 * ms * 1e-3);
-        let st = w.resource::<Stamps>();
-        let sum: f64 = st.total.iter().sum();
-        let split: Vec<String> = st
-            .total
-            .iter()
-            .map(|t| format!("{:.0} %", 100.0 * t / sum))
-            .collect();
-        println!(
-            "| {name}{} | {} | {} | {} | {ms:.0} | {:.2} | {sim_rate:.3} | {paper} frames/s | {} |",
-            quality.map_or(String::new(), |q| format!(" ({q:?})")),
-            w.resource::<FluidParticles>().len(),
-            w.resource::<SourceControlParticles>().0.position.len(),
-            w.resource::<TargetControlParticles>().0.position.len(),
-            1e3 / ms,
-            split.join(" | ")
-        );
-        iteration_lines.push(format!(
-            "{name}: {:.1} divergence and {:.1} pressure iterations per timed step",
-            iterations.0 as f64 / 10.0,
-            iterations.1 as f64 / 10.0
-        ));
     }
     for l in iteration_lines {
         println!("{l}");
     }
+    if runs > 1 {
+        println!();
+        println!(
+            "| scene{} | runs (ms a step, in order) | best ms (steps/s) | median ms (steps/s) | paper (GTX 745) |",
+            quality.map_or(String::new(), |q| format!(" ({q:?})"))
+        );
+        println!("|---|---|---|---|---|");
+        for (name, paper, ms) in all_ms {
+            let best = ms.iter().copied().fold(f64::INFINITY, f64::min);
+            let mid = median(&ms);
+            let list: Vec<String> = ms.iter().map(|m| format!("{m:.0}")).collect();
+            println!(
+                "| {name} | {} | {best:.0} ({:.2}) | {mid:.0} ({:.2}) | {paper} frames/s |",
+                list.join(", "),
+                1e3 / best,
+                1e3 / mid
+            );
+        }
+    }
+}
+
+/// One Table 1 row: prints it, returns its ms a step and its iterations line.
+fn table1_row(name: &str, paper: f64, quality: Option<Quality>) -> (f64, String) {
+    let mut s = scene(name);
+    if let Some(q) = quality {
+        s.apply_quality(q);
+    }
+    let mut app = app(&s);
+    {
+        let sets = FluidSystems::ALL;
+        let w = app.world_mut();
+        w.init_resource::<Stamps>();
+        let mut sched = w.resource_mut::<Schedules>();
+        let step = sched.get_mut(FluidStep).unwrap();
+        step.add_systems(stamp::<0>.before(sets[0]));
+        step.add_systems(stamp::<1>.after(sets[0]).before(sets[1]));
+        step.add_systems(stamp::<2>.after(sets[1]).before(sets[2]));
+        step.add_systems(stamp::<3>.after(sets[2]).before(sets[3]));
+        step.add_systems(stamp::<4>.after(sets[3]).before(sets[4]));
+        step.add_systems(stamp::<5>.after(sets[4]).before(sets[5]));
+        step.add_systems(stamp::<6>.after(sets[5]));
+    }
+    let w = app.world_mut();
+    while w.resource::<SimulationClock>().time < 0.1 {
+        step::step(w);
+    }
+    for _ in 0..5 {
+        step::step(w);
+    }
+    *w.resource_mut::<Stamps>() = Stamps::default();
+    let sim0 = w.resource::<SimulationClock>().time;
+    let t0 = Instant::now();
+    let mut iterations = (0u32, 0u32);
+    for _ in 0..10 {
+        step::step(w);
+        let st = w.resource::<StepStats>();
+        iterations.0 += st.divergence_iterations;
+        iterations.1 += st.pressure_iterations;
+    }
+    let ms = t0.elapsed().as_secs_f64() * 100.0;
+    // Simulated seconds per wall second over the timed steps: what a larger time step
+    // (`quality: Preview`'s CFL) buys, which ms per step does not show.
+    let sim_rate = (w.resource::<SimulationClock>().time - sim0) / (10.0 * ms * 1e-3);
+    let st = w.resource::<Stamps>();
+    let sum: f64 = st.total.iter().sum();
+    let split: Vec<String> = st
+        .total
+        .iter()
+        .map(|t| format!("{:.0} %", 100.0 * t / sum))
+        .collect();
+    println!(
+        "| {name}{} | {} | {} | {} | {ms:.0} | {:.2} | {sim_rate:.3} | {paper} frames/s | {} |",
+        quality.map_or(String::new(), |q| format!(" ({q:?})")),
+        w.resource::<FluidParticles>().len(),
+        w.resource::<SourceControlParticles>().0.position.len(),
+        w.resource::<TargetControlParticles>().0.position.len(),
+        1e3 / ms,
+        split.join(" | ")
+    );
+    let line = format!(
+        "{name}: {:.1} divergence and {:.1} pressure iterations per timed step",
+        iterations.0 as f64 / 10.0,
+        iterations.1 as f64 / 10.0
+    );
+    (ms, line)
 }
 
 /// Time spent between consecutive stamps of [`sys_stamp`], per system of the real step.
@@ -490,7 +545,17 @@ fn main() {
             args.iter()
                 .any(|a| a.eq_ignore_ascii_case(&format!("{q:?}")))
         });
-        table1(&only, quality);
+        // `runs=N`: the table N times over, with each row's best and median.
+        let runs = args
+            .iter()
+            .find_map(|a| a.strip_prefix("runs="))
+            .map_or(1, |n| {
+                n.parse::<usize>()
+                    .ok()
+                    .filter(|&n| n > 0)
+                    .expect("`runs=N` takes a whole number of runs, 1 or more")
+            });
+        table1(&only, quality, runs);
     }
     if args.iter().any(|a| a == "systems") {
         let only: Vec<String> = args
