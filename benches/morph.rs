@@ -147,6 +147,18 @@ fn table1(only: &[String], quality: Option<Quality>, runs: usize) {
     }
 }
 
+/// The 10 timed steps of a bench: the divergence and pressure iterations they took.
+fn timed_steps(w: &mut World) -> (u32, u32) {
+    let mut iterations = (0u32, 0u32);
+    for _ in 0..10 {
+        step::step(w);
+        let st = w.resource::<StepStats>();
+        iterations.0 += st.divergence_iterations;
+        iterations.1 += st.pressure_iterations;
+    }
+    iterations
+}
+
 /// One Table 1 row: prints it, returns its ms a step and its iterations line.
 fn table1_row(name: &str, paper: f64, quality: Option<Quality>) -> (f64, String) {
     let mut s = scene(name);
@@ -178,13 +190,7 @@ fn table1_row(name: &str, paper: f64, quality: Option<Quality>) -> (f64, String)
     *w.resource_mut::<Stamps>() = Stamps::default();
     let sim0 = w.resource::<SimulationClock>().time;
     let t0 = Instant::now();
-    let mut iterations = (0u32, 0u32);
-    for _ in 0..10 {
-        step::step(w);
-        let st = w.resource::<StepStats>();
-        iterations.0 += st.divergence_iterations;
-        iterations.1 += st.pressure_iterations;
-    }
+    let iterations = timed_steps(w);
     let ms = t0.elapsed().as_secs_f64() * 100.0;
     // Simulated seconds per wall second over the timed steps: what a larger time step
     // (`quality: Preview`'s CFL) buys, which ms per step does not show.
@@ -297,13 +303,7 @@ fn systems(only: &[String]) {
             step::step(w);
         }
         *w.resource_mut::<SysStamps>() = SysStamps::default();
-        let mut iterations = (0u32, 0u32);
-        for _ in 0..10 {
-            step::step(w);
-            let st = w.resource::<StepStats>();
-            iterations.0 += st.divergence_iterations;
-            iterations.1 += st.pressure_iterations;
-        }
+        let iterations = timed_steps(w);
         // The counters a pass's cost follows: pairs per particle and iterations.
         let nb = w.resource::<bevy_fluid_morph::resources::FluidNeighbours>();
         let n = nb.fluid.len().max(1) as f64;
