@@ -145,9 +145,9 @@ fn main() -> AppExit {
 /// Whether the render world's pipeline cache had no pipeline waiting (queued, compiling
 /// or waiting for its shader) at the end of the last rendered frame, shared between the
 /// main and the render world. Bevy compiles pipelines in the background and skips what
-/// they draw until they are ready: on a loaded machine the obstacles' material was still
-/// compiling 20 frames after the scene was built (the likeliest reason for one CI run's
-/// screenshot without the bunny).
+/// they draw until they are ready: under Xvfb with Mesa's software Vulkan the last one was
+/// ready 5-15 frames after the scene was built (measured, also with both cores busy), and
+/// one CI run's screenshot came before the obstacles' pipeline (no bunny in it).
 #[derive(Resource, Clone, Default)]
 struct PipelinesCompiled(Arc<AtomicBool>);
 
