@@ -152,13 +152,11 @@ impl Dials {
         (s.solver_in_force(), s.cfl_in_force())
     }
 
+    /// The name of the solver in force ([`Dials::in_force`]).
     fn solver_name(&self) -> &'static str {
-        if self.quality.is_some() {
-            return "DFSPH";
-        }
-        match self.solver {
-            Solver::Wcsph => "WCSPH",
-            Solver::Dfsph => "DFSPH",
+        match self.in_force().0 {
+            SolverSpec::Wcsph { .. } => "WCSPH",
+            SolverSpec::Dfsph { .. } => "DFSPH",
         }
     }
 }
