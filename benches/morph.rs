@@ -106,25 +106,22 @@ fn table1(only: &[String], quality: Option<Quality>, runs: usize) {
         stages.join(" | ")
     );
     println!("|---|---|---|---|---|---|---|---|{}", "---|".repeat(6));
-    let mut iteration_lines = Vec::new();
-    let mut all_ms: Vec<(&str, f64, Vec<f64>)> = Vec::new();
-    for run in 0..runs {
-        for (name, paper) in TABLE1_SCENES {
-            if !only.is_empty() && !only.iter().any(|o| o == name) {
-                continue;
-            }
-            let ms = table1_row(name, paper, quality);
-            if run == 0 {
-                iteration_lines.push(ms.1);
-                all_ms.push((name, paper, Vec::new()));
-            }
-            if let Some(row) = all_ms.iter_mut().find(|r| r.0 == name) {
-                row.2.push(ms.0);
-            }
+    // Each scene run: its name, the paper's rate, its iterations line, its ms a step.
+    let mut rows: Vec<(&str, f64, String, Vec<f64>)> = TABLE1_SCENES
+        .into_iter()
+        .filter(|(name, _)| only.is_empty() || only.iter().any(|o| o == name))
+        .map(|(name, paper)| (name, paper, String::new(), Vec::new()))
+        .collect();
+    for _ in 0..runs {
+        for (name, paper, iterations, ms) in &mut rows {
+            let (m, line) = table1_row(name, *paper, quality);
+            // The iterations are the same bits every run.
+            *iterations = line;
+            ms.push(m);
         }
     }
-    for l in iteration_lines {
-        println!("{l}");
+    for (_, _, iterations, _) in &rows {
+        println!("{iterations}");
     }
     if runs > 1 {
         println!();
@@ -133,7 +130,7 @@ fn table1(only: &[String], quality: Option<Quality>, runs: usize) {
             quality.map_or(String::new(), |q| format!(" ({q:?})"))
         );
         println!("|---|---|---|---|---|");
-        for (name, paper, ms) in all_ms {
+        for (name, paper, _, ms) in rows {
             let best = ms.iter().copied().fold(f64::INFINITY, f64::min);
             let mid = median(&ms);
             let list: Vec<String> = ms.iter().map(|m| format!("{m:.0}")).collect();
