@@ -96,7 +96,7 @@ struct CheckArgs {
 struct RunArgs {
     #[command(flatten)]
     scene: SceneArgs,
-    /// Output folder (default: out/<scene file stem>).
+    /// Output folder (default: out/ and the scene file's stem, e.g. out/dam_break).
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// Number of frames after frame 0 (default: scene duration x frame rate).
