@@ -52,6 +52,7 @@ pub use plugin::{ActiveFluidScene, FluidMorphPlugin, FluidStepConfig, headless_a
 pub use schedule::{FluidStep, FluidSystems};
 #[cfg(feature = "surface_mesh")]
 pub use systems::surface::{FluidSurface, FluidSurfacePlugin};
+pub use systems::timings::{StageTimings, enable_stage_timings};
 
 /// The types most users need.
 pub mod prelude {

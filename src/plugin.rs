@@ -48,6 +48,7 @@ pub struct FluidMorphPlugin {
     schedule: InternedScheduleLabel,
     substeps: u32,
     limits: SimulationLimits,
+    stage_timings: bool,
 }
 
 impl Default for FluidMorphPlugin {
@@ -76,6 +77,7 @@ impl FluidMorphPlugin {
             schedule: FixedUpdate.intern(),
             substeps: 1,
             limits: SimulationLimits::default(),
+            stage_timings: false,
         }
     }
 
@@ -88,6 +90,13 @@ impl FluidMorphPlugin {
     /// Runs `substeps` fluid steps per tick (at least 1).
     pub fn with_substeps(mut self, substeps: u32) -> Self {
         self.substeps = substeps.max(1);
+        self
+    }
+
+    /// Times each stage of every step into a [`crate::StageTimings`] resource
+    /// ([`crate::enable_stage_timings`]); off by default, so a step has no stamps.
+    pub fn with_stage_timings(mut self) -> Self {
+        self.stage_timings = true;
         self
     }
 
@@ -166,6 +175,9 @@ impl Plugin for FluidMorphPlugin {
             );
         }
         app.add_schedule(step);
+        if self.stage_timings {
+            crate::systems::timings::enable_stage_timings(app.world_mut());
+        }
         app.add_systems(self.schedule, run_fluid_steps);
 
         if app.is_plugin_added::<bevy::asset::AssetPlugin>() {

@@ -1,6 +1,7 @@
 //! The CLI: `fluid-morph run --quality` (the study's settings reach a run) and `--asset-root`
 //! (mesh paths stay inside it).
 
+use bevy_fluid_morph::FluidSystems;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -227,5 +228,74 @@ fn progress_in_a_log_is_a_few_lines() {
         "{}",
         String::from_utf8_lossy(&q.stderr)
     );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `run --timings` prints each stage's ms a step and share in the summary (the stages in
+/// schedule order, shares adding up to about 100 %, over every step the run took); without
+/// it the summary has no such line.
+#[test]
+fn run_timings_print_every_stage() {
+    let dir = temp("timings");
+    let scene = dir.join("drop.fluid.ron");
+    std::fs::write(
+        &scene,
+        "(fluid: (spacing: 0.02, blocks: [(min: (0, 0, 0), max: (0.1, 0.1, 0.1))]),
+          container: (min: (0, 0, 0), max: (0.2, 0.2, 0.2)),
+          time: (duration: 0.1, frame_rate: 40.0))",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        args.push("--quiet");
+        let o = fluid_morph(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let text = run(&["--timings"]);
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("stages"))
+        .unwrap_or_else(|| panic!("no stages line: {text}"));
+    let steps: u64 = text
+        .lines()
+        .find_map(|l| l.strip_prefix("steps "))
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap();
+    assert!(line.contains(&format!("over {steps} steps")), "{line}");
+    let mut at = 0;
+    let mut shares = 0.0;
+    for stage in FluidSystems::ALL {
+        let name = format!("{stage:?} ");
+        let found = line[at..]
+            .find(&name)
+            .unwrap_or_else(|| panic!("{stage:?}: {line}"));
+        at += found + name.len();
+        let rest = &line[at..];
+        let ms: f64 = rest.split(" ms").next().unwrap().parse().unwrap();
+        let share: f64 = rest
+            .split('(')
+            .nth(1)
+            .unwrap()
+            .split(' ')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert!(ms >= 0.0 && ms.is_finite(), "{line}");
+        shares += share;
+    }
+    // Each share is rounded to a whole per cent.
+    assert!((shares - 100.0).abs() <= 3.0, "{line}");
+    assert!(!run(&[]).contains("stages"));
     std::fs::remove_dir_all(&dir).unwrap();
 }

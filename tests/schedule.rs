@@ -230,6 +230,50 @@ fn state_hash(w: &World) -> u64 {
     h.finish()
 }
 
+/// Stage timings are off unless asked for (no resource), and asked for twice they still
+/// stamp each stage once: every step counted once, each stage's time finite and not
+/// negative, their sum within the wall time of the steps, the shares adding up to 100 %;
+/// and the timed steps give the same bits as the untimed ones.
+#[test]
+fn stage_timings_count_each_step_once_and_change_nothing() {
+    let s = small("Dfsph()", "");
+    let mut off = app_with(&s);
+    let mut on = app_with(&s);
+    bevy_fluid_morph::enable_stage_timings(on.world_mut());
+    bevy_fluid_morph::enable_stage_timings(on.world_mut());
+    let t0 = std::time::Instant::now();
+    for _ in 0..5 {
+        on.world_mut().run_schedule(FluidStep);
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    for _ in 0..5 {
+        off.world_mut().run_schedule(FluidStep);
+    }
+    assert!(
+        off.world()
+            .get_resource::<bevy_fluid_morph::StageTimings>()
+            .is_none()
+    );
+    let t = on.world().resource::<bevy_fluid_morph::StageTimings>();
+    assert_eq!(t.steps, 5);
+    assert!(
+        t.seconds.iter().all(|s| s.is_finite() && *s >= 0.0),
+        "{t:?}"
+    );
+    let sum: f64 = t.seconds.iter().sum();
+    assert!(sum > 0.0 && sum <= wall, "{sum} s of stages in {wall} s");
+    let shares: f64 = t.shares_percent().iter().sum();
+    assert!((shares - 100.0).abs() < 1e-9);
+    assert_eq!(state_hash(on.world()), state_hash(off.world()));
+    // The plugin's switch does the same.
+    let mut app = App::new();
+    app.add_plugins((MinimalPlugins, FluidMorphPlugin::new().with_stage_timings()));
+    assert!(
+        app.world()
+            .contains_resource::<bevy_fluid_morph::StageTimings>()
+    );
+}
+
 fn run_dam(solver: &str) -> (u64, World) {
     let mut app = app_with(&small(solver, ""));
     let n = app.world().resource::<FluidParticles>().len();

@@ -119,6 +119,9 @@ struct RunArgs {
     surface: bool,
     #[command(flatten)]
     surface_settings: SurfaceOptions,
+    /// Time each stage of the step and print its ms a step and share in the summary.
+    #[arg(long)]
+    timings: bool,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -552,6 +555,9 @@ fn run(args: RunArgs) -> Result<(), String> {
     let sim =
         SimulationResources::build(&scene).map_err(|e| format!("{}: {e}", scene_path.display()))?;
     let mut run = Run::new(sim);
+    if args.timings {
+        bevy_fluid_morph::enable_stage_timings(run.world_mut());
+    }
     let mut files =
         RunFiles::create(&out, run.world(), &scene, &scene_path).map_err(|e| e.to_string())?;
     #[cfg(feature = "surface")]
@@ -618,6 +624,13 @@ fn run(args: RunArgs) -> Result<(), String> {
         "guard          {} CFL violations, {} boundary corrections, {} coincident particles separated",
         stats.cfl_violations, stats.boundary_corrections, stats.coincident_separated
     );
+    if let Some(t) = w.get_resource::<bevy_fluid_morph::StageTimings>() {
+        println!(
+            "stages         a step over {} steps: {}",
+            t.steps,
+            t.summary()
+        );
+    }
     if let Some(m) = last_morph {
         println!(
             "morph          target {} at progress {:.3}: fill ratio {:.3}, {} leaked, Chamfer {:.4} m, detail {:.3e} J/kg, mean vorticity {:.2} 1/s",

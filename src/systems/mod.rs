@@ -7,6 +7,7 @@ pub mod control;
 pub mod morph;
 #[cfg(feature = "surface_mesh")]
 pub mod surface;
+pub mod timings;
 
 use crate::density::{compute_density, density_error_percent};
 use crate::grid::{
