@@ -43,25 +43,10 @@ mod cpu;
 mod step;
 
 use bevy::prelude::*;
+use bevy_fluid_morph::StageTimings;
 use bevy_fluid_morph::morph::correspond::{CorrespondenceSpec, SortOrder};
 use bevy_fluid_morph::prelude::*;
 use std::time::Instant;
-
-#[derive(Resource, Default)]
-struct Stamps {
-    at: [Option<Instant>; 7],
-    total: [f64; 6],
-}
-
-fn stamp<const K: usize>(mut s: ResMut<Stamps>) {
-    let now = Instant::now();
-    if K > 0
-        && let Some(prev) = s.at[K - 1]
-    {
-        s.total[K - 1] += (now - prev).as_secs_f64();
-    }
-    s.at[K] = Some(now);
-}
 
 fn scene(name: &str) -> FluidScene {
     let path = format!(
@@ -163,20 +148,8 @@ fn table1_row(name: &str, paper: f64, quality: Option<Quality>) -> (f64, String)
         s.apply_quality(q);
     }
     let mut app = app(&s);
-    {
-        let sets = FluidSystems::ALL;
-        let w = app.world_mut();
-        w.init_resource::<Stamps>();
-        let mut sched = w.resource_mut::<Schedules>();
-        let step = sched.get_mut(FluidStep).unwrap();
-        step.add_systems(stamp::<0>.before(sets[0]));
-        step.add_systems(stamp::<1>.after(sets[0]).before(sets[1]));
-        step.add_systems(stamp::<2>.after(sets[1]).before(sets[2]));
-        step.add_systems(stamp::<3>.after(sets[2]).before(sets[3]));
-        step.add_systems(stamp::<4>.after(sets[3]).before(sets[4]));
-        step.add_systems(stamp::<5>.after(sets[4]).before(sets[5]));
-        step.add_systems(stamp::<6>.after(sets[5]));
-    }
+    // The library's stage stamps (what `fluid-morph run --timings` prints).
+    bevy_fluid_morph::enable_stage_timings(app.world_mut());
     let w = app.world_mut();
     while w.resource::<SimulationClock>().time < 0.1 {
         step::step(w);
@@ -184,7 +157,7 @@ fn table1_row(name: &str, paper: f64, quality: Option<Quality>) -> (f64, String)
     for _ in 0..5 {
         step::step(w);
     }
-    *w.resource_mut::<Stamps>() = Stamps::default();
+    w.resource_mut::<StageTimings>().reset();
     let sim0 = w.resource::<SimulationClock>().time;
     let t0 = Instant::now();
     let iterations = timed_steps(w);
@@ -192,12 +165,11 @@ fn table1_row(name: &str, paper: f64, quality: Option<Quality>) -> (f64, String)
     // Simulated seconds per wall second over the timed steps: what a larger time step
     // (`quality: Preview`'s CFL) buys, which ms per step does not show.
     let sim_rate = (w.resource::<SimulationClock>().time - sim0) / (10.0 * ms * 1e-3);
-    let st = w.resource::<Stamps>();
-    let sum: f64 = st.total.iter().sum();
-    let split: Vec<String> = st
-        .total
+    let split: Vec<String> = w
+        .resource::<StageTimings>()
+        .shares_percent()
         .iter()
-        .map(|t| format!("{:.0} %", 100.0 * t / sum))
+        .map(|p| format!("{p:.0} %"))
         .collect();
     println!(
         "| {name}{} | {} | {} | {} | {ms:.0} | {:.2} | {sim_rate:.3} | {paper} frames/s | {} |",
