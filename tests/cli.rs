@@ -183,19 +183,28 @@ fn help_version_and_typos() {
     );
 }
 
+/// A small block of water dropped in a box for `duration` s at 40 frames a second, written
+/// to `dir/drop.fluid.ron`.
+fn drop_scene(dir: &Path, duration: f32) -> PathBuf {
+    let scene = dir.join("drop.fluid.ron");
+    std::fs::write(
+        &scene,
+        format!(
+            "(fluid: (spacing: 0.02, blocks: [(min: (0, 0, 0), max: (0.1, 0.1, 0.1))]),
+              container: (min: (0, 0, 0), max: (0.2, 0.2, 0.2)),
+              time: (duration: {duration}, frame_rate: 40.0))"
+        ),
+    )
+    .unwrap();
+    scene
+}
+
 /// Progress where stderr is not a terminal (a log file): a line every few seconds and at
 /// the end, not a redraw per update; nothing with `--quiet`.
 #[test]
 fn progress_in_a_log_is_a_few_lines() {
     let dir = temp("progress");
-    let scene = dir.join("drop.fluid.ron");
-    std::fs::write(
-        &scene,
-        "(fluid: (spacing: 0.02, blocks: [(min: (0, 0, 0), max: (0.1, 0.1, 0.1))]),
-          container: (min: (0, 0, 0), max: (0.2, 0.2, 0.2)),
-          time: (duration: 0.5, frame_rate: 40.0))",
-    )
-    .unwrap();
+    let scene = drop_scene(&dir, 0.5);
     let out = dir.join("out");
     let o = fluid_morph(&[
         "run",
@@ -237,14 +246,7 @@ fn progress_in_a_log_is_a_few_lines() {
 #[test]
 fn run_timings_print_every_stage() {
     let dir = temp("timings");
-    let scene = dir.join("drop.fluid.ron");
-    std::fs::write(
-        &scene,
-        "(fluid: (spacing: 0.02, blocks: [(min: (0, 0, 0), max: (0.1, 0.1, 0.1))]),
-          container: (min: (0, 0, 0), max: (0.2, 0.2, 0.2)),
-          time: (duration: 0.1, frame_rate: 40.0))",
-    )
-    .unwrap();
+    let scene = drop_scene(&dir, 0.1);
     let out = dir.join("out");
     let run = |extra: &[&str]| {
         let mut args = vec![
