@@ -298,6 +298,7 @@ fn the_viewer_command_line_helps_and_names_mistakes() {
         "--screenshot",
         "--substeps",
         "--size",
+        "--timings",
         "--version",
     ] {
         assert!(text.contains(opt), "--help lacks {opt}:\n{text}");

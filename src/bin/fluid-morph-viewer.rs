@@ -50,6 +50,9 @@ struct Args {
     /// count starts again while a render pipeline is still compiling).
     #[arg(long, default_value_t = 30, requires = "screenshot")]
     frames: u32,
+    /// Time each stage of the step and show its ms a step in the panel.
+    #[arg(long)]
+    timings: bool,
 }
 
 fn parse_size(v: &str) -> Result<(u32, u32), String> {
@@ -109,9 +112,16 @@ fn main() -> AppExit {
     )
     .add_plugins(bevy_egui::EguiPlugin::default())
     .add_plugins((
-        FluidMorphPlugin::new()
-            .in_schedule(Update)
-            .with_substeps(args.substeps),
+        {
+            let plugin = FluidMorphPlugin::new()
+                .in_schedule(Update)
+                .with_substeps(args.substeps);
+            if args.timings {
+                plugin.with_stage_timings()
+            } else {
+                plugin
+            }
+        },
         FluidViewerPlugin,
     ))
     .insert_resource(bevy_fluid_morph::viewer::requests::PanelState {

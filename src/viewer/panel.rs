@@ -175,6 +175,8 @@ struct SimView<'w> {
     settings: Option<Res<'w, FluidSettings>>,
     scene: Option<Res<'w, SimulationScene>>,
     morph: Option<Res<'w, MorphState>>,
+    /// Where the plugin times the stages (`fluid-morph-viewer --timings`).
+    timings: Option<Res<'w, crate::systems::timings::StageTimings>>,
 }
 
 fn panel(
@@ -235,6 +237,9 @@ fn panel(
                 }
                 ui.separator();
                 plots(ui, history);
+                if let Some(t) = sim.timings.as_deref() {
+                    stage_times(ui, t);
+                }
             });
         });
     width.0 = shown.response.rect.width();
@@ -516,6 +521,20 @@ fn control_settings(ui: &mut egui::Ui, spec: &ControlSpec, p: &mut ControlParams
                 TransferSpec::Off,
             ] {
                 ui.selectable_value(&mut p.transfer, t, format!("{t:?}"));
+            }
+        });
+}
+
+/// Each stage's ms a step and share since the timing began.
+fn stage_times(ui: &mut egui::Ui, t: &crate::systems::timings::StageTimings) {
+    // Open from the start: the user asked for the timings (`--timings`).
+    egui::CollapsingHeader::new(format!("Stage times (a step, over {} steps)", t.steps))
+        .id_salt("stage_times")
+        .default_open(true)
+        .show(ui, |ui| {
+            let (ms, share) = (t.ms_per_step(), t.shares_percent());
+            for (k, stage) in crate::schedule::FluidSystems::ALL.iter().enumerate() {
+                ui.label(format!("{stage:?}: {:.2} ms ({:.0} %)", ms[k], share[k]));
             }
         });
 }
