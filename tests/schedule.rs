@@ -233,7 +233,8 @@ fn state_hash(w: &World) -> u64 {
 /// Stage timings are off unless asked for (no resource), and asked for twice they still
 /// stamp each stage once: every step counted once, each stage's time finite and not
 /// negative, their sum within the wall time of the steps, the shares adding up to 100 %;
-/// and the timed steps give the same bits as the untimed ones.
+/// the timed steps give the same bits as the untimed ones; and a host that removes the
+/// resource stops the timing, not the step.
 #[test]
 fn stage_timings_count_each_step_once_and_change_nothing() {
     let s = small("Dfsph()", "");
@@ -265,6 +266,19 @@ fn stage_timings_count_each_step_once_and_change_nothing() {
     let shares: f64 = t.shares_percent().iter().sum();
     assert!((shares - 100.0).abs() < 1e-9);
     assert_eq!(state_hash(on.world()), state_hash(off.world()));
+    // A host that removes the resource stops the timing, not the step; enabling again
+    // counts from zero.
+    on.world_mut()
+        .remove_resource::<bevy_fluid_morph::StageTimings>();
+    on.world_mut().run_schedule(FluidStep);
+    bevy_fluid_morph::enable_stage_timings(on.world_mut());
+    on.world_mut().run_schedule(FluidStep);
+    assert_eq!(
+        on.world()
+            .resource::<bevy_fluid_morph::StageTimings>()
+            .steps,
+        1
+    );
     // The plugin's switch does the same.
     let mut app = App::new();
     app.add_plugins((MinimalPlugins, FluidMorphPlugin::new().with_stage_timings()));

@@ -76,8 +76,12 @@ impl StageTimings {
 struct StampsAdded;
 
 /// Stamp `K`: before stage `K` of [`FluidSystems::ALL`] and after stage `K - 1`; the last
-/// one (`K` = the number of stages) ends the step.
-fn stamp<const K: usize>(mut t: ResMut<StageTimings>) {
+/// one (`K` = the number of stages) ends the step. Nothing where the host removed the
+/// [`StageTimings`] resource (timing stops until [`enable_stage_timings`] inserts it again).
+fn stamp<const K: usize>(t: Option<ResMut<StageTimings>>) {
+    let Some(mut t) = t else {
+        return;
+    };
     let now = Instant::now();
     if K > 0
         && let Some(last) = t.last
