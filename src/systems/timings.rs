@@ -58,13 +58,17 @@ impl StageTimings {
         *self = Self::default();
     }
 
+    /// Each stage in schedule order with its ms a step and its share in percent
+    /// ([`StageTimings::ms_per_step`], [`StageTimings::shares_percent`]).
+    pub fn stages(&self) -> impl Iterator<Item = (FluidSystems, f64, f64)> {
+        let (ms, share) = (self.ms_per_step(), self.shares_percent());
+        (0..STAGES).map(move |k| (FluidSystems::ALL[k], ms[k], share[k]))
+    }
+
     /// One line for a run's summary: each stage's name, ms a step and share.
     pub fn summary(&self) -> String {
-        let (ms, share) = (self.ms_per_step(), self.shares_percent());
-        FluidSystems::ALL
-            .iter()
-            .enumerate()
-            .map(|(k, s)| format!("{s:?} {:.2} ms ({:.0} %)", ms[k], share[k]))
+        self.stages()
+            .map(|(s, ms, share)| format!("{s:?} {ms:.2} ms ({share:.0} %)"))
             .collect::<Vec<_>>()
             .join(", ")
     }

@@ -532,9 +532,8 @@ fn stage_times(ui: &mut egui::Ui, t: &crate::systems::timings::StageTimings) {
         .id_salt("stage_times")
         .default_open(true)
         .show(ui, |ui| {
-            let (ms, share) = (t.ms_per_step(), t.shares_percent());
-            for (k, stage) in crate::schedule::FluidSystems::ALL.iter().enumerate() {
-                ui.label(format!("{stage:?}: {:.2} ms ({:.0} %)", ms[k], share[k]));
+            for (stage, ms, share) in t.stages() {
+                ui.label(format!("{stage:?}: {ms:.2} ms ({share:.0} %)"));
             }
         });
 }
