@@ -68,11 +68,18 @@ pub struct LaterRun<'a> {
     chunk_end: usize,
 }
 
-impl<'a> Iterator for LaterRun<'a> {
-    type Item = (usize, usize, &'a [u32]);
-
+impl<'a> LaterRun<'a> {
+    /// The same run, each item with what [`LaterAhead`] adds.
     #[inline(always)]
-    fn next(&mut self) -> Option<Self::Item> {
+    pub fn ahead(self) -> LaterAhead<'a> {
+        LaterAhead(self)
+    }
+
+    /// The next `(i, at, later(i), ahead)`: `ahead` starts with `later(i)`; for
+    /// [`ListKind::Half`] it runs on over the chunk's next lists and then its
+    /// [`LIST_PAD`] padding entries, otherwise it is `later(i)` alone.
+    #[inline(always)]
+    fn next_ahead(&mut self) -> Option<(usize, usize, &'a [u32], &'a [u32])> {
         let i = self.i;
         if i >= self.end {
             return None;
@@ -80,7 +87,8 @@ impl<'a> Iterator for LaterRun<'a> {
         self.i += 1;
         let nb = self.lists;
         if nb.kind != ListKind::Half {
-            return Some((i, nb.later_range(i).start, nb.later(i)));
+            let later = nb.later(i);
+            return Some((i, nb.later_range(i).start, later, later));
         }
         let (at, e) = (nb.offsets[i], nb.offsets[i + 1]);
         if i == self.chunk_end {
@@ -88,14 +96,46 @@ impl<'a> Iterator for LaterRun<'a> {
             self.chunk_end = (c + 1) * CHUNK;
             self.rest = &nb.chunks[c][(at - nb.offsets[c * CHUNK]) as usize..];
         }
+        let ahead = self.rest;
         let (list, tail) = self.rest.split_at((e - at) as usize);
         self.rest = tail;
-        Some((i, at as usize, list))
+        Some((i, at as usize, list, ahead))
+    }
+}
+
+impl<'a> Iterator for LaterRun<'a> {
+    type Item = (usize, usize, &'a [u32]);
+
+    #[inline(always)]
+    fn next(&mut self) -> Option<Self::Item> {
+        self.next_ahead().map(|(i, at, later, _)| (i, at, later))
+    }
+}
+
+/// [`LaterRun`] with each particle's `ahead` slice: `(i, at, later(i), ahead)`, where
+/// `ahead` starts with `later(i)` and, for [`ListKind::Half`] lists, holds at least
+/// [`LIST_PAD`] more indices of the same set (the chunk's next lists, then its padding),
+/// so a pass that takes a list in blocks of `LANES` can load each block's indices whole
+/// (its lanes past the list's end hold valid indices whose results it drops) instead of
+/// a branch a lane. For other kinds `ahead` is `later(i)` alone.
+pub struct LaterAhead<'a>(LaterRun<'a>);
+
+impl<'a> Iterator for LaterAhead<'a> {
+    type Item = (usize, usize, &'a [u32], &'a [u32]);
+
+    #[inline(always)]
+    fn next(&mut self) -> Option<Self::Item> {
+        self.0.next_ahead()
     }
 }
 
 /// Query points per chunk of the search (a power of two).
 pub const CHUNK: usize = 512;
+
+/// Indices stored after the last list of each chunk of a set against itself (its last
+/// query's index), so that a block of `LANES` read from any list's start stays inside
+/// the chunk's storage ([`LaterAhead`]).
+pub const LIST_PAD: usize = LANES;
 
 /// Queries sharing a cell from which they search one cluster of candidates instead of the
 /// cells (fewer: the cells directly).
@@ -731,6 +771,11 @@ fn search_body<const WIDE: bool>(
         }
         run = end;
     }
+    if kind != ListKind::Against {
+        // The padding after the chunk's lists: the chunk's last query, at or above every
+        // query of the chunk (so inside any scatter window of theirs).
+        *block_out(buf, len) = [(start + counts.len() - 1) as u32; LIST_PAD];
+    }
     if buf.capacity() > capacity {
         // Grown (by doubling) this step: keep the 1/8 of headroom the resizes asked for
         // instead, as the per-pair arrays do (`parallel::resize_with_headroom`).
@@ -844,6 +889,24 @@ mod tests {
                         .map(|i| (i, l.later_range(i).start, l.later(i)))
                         .collect();
                     assert_eq!(got, want, "run {run:?}");
+                    // `ahead` begins with the list; for half lists it holds a whole block
+                    // past the list's end, of indices at or above the particle's, inside
+                    // its chunk's reach.
+                    for (i, at, later, ahead) in l.later_run(run.clone()).ahead() {
+                        assert_eq!(at, l.later_range(i).start);
+                        assert_eq!(&ahead[..later.len()], later);
+                        if l.kind() != ListKind::Half {
+                            assert_eq!(ahead, later);
+                            continue;
+                        }
+                        let past = &ahead[later.len()..later.len() + LIST_PAD];
+                        let [_, hi] = l.reach(i / CHUNK);
+                        let top = hi.max(l.chunk_range(i / CHUNK).end as u32 - 1);
+                        assert!(
+                            past.iter().all(|&j| j as usize >= i && j <= top),
+                            "{i}: {past:?}"
+                        );
+                    }
                 }
             }
         }

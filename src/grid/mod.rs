@@ -11,7 +11,7 @@ mod lists;
 mod reorder;
 
 pub use coincident::{COINCIDENT_FRACTION, SEPARATION_FRACTION, direction_of, separate_coincident};
-pub use lists::{ListKind, NeighbourLists};
+pub use lists::{LIST_PAD, LaterAhead, LaterRun, ListKind, NeighbourLists};
 pub use reorder::{Permutation, permute};
 
 pub use crate::simd::SoaPoints;

@@ -542,10 +542,10 @@ crate::wide_fn! {
         out: &mut [U],
         ws: &mut [f32],
     ) -> () {
-        for (i, at, later) in nb.later_run(run) {
+        for (i, at, later, ahead) in nb.later_run(run).ahead() {
             let r = at - seg_start..at - seg_start + later.len();
             let ws = if KEEP { &mut ws[r.clone()] } else { &mut [] };
-            sum_later::<K, U, KEEP>(k, v, position, i, later, sums, &mut out[r], ws);
+            sum_later::<K, U, KEEP>(k, v, position, i, later, ahead, sums, &mut out[r], ws);
         }
     }
 }
@@ -553,8 +553,11 @@ crate::wide_fn! {
 /// The pairs of `i` taken once (`later`, their slots `out` and `ws`): each one's kernel
 /// value and `V grad W_ij` added to the sums of both ends, what `U` keeps of the
 /// gradient written to its slot of `out`, and the kernel value to its slot of `ws`
-/// where `KEEP`. The kernel is evaluated `LANES` pairs at a time; the sums take the
-/// pairs one by one in list order (the same bits as one pair at a time).
+/// where `KEEP`. The kernel is evaluated `LANES` pairs at a time, each block's
+/// positions loaded for all its lanes from `ahead` (the list and what follows it,
+/// [`crate::grid::LaterAhead`]) where it reaches: a load and a branch a lane made the
+/// sweep's loop about 11 % slower (one-thread samples at Fig. 7). The sums take the pairs
+/// one by one in list order (the same bits as one pair at a time).
 #[allow(clippy::too_many_arguments)] // one particle's sweep, inlined into its chunk's
 #[inline(always)]
 fn sum_later<K: SphKernel, U: PairStore, const KEEP: bool>(
@@ -563,6 +566,7 @@ fn sum_later<K: SphKernel, U: PairStore, const KEEP: bool>(
     position: &[Vec3],
     i: usize,
     later: &[u32],
+    ahead: &[u32],
     sums: &mut crate::parallel::Window<FactorSums>,
     out: &mut [U],
     ws: &mut [f32],
@@ -571,8 +575,15 @@ fn sum_later<K: SphKernel, U: PairStore, const KEEP: bool>(
     let mut own = FactorSums::default();
     for (b, js) in later.chunks(LANES).enumerate() {
         let (mut x, mut y, mut z) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
-        for (l, &j) in js.iter().enumerate() {
-            let d = xi - position[j as usize];
+        // The block's indices whole where `ahead` holds them (lanes past the list's end
+        // then hold other valid indices, their results dropped), else with `i` there.
+        let start = b * LANES;
+        let idx: [u32; LANES] = match ahead.get(start..start + LANES) {
+            Some(whole) => whole.try_into().unwrap(),
+            None => std::array::from_fn(|l| if l < js.len() { js[l] } else { i as u32 }),
+        };
+        for l in 0..LANES {
+            let d = xi - position[idx[l] as usize];
             (x[l], y[l], z[l]) = (d.x, d.y, d.z);
         }
         // `Vec3::length`'s sum, `(x x + y y) + z z`, written out in lanes: the same
