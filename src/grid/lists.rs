@@ -900,10 +900,10 @@ mod tests {
                             continue;
                         }
                         let past = &ahead[later.len()..later.len() + LIST_PAD];
+                        // The reach holds the chunk's own queries, so the padding too.
                         let [_, hi] = l.reach(i / CHUNK);
-                        let top = hi.max(l.chunk_range(i / CHUNK).end as u32 - 1);
                         assert!(
-                            past.iter().all(|&j| j as usize >= i && j <= top),
+                            past.iter().all(|&j| j as usize >= i && j <= hi),
                             "{i}: {past:?}"
                         );
                     }
